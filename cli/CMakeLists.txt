@@ -1,0 +1,2 @@
+add_executable(fotune main.cc)
+target_link_libraries(fotune PRIVATE fotune_sim fotune_tuning CLI11::CLI11 fmt::fmt nlohmann_json::nlohmann_json)

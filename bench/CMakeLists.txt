@@ -1,1 +1,3 @@
-# benchmarks: see bench/*.cc
+# Google Benchmark binaries. Run from the build tree, e.g. ./build/bench/fde_bench
+add_executable(fde_bench fde_bench.cc)
+target_link_libraries(fde_bench PRIVATE fotune_sim benchmark::benchmark)

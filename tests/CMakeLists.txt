@@ -10,5 +10,5 @@ function(fotune_add_test name)
 endfunction()
 
 fotune_add_test(mittag_leffler_test SOURCES sim/mittag_leffler_test.cc LIBS fotune_sim)
-fotune_add_test(fde_solver_test SOURCES sim/weights_test.cc sim/fde_solver_test.cc LIBS fotune_sim)
+fotune_add_test(fde_solver_test SOURCES sim/weights_test.cc sim/fde_solver_test.cc LIBS fotune_sim quadmath)
 fotune_add_test(conditions_test SOURCES tuning/conditions_test.cc LIBS fotune_tuning)

@@ -1,1 +1,198 @@
-// placeholder
+#include "sim/fde/lagged_convolution.h"
+
+#include <fftw3.h>
+
+#include <algorithm>
+#include <bit>
+#include <complex>
+#include <cstring>
+#include <mutex>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+namespace fotune::fde {
+
+namespace {
+
+// FFTW's planner is not thread-safe; executing a plan on new arrays is.
+std::mutex& PlannerMutex() {
+  static std::mutex mutex;
+  return mutex;
+}
+
+template <typename T>
+struct FftwDeleter {
+  void operator()(T* p) const { fftw_free(p); }
+};
+template <typename T>
+using FftwBuffer = std::unique_ptr<T[], FftwDeleter<T>>;
+
+FftwBuffer<double> AllocReal(size_t n) { return FftwBuffer<double>(fftw_alloc_real(n)); }
+FftwBuffer<fftw_complex> AllocComplex(size_t n) {
+  return FftwBuffer<fftw_complex>(fftw_alloc_complex(n));
+}
+
+// Base block length r: sums within a block are direct. Chosen with bench/fde_bench
+// (docs/performance.md): 32, 64 and 128 are within a few per cent of each other.
+constexpr int kBaseBlock = 64;
+
+}  // namespace
+
+HistoryAlgorithm HistoryAlgorithmFromName(const std::string& name) {
+  if (name == "direct") return HistoryAlgorithm::kDirect;
+  if (name == "fast") return HistoryAlgorithm::kFast;
+  throw std::invalid_argument(
+      fmt::format("history: unknown algorithm '{}' (valid: fast, direct)", name));
+}
+
+const char* HistoryAlgorithmName(HistoryAlgorithm algorithm) {
+  return algorithm == HistoryAlgorithm::kDirect ? "direct" : "fast";
+}
+
+// One binary level: convolution of L sources with lags 1..2L-1 by FFTs of size 2L, on
+// component-major buffers (one row of 2L reals, or L+1 bins, per component).
+struct LaggedConvolution::Level {
+  int length = 0;  // L
+  fftw_plan forward = nullptr;
+  fftw_plan backward = nullptr;
+  std::vector<FftwBuffer<fftw_complex>> kernel_spectra;  // per kernel, L+1 bins, scaled by 1/2L
+  FftwBuffer<double> signal;                             // dim x 2L
+  FftwBuffer<fftw_complex> spectrum;                     // dim x (L+1)
+  FftwBuffer<fftw_complex> product;                      // dim x (L+1)
+
+  ~Level() {
+    std::lock_guard<std::mutex> lock(PlannerMutex());
+    if (forward) fftw_destroy_plan(forward);
+    if (backward) fftw_destroy_plan(backward);
+  }
+};
+
+LaggedConvolution::LaggedConvolution(HistoryAlgorithm algorithm,
+                                     std::vector<std::vector<double>> kernels, int num_steps,
+                                     int dim)
+    : algorithm_(algorithm),
+      kernels_(std::move(kernels)),
+      num_steps_(num_steps),
+      dim_(dim),
+      block_(kBaseBlock) {
+  if (num_steps < 1) throw std::invalid_argument("LaggedConvolution: num_steps must be >= 1");
+  if (dim < 1) throw std::invalid_argument("LaggedConvolution: dim must be >= 1");
+  for (const auto& w : kernels_) {
+    if (w.size() < static_cast<size_t>(num_steps) + 1) {
+      throw std::invalid_argument("LaggedConvolution: a kernel is shorter than num_steps + 1");
+    }
+  }
+  const size_t rows = static_cast<size_t>(num_steps) + 1;
+  values_.assign(rows * static_cast<size_t>(dim), 0.0);
+  if (algorithm_ == HistoryAlgorithm::kDirect) return;
+
+  pending_.assign(kernels_.size(), std::vector<double>(rows * static_cast<size_t>(dim), 0.0));
+  for (int length = block_; length <= num_steps; length *= 2) {
+    auto level = std::make_unique<Level>();
+    level->length = length;
+    const int size = 2 * length;
+    const int bins = length + 1;
+    const size_t reals = static_cast<size_t>(size) * dim;
+    const size_t complexes = static_cast<size_t>(bins) * dim;
+    level->signal = AllocReal(reals);
+    level->spectrum = AllocComplex(complexes);
+    level->product = AllocComplex(complexes);
+    // Touch the buffers now: the first run should not pay for page faults.
+    std::fill(level->signal.get(), level->signal.get() + reals, 0.0);
+    std::memset(level->spectrum.get(), 0, sizeof(fftw_complex) * complexes);
+    std::memset(level->product.get(), 0, sizeof(fftw_complex) * complexes);
+    std::lock_guard<std::mutex> lock(PlannerMutex());
+    level->forward = fftw_plan_many_dft_r2c(1, &size, dim, level->signal.get(), nullptr, 1, size,
+                                            level->spectrum.get(), nullptr, 1, bins, FFTW_ESTIMATE);
+    level->backward = fftw_plan_many_dft_c2r(1, &size, dim, level->product.get(), nullptr, 1, bins,
+                                             level->signal.get(), nullptr, 1, size, FFTW_ESTIMATE);
+    FftwBuffer<double> lags = AllocReal(static_cast<size_t>(size));
+    fftw_plan kernel_plan = fftw_plan_dft_r2c_1d(size, lags.get(), nullptr, FFTW_ESTIMATE);
+    for (const auto& w : kernels_) {
+      auto spectrum = AllocComplex(static_cast<size_t>(bins));
+      for (int m = 0; m < size; ++m) {
+        lags[m] = m >= 1 && m <= num_steps ? w[static_cast<size_t>(m)] : 0.0;
+      }
+      fftw_execute_dft_r2c(kernel_plan, lags.get(), spectrum.get());
+      for (int q = 0; q < bins; ++q) {
+        spectrum[q][0] /= size;
+        spectrum[q][1] /= size;
+      }
+      level->kernel_spectra.push_back(std::move(spectrum));
+    }
+    fftw_destroy_plan(kernel_plan);
+    levels_.push_back(std::move(level));
+  }
+}
+
+LaggedConvolution::~LaggedConvolution() = default;
+
+void LaggedConvolution::Reset() {
+  pushed_ = 0;
+  for (auto& p : pending_) std::fill(p.begin(), p.end(), 0.0);
+}
+
+void LaggedConvolution::Push(const double* f) {
+  if (pushed_ > num_steps_) throw std::logic_error("LaggedConvolution: pushed past num_steps");
+  const size_t rows = static_cast<size_t>(num_steps_) + 1;
+  for (int i = 0; i < dim_; ++i) values_[static_cast<size_t>(i) * rows + pushed_] = f[i];
+  ++pushed_;
+  if (algorithm_ == HistoryAlgorithm::kFast && pushed_ % block_ == 0 && pushed_ <= num_steps_) {
+    PropagateBlock(pushed_);
+  }
+}
+
+void LaggedConvolution::PropagateBlock(int end) {
+  const unsigned blocks = static_cast<unsigned>(end / block_);
+  const int level_index = std::countr_zero(blocks);
+  Level& level = *levels_[static_cast<size_t>(level_index)];
+  const int length = level.length;
+  const int size = 2 * length;
+  const int bins = length + 1;
+  const size_t rows = static_cast<size_t>(num_steps_) + 1;
+  const int targets = std::min(length, num_steps_ + 1 - end);
+
+  double* signal = level.signal.get();
+  for (int i = 0; i < dim_; ++i) {
+    const double* source = values_.data() + static_cast<size_t>(i) * rows + (end - length);
+    double* row = signal + static_cast<size_t>(i) * size;
+    std::memcpy(row, source, sizeof(double) * length);
+    std::fill(row + length, row + size, 0.0);
+  }
+  fftw_execute_dft_r2c(level.forward, signal, level.spectrum.get());
+
+  for (size_t k = 0; k < kernels_.size(); ++k) {
+    const fftw_complex* w = level.kernel_spectra[k].get();
+    for (int i = 0; i < dim_; ++i) {
+      const fftw_complex* s = level.spectrum.get() + static_cast<size_t>(i) * bins;
+      fftw_complex* p = level.product.get() + static_cast<size_t>(i) * bins;
+      for (int q = 0; q < bins; ++q) {
+        p[q][0] = w[q][0] * s[q][0] - w[q][1] * s[q][1];
+        p[q][1] = w[q][0] * s[q][1] + w[q][1] * s[q][0];
+      }
+    }
+    fftw_execute_dft_c2r(level.backward, level.product.get(), signal);
+    for (int i = 0; i < dim_; ++i) {
+      double* out = pending_[k].data() + static_cast<size_t>(i) * rows + end;
+      const double* conv = signal + static_cast<size_t>(i) * size + length;
+      for (int t = 0; t < targets; ++t) out[t] += conv[t];
+    }
+  }
+}
+
+void LaggedConvolution::History(int k, double* out) const {
+  const int n = pushed_;
+  const size_t rows = static_cast<size_t>(num_steps_) + 1;
+  const double* w = kernels_[static_cast<size_t>(k)].data();
+  const bool fast = algorithm_ == HistoryAlgorithm::kFast;
+  const int first = fast ? (n / block_) * block_ : 0;
+  for (int i = 0; i < dim_; ++i) {
+    const double* f = values_.data() + static_cast<size_t>(i) * rows;
+    double sum = 0.0;
+    for (int j = first; j < n; ++j) sum += w[n - j] * f[j];
+    out[i] = fast ? pending_[static_cast<size_t>(k)][static_cast<size_t>(i) * rows + n] + sum : sum;
+  }
+}
+
+}  // namespace fotune::fde

@@ -1,0 +1,123 @@
+// Fixed-step solvers for Caputo fractional differential equations
+//
+//   D^a X(t) = F(t, X(t)),   X(0) = X0 in R^dim,   0 < a <= 1,   t in [0, T],
+//
+// written as the Volterra equation X(t) = X0 + (1/Gamma(a)) int_0^t (t-s)^(a-1) F(s, X(s)) ds and
+// discretised by product integration (weights in weights.h) on t_n = n h, n = 0..N, N = round(T/h).
+//
+// Methods, chosen by name in FdeOptions::method:
+//  - "pi1-explicit": product rectangle rule. Order 1. At a = 1: explicit Euler.
+//  - "pece":         rectangle predictor, product-trapezoidal corrector applied corrector_passes
+//                    times, then a final evaluation (P(EC)^m E; Diethelm-Ford-Freed ABM, Garrappa's
+//                    PI12). Order min(2, 1 + m a). At a = 1, m = 1: Heun's method.
+//  - "pi2-implicit": product trapezoidal rule, solved at each step by Newton's method with the
+//                    given Jacobian or forward differences. Order 2, A-stable for a = 1 (the
+//                    trapezoidal rule); for stiff systems. A step whose Newton iteration does not
+//                    converge ends the run with status kSolverFailed.
+// Orders are those of smooth solutions; when X behaves like t^a at 0 the global max-norm error is
+// O(h^a) near 0 while the error at a fixed t > 0 keeps the order above (Diethelm, Ford, Freed
+// 2004; Garrappa 2018).
+//
+// The memory term uses the history algorithm chosen by name in FdeOptions::history ("fast" or
+// "direct", see lagged_convolution.h). Both give the same numbers up to FFT rounding.
+//
+// Usage:
+//   FdeOptions options;  options.alpha = 0.9; options.final_time_s = 10; options.step_s = 1e-3;
+//   FdeSolver solver(options, dim);           // throws std::invalid_argument on bad options
+//   SolveSummary s = solver.Solve(system, x0, [](int n, double t, const Eigen::VectorXd& x) {...});
+//   if (!s.ok()) std::cerr << s.BriefReport();
+// A solver keeps its workspace (weights, FFT plans, history buffers) and can be reused for many
+// runs of the same size: this is what tuning does. One solver per thread.
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Dense>
+
+#include "sim/fde/lagged_convolution.h"
+
+namespace fotune::fde {
+
+enum class Method { kPi1Explicit, kPece, kPi2Implicit };
+
+// "pi1-explicit" | "pece" | "pi2-implicit"; throws std::invalid_argument listing the valid names.
+Method MethodFromName(const std::string& name);
+const char* MethodName(Method method);
+// Theoretical order of convergence for smooth solutions.
+double TheoreticalOrder(Method method, double alpha, int corrector_passes);
+
+struct FdeOptions {
+  double alpha = 1.0;              // fractional order a, in (0, 1]
+  double final_time_s = 1.0;       // T > 0
+  double step_s = 1e-3;            // h > 0; N = round(T / h) steps (T is then N h)
+  std::string method = "pece";     // see above
+  std::string history = "fast";    // "fast" | "direct"
+  int corrector_passes = 1;        // pece only, >= 1
+  double newton_tolerance = 1e-12; // pi2-implicit: stop when |dX|_inf <= tol (1 + |X|_inf)
+  int newton_max_iterations = 20;  // pi2-implicit, >= 1
+  double divergence_bound = 1e8;   // a state with |X_i| > bound (or non-finite) ends the run
+
+  // Every problem, one per line, naming the field and the allowed range; empty when valid.
+  std::string Validate() const;
+  int NumSteps() const;
+};
+
+// The system D^a X = F(t, X). `rhs` must not allocate in its hot path; dx arrives sized dim.
+// `jacobian` (optional, pi2-implicit only) writes dF/dX (dim x dim).
+struct FdeSystem {
+  int dim = 0;
+  std::function<void(double t, const Eigen::VectorXd& x, Eigen::VectorXd& dx)> rhs;
+  std::function<void(double t, const Eigen::VectorXd& x, Eigen::MatrixXd& jac)> jacobian;
+};
+
+// Called with the accepted state at every grid point n = 0..N (n = 0: X0).
+using StepObserver = std::function<void(int n, double t, const Eigen::VectorXd& x)>;
+
+enum class SolveStatus { kOk, kDiverged, kSolverFailed };
+const char* SolveStatusName(SolveStatus status);
+
+struct SolveSummary {
+  SolveStatus status = SolveStatus::kOk;
+  double last_time_s = 0.0;   // time of the last accepted grid point
+  double failure_time_s = 0;  // time of the step that diverged or failed (else 0)
+  int steps = 0;              // accepted steps
+  long rhs_evaluations = 0;
+  long jacobian_evaluations = 0;
+  double wall_time_s = 0.0;
+  std::string message;  // why the run stopped, when it did not finish
+
+  bool ok() const { return status == SolveStatus::kOk; }
+  std::string BriefReport() const;  // one line
+  std::string FullReport() const;
+};
+
+class FdeSolver {
+ public:
+  // Throws std::invalid_argument when options.Validate() is not empty or dim < 1.
+  FdeSolver(const FdeOptions& options, int dim);
+  ~FdeSolver();
+
+  // Integrates from X0 over [0, T]. Throws std::invalid_argument when x0 has the wrong size or a
+  // non-finite entry, or system.dim differs. Divergence and Newton failure are returned as status.
+  SolveSummary Solve(const FdeSystem& system, const Eigen::VectorXd& x0,
+                     const StepObserver& observer = {});
+
+  const FdeOptions& options() const { return options_; }
+  Method method() const { return method_; }
+
+ private:
+  FdeOptions options_;
+  Method method_;
+  int dim_;
+  int num_steps_;
+  std::vector<double> start_correction_;  // at_n - a_n: the f_0 term of the trapezoidal rule
+  double a0_ = 0.0;                       // trapezoidal a_0
+  std::unique_ptr<LaggedConvolution> history_;  // kernels: rectangle lags and/or trapezoid lags
+  int rectangle_kernel_ = -1;
+  int trapezoid_kernel_ = -1;
+};
+
+}  // namespace fotune::fde

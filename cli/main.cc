@@ -1,1 +1,44 @@
-int main() { return 0; }
+// fotune: tuning the gains of fractional-order adaptive controllers. The command-line front end:
+// it parses, loads and validates files, calls the libraries and writes outputs; no numerics.
+#include <exception>
+#include <functional>
+#include <iostream>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+
+#include "cli/output.h"
+#include "cli/verify_command.h"
+
+int main(int argc, char** argv) {
+  using namespace fotune::cli;
+  CLI::App app{
+      "fotune: simulate, check and tune fractional-order adaptive fuzzy controllers.\n"
+      "Exit codes: 0 done (check: all conditions hold), 1 a run diverged or failed (check: a\n"
+      "condition fails), 2 bad input (nothing written)."};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "fotune 0.1.0");
+  std::vector<std::function<int()>> commands;
+  commands.push_back(AddVerifyCommand(app));
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : kExitBadInput;
+  }
+  try {
+    for (const auto& run : commands) {
+      if (const int code = run(); code >= 0) return code;
+    }
+  } catch (const UsageError& e) {
+    std::cerr << "fotune: error: " << e.what() << (std::string(e.what()).ends_with("\n") ? "" : "\n");
+    return kExitBadInput;
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "fotune: error: " << e.what() << (std::string(e.what()).ends_with("\n") ? "" : "\n");
+    return kExitBadInput;
+  } catch (const std::exception& e) {
+    std::cerr << "fotune: internal error: " << e.what() << "\n";
+    return 3;
+  }
+  return kExitBadInput;
+}

@@ -1,0 +1,30 @@
+// Small helpers shared by the subcommands: atomic file output and the exit-code convention.
+#pragma once
+
+#include <filesystem>
+#include <functional>
+#include <ostream>
+#include <stdexcept>
+#include <string>
+
+namespace fotune::cli {
+
+// Exit codes of every subcommand (documented in `fotune --help`).
+enum ExitCode : int {
+  kExitOk = 0,          // done; for `check`: every condition holds
+  kExitResultFail = 1,  // a run diverged or failed, or (check) a condition fails
+  kExitBadInput = 2,    // bad command line, file or value; nothing was written
+};
+
+// Bad input from the user: the message names the field and what is allowed.
+class UsageError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+// Writes `path` atomically: `write` fills a temporary file next to it, which is renamed over
+// `path` only when `write` returns normally, so a failure leaves nothing half-written.
+void WriteFileAtomically(const std::filesystem::path& path,
+                         const std::function<void(std::ostream&)>& write);
+
+}  // namespace fotune::cli

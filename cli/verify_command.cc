@@ -1,0 +1,128 @@
+#include "cli/verify_command.h"
+
+#include <cmath>
+#include <iostream>
+#include <memory>
+
+#include <fmt/format.h>
+
+#include "cli/output.h"
+#include "sim/fde/test_problems.h"
+
+namespace fotune::cli {
+
+namespace {
+
+struct VerifyArgs {
+  std::string problem = "relaxation";
+  double alpha = 0.5;
+  double lambda = 1.0;
+  double final_time_s = 1.0;
+  double step_s = 1.0 / 256;
+  std::string method = "pece";
+  std::string history = "fast";
+  int corrector_passes = 1;
+  int refine = 0;
+  std::string csv;
+};
+
+int RunVerify(const VerifyArgs& args) {
+  fde::FdeOptions options;
+  options.alpha = args.alpha;
+  options.final_time_s = args.final_time_s;
+  options.step_s = args.step_s;
+  options.method = args.method;
+  options.history = args.history;
+  options.corrector_passes = args.corrector_passes;
+  if (const std::string problems = options.Validate(); !problems.empty()) {
+    throw UsageError(problems);
+  }
+  if (args.refine < 0 || args.refine > 12) {
+    throw UsageError(fmt::format("--refine: {} is outside the allowed range [0, 12]", args.refine));
+  }
+  const fde::VerificationProblem problem =
+      fde::MakeVerificationProblem(args.problem, args.alpha, args.lambda);
+  const fde::Method method = fde::MethodFromName(args.method);
+
+  fmt::print("problem {}: alpha = {}{}, T = {}, method {} (history {}{})\n", problem.name,
+             args.alpha, problem.name == "relaxation" ? fmt::format(", lambda = {}", args.lambda) : "",
+             args.final_time_s, args.method, args.history,
+             method == fde::Method::kPece ? fmt::format(", {} corrector pass(es)", args.corrector_passes)
+                                          : "");
+  fmt::print("theoretical order for smooth solutions: {:.3g}\n",
+             fde::TheoreticalOrder(method, args.alpha, args.corrector_passes));
+
+  std::vector<std::array<double, 3>> rows;
+  const bool want_csv = !args.csv.empty();
+  const fde::VerificationRun base = fde::RunVerification(
+      problem, options,
+      want_csv ? std::function<void(double, double, double)>(
+                     [&](double t, double y, double exact) { rows.push_back({t, y, exact}); })
+               : nullptr);
+  int code = base.summary.ok() ? kExitOk : kExitResultFail;
+
+  if (args.refine == 0) {
+    fmt::print("h = {:.6g}: max-norm error {:.3e}, error at T {:.3e} ({})\n", args.step_s,
+               base.max_error, base.final_error, base.summary.BriefReport());
+  } else {
+    fmt::print("{:>12} {:>12} {:>8} {:>12} {:>8} {:>10}\n", "h", "max error", "order",
+               "error at T", "order", "time [s]");
+    fde::VerificationRun previous = base;
+    auto print_row = [](const fde::VerificationRun& run, const fde::VerificationRun* coarse) {
+      const std::string om =
+          coarse ? fmt::format("{:8.3f}", fde::EstimatedOrder(coarse->max_error, run.max_error))
+                 : fmt::format("{:>8}", "-");
+      const std::string of =
+          coarse ? fmt::format("{:8.3f}", fde::EstimatedOrder(coarse->final_error, run.final_error))
+                 : fmt::format("{:>8}", "-");
+      fmt::print("{:12.6g} {:12.3e} {} {:12.3e} {} {:10.4f}\n", run.step_s, run.max_error, om,
+                 run.final_error, of, run.summary.wall_time_s);
+    };
+    print_row(base, nullptr);
+    for (int k = 1; k <= args.refine; ++k) {
+      options.step_s = args.step_s / std::ldexp(1.0, k);
+      const fde::VerificationRun run = fde::RunVerification(problem, options);
+      if (!run.summary.ok()) code = kExitResultFail;
+      print_row(run, &previous);
+      previous = run;
+    }
+  }
+  if (!base.summary.ok()) std::cerr << "fotune verify: " << base.summary.BriefReport() << "\n";
+  if (want_csv) {
+    WriteFileAtomically(args.csv, [&](std::ostream& out) {
+      out << "t,numeric,exact,error\n";
+      for (const auto& r : rows) {
+        out << fmt::format("{:.17g},{:.17g},{:.17g},{:.17g}\n", r[0], r[1], r[2], r[1] - r[2]);
+      }
+    });
+    fmt::print("wrote {} ({} rows)\n", args.csv, rows.size());
+  }
+  return code;
+}
+
+}  // namespace
+
+std::function<int()> AddVerifyCommand(CLI::App& app) {
+  auto args = std::make_shared<VerifyArgs>();
+  CLI::App* cmd = app.add_subcommand(
+      "verify", "Check an FDE solver against an exact solution, with a refinement table");
+  cmd->add_option("--problem", args->problem, "relaxation | diethelm")
+      ->check(CLI::IsMember({"relaxation", "diethelm"}))
+      ->capture_default_str();
+  cmd->add_option("--alpha", args->alpha, "fractional order, in (0, 1]")->capture_default_str();
+  cmd->add_option("--lambda", args->lambda, "relaxation rate (relaxation only)")
+      ->capture_default_str();
+  cmd->add_option("--T", args->final_time_s, "final time [s], > 0")->capture_default_str();
+  cmd->add_option("--h", args->step_s, "step [s], > 0")->capture_default_str();
+  cmd->add_option("--method", args->method, "pi1-explicit | pece | pi2-implicit")
+      ->capture_default_str();
+  cmd->add_option("--history", args->history, "fast | direct")->capture_default_str();
+  cmd->add_option("--passes", args->corrector_passes, "pece corrector passes, >= 1")
+      ->capture_default_str();
+  cmd->add_option("--refine", args->refine, "number of halvings of h for the order table [0, 12]")
+      ->capture_default_str();
+  cmd->add_option("--csv", args->csv, "write t,numeric,exact,error at every step of the base h");
+  return [cmd, args]() { return cmd->parsed() ? RunVerify(*args) : -1; };
+}
+
+}  // namespace fotune::cli

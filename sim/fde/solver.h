@@ -106,6 +106,7 @@ class FdeSolver {
                      const StepObserver& observer = {});
 
   const FdeOptions& options() const { return options_; }
+  int dim() const { return dim_; }
   Method method() const { return method_; }
 
  private:

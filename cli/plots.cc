@@ -1,0 +1,99 @@
+#include "cli/plots.h"
+
+#include <cstdlib>
+#include <fstream>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+namespace fotune::cli {
+
+namespace {
+
+constexpr const char* kPreamble =
+    "set encoding utf8\n"
+    "set datafile separator ','\n"
+    "set terminal pngcairo size 900,600 enhanced font 'Sans,11'\n"
+    "set grid\n"
+    "set key top right\n"
+    "set xlabel 't [s]'\n";
+
+std::string Col(int index) { return std::to_string(index); }
+
+}  // namespace
+
+void RunGnuplot(const std::filesystem::path& dir, const std::string& script_name) {
+  const std::string command =
+      fmt::format("cd '{}' && gnuplot '{}' 2> gnuplot.log", dir.string(), script_name);
+  if (std::system(command.c_str()) != 0) {
+    throw std::runtime_error(fmt::format("gnuplot failed on {}/{} (see {}/gnuplot.log)",
+                                         dir.string(), script_name, dir.string()));
+  }
+  std::filesystem::remove(dir / "gnuplot.log");
+}
+
+std::vector<std::string> PlotClosedLoop(const std::filesystem::path& dir, int n) {
+  // Column numbers of trace.csv (1-based for gnuplot).
+  const int x = 2, xh = 2 + n, y_d = 2 + 2 * n, u = y_d + 1, theta = u + 1 + n;
+  const int Mh = theta + (n - 1), xi_norm = Mh + (n - 1) + n;
+  std::string s = kPreamble;
+  s += "file = 'trace.csv'\n";
+  s += fmt::format("set output 'fig2_states.png'\nset multiplot layout {},1 title 'States and "
+                   "observer estimates'\n",
+                   n);
+  for (int i = 0; i < n; ++i) {
+    s += fmt::format(
+        "set ylabel 'x_{0}'\nplot file every ::1 using 1:{1} with lines lw 2 title 'x_{0}', "
+        "'' every ::1 using 1:{2} with lines dt 2 lw 2 title 'x̂_{0}'\n",
+        i + 1, Col(x + i), Col(xh + i));
+  }
+  s += "unset multiplot\n";
+  s += "set output 'fig3_xi_norms.png'\nset title 'Norms of the fuzzy weights'\nset ylabel "
+       "'||{/Symbol x}_i||'\nplot ";
+  for (int i = 0; i < n; ++i) {
+    s += fmt::format("{}file every ::1 using 1:{} with lines lw 2 title '||{{/Symbol x}}_{}||'",
+                     i ? ", " : "", Col(xi_norm + i), i + 1);
+  }
+  s += "\nset output 'fig4_bound_estimates.png'\nset title 'Bound estimates'\nset ylabel "
+       "'M̂'\nplot ";
+  for (int i = 0; i < n - 1; ++i) {
+    s += fmt::format("{}file every ::1 using 1:{} with lines lw 2 title 'M̂_{}'", i ? ", " : "",
+                     Col(Mh + i), i + 1);
+  }
+  s += fmt::format(
+      "\nset output 'fig5_tracking.png'\nset title 'Tracking'\nset ylabel 'y'\nplot file every "
+      "::1 using 1:{} with lines lw 2 title 'y', '' every ::1 using 1:{} with lines dt 2 lw 2 "
+      "title 'y_d'\n",
+      Col(x), Col(y_d));
+  s += fmt::format(
+      "set output 'fig6_control.png'\nset title 'Control input'\nset ylabel 'u'\nplot file every "
+      "::1 using 1:{} with lines lw 2 title 'u'\n",
+      Col(u));
+  {
+    std::ofstream out(dir / "plots.gp");
+    out << s;
+  }
+  RunGnuplot(dir, "plots.gp");
+  std::vector<std::string> files;
+  for (const char* f : {"fig2_states.png", "fig3_xi_norms.png", "fig4_bound_estimates.png",
+                        "fig5_tracking.png", "fig6_control.png"}) {
+    files.push_back((dir / f).string());
+  }
+  return files;
+}
+
+std::vector<std::string> PlotFreeAttractor(const std::filesystem::path& dir) {
+  std::string s = kPreamble;
+  s += "set output 'fig1_free_attractor.png'\nset terminal pngcairo size 1200,550\n"
+       "set multiplot layout 1,2 title 'Free FO Chua-Hartley motion (u = d = 0)'\nunset key\n"
+       "set xlabel 'x_1'\nset ylabel 'x_2'\nplot 'trace.csv' every ::1 using 2:3 with lines\n"
+       "set ylabel 'x_3'\nplot 'trace.csv' every ::1 using 2:4 with lines\nunset multiplot\n";
+  {
+    std::ofstream out(dir / "plots.gp");
+    out << s;
+  }
+  RunGnuplot(dir, "plots.gp");
+  return {(dir / "fig1_free_attractor.png").string()};
+}
+
+}  // namespace fotune::cli

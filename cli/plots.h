@@ -1,0 +1,25 @@
+// Figures rendered with gnuplot (Debian gnuplot-nox, pngcairo terminal) from a run's trace.csv,
+// one PNG per paper figure, so that a person can hold them next to the paper's.
+//   fig1_free_attractor.png  (--free)  x1-x2 and x1-x3 of the free plant
+//   fig2_states.png          x_i with xh_i
+//   fig3_xi_norms.png        ||xi_i||
+//   fig4_bound_estimates.png Mh_k
+//   fig5_tracking.png        y with y_d
+//   fig6_control.png         u
+// The gnuplot script is written beside the figures (plots.gp) so they can be restyled. Throws
+// std::runtime_error when gnuplot is missing or fails.
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace fotune::cli {
+
+std::vector<std::string> PlotClosedLoop(const std::filesystem::path& dir, int n);
+std::vector<std::string> PlotFreeAttractor(const std::filesystem::path& dir);
+
+// Runs `gnuplot script` in `dir`; throws std::runtime_error with the script's name on failure.
+void RunGnuplot(const std::filesystem::path& dir, const std::string& script_name);
+
+}  // namespace fotune::cli

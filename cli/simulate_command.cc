@@ -1,0 +1,126 @@
+#include "cli/simulate_command.h"
+
+#include <filesystem>
+#include <iostream>
+
+#include <fmt/format.h>
+
+#include "cli/output.h"
+#include "cli/plots.h"
+#include "sim/io/case_file.h"
+#include "sim/io/gain_file.h"
+#include "sim/model/simulation.h"
+
+namespace fotune::cli {
+
+namespace {
+
+struct SimulateArgs {
+  std::string case_file, gains_file, out_dir, filter = "nonlinear", method, history;
+  bool free = false, plot = false;
+  double final_time_s = 0, step_s = 0, sample_dt_s = 0.01;
+  CLI::Option* T = nullptr;
+  CLI::Option* h = nullptr;
+};
+
+void WriteTrace(const std::filesystem::path& path, const model::SimulationResult& r) {
+  WriteFileAtomically(path, [&](std::ostream& out) {
+    for (size_t c = 0; c < r.trace_columns.size(); ++c) {
+      out << (c ? "," : "") << r.trace_columns[c];
+    }
+    out << "\n";
+    for (const auto& row : r.trace) {
+      for (size_t c = 0; c < row.size(); ++c) out << (c ? "," : "") << fmt::format("{:.10g}", row[c]);
+      out << "\n";
+    }
+  });
+}
+
+int RunSimulate(const SimulateArgs& args) {
+  io::CaseSpec spec = io::LoadCaseFile(args.case_file);
+  if (args.T->count()) spec.solver.final_time_s = args.final_time_s;
+  if (args.h->count()) spec.solver.step_s = args.step_s;
+  if (!args.method.empty()) spec.solver.method = args.method;
+  if (!args.history.empty()) spec.solver.history = args.history;
+  if (const std::string problems = spec.solver.Validate(); !problems.empty()) {
+    throw UsageError(problems);
+  }
+  model::SimulationOptions options;
+  options.sample_dt_s = args.sample_dt_s;
+  const std::filesystem::path out(args.out_dir);
+
+  model::SimulationResult result;
+  if (args.free) {
+    result = model::SimulateFree(spec.plant, spec.x0, spec.solver, options);
+  } else {
+    if (args.gains_file.empty()) throw UsageError("--gains: is required (unless --free)");
+    const model::GainSet gains = io::LoadGainFile(args.gains_file);
+    if (gains.order() != spec.order()) {
+      throw UsageError(fmt::format("gain file '{}' is for n = {}, the case has n = {}",
+                                   args.gains_file, gains.order(), spec.order()));
+    }
+    const model::ClosedLoop loop(spec.plant, gains, spec.reference, spec.alpha,
+                                 model::FilterKindFromName(args.filter));
+    result = model::Simulate(loop, spec.x0, spec.solver, options);
+  }
+  nlohmann::json metrics = result.metrics.ToJson();
+  metrics["case"] = spec.name;
+  metrics["filter"] = args.free ? "none (free plant)" : args.filter;
+  metrics["method"] = spec.solver.method;
+  metrics["history"] = spec.solver.history;
+  metrics["h"] = spec.solver.step_s;
+  metrics["T"] = spec.solver.final_time_s;
+  if (args.free) {
+    for (const char* key : {"ise", "iae", "itae", "itse", "control_energy", "observer_error_ise",
+                            "rms_s1_tail", "max_abs_s1_tail", "max_abs_u", "rms_u_tail",
+                            "max_obs_err_tail"}) {
+      metrics.erase(key);
+    }
+  }
+  std::filesystem::create_directories(out);
+  WriteTrace(out / "trace.csv", result);
+  WriteFileAtomically(out / "metrics.json", [&](std::ostream& o) { o << metrics.dump(2) << "\n"; });
+  fmt::print("{} ({} filter): {}\n", spec.name, args.free ? "free plant, no" : args.filter,
+             result.solve.BriefReport());
+  if (!args.free) {
+    fmt::print("ISE {:.6g}  IAE {:.6g}  ITAE {:.6g}  tail rms |S1| {:.4g}  max |u| {:.4g}\n",
+               result.metrics.ise, result.metrics.iae, result.metrics.itae,
+               result.metrics.rms_s1_tail, result.metrics.max_abs_u);
+  }
+  fmt::print("wrote {}/trace.csv ({} rows) and {}/metrics.json\n", out.string(),
+             result.trace.size(), out.string());
+  if (args.plot) {
+    const std::vector<std::string> figures =
+        args.free ? PlotFreeAttractor(out) : PlotClosedLoop(out, spec.order());
+    for (const auto& f : figures) fmt::print("wrote {}\n", f);
+  }
+  if (!result.solve.ok()) {
+    std::cerr << "fotune simulate: " << result.solve.BriefReport() << "\n";
+    return kExitResultFail;
+  }
+  return kExitOk;
+}
+
+}  // namespace
+
+std::function<int()> AddSimulateCommand(CLI::App& app) {
+  auto args = std::make_shared<SimulateArgs>();
+  CLI::App* cmd = app.add_subcommand("simulate", "Simulate the closed loop of a case with a gain set");
+  cmd->add_option("--case", args->case_file, "case file (JSON)")->required();
+  cmd->add_option("--gains", args->gains_file, "gain file (JSON); not needed with --free");
+  cmd->add_option("--out", args->out_dir, "output directory")->required();
+  cmd->add_option("--filter", args->filter, "nonlinear | linear")
+      ->check(CLI::IsMember({"nonlinear", "linear"}))
+      ->capture_default_str();
+  cmd->add_flag("--free", args->free, "the plant alone with u = d = 0 (the paper's Figure 1)");
+  args->T = cmd->add_option("--T", args->final_time_s, "horizon [s] (overrides the case)");
+  args->h = cmd->add_option("--h", args->step_s, "step [s] (overrides the case)");
+  cmd->add_option("--method", args->method, "pi1-explicit | pece | pi2-implicit (overrides)");
+  cmd->add_option("--history", args->history, "fast | direct (overrides the case)");
+  cmd->add_option("--sample-dt", args->sample_dt_s, "trace sampling [s], a multiple of h")
+      ->capture_default_str();
+  cmd->add_flag("--plot", args->plot, "render the paper's figures as PNG with gnuplot");
+  return [cmd, args]() { return cmd->parsed() ? RunSimulate(*args) : -1; };
+}
+
+}  // namespace fotune::cli

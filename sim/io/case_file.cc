@@ -1,0 +1,134 @@
+#include "sim/io/case_file.h"
+
+#include <filesystem>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+#include "sim/io/json_reader.h"
+
+namespace fotune::io {
+
+namespace {
+
+model::DisturbanceTerm ReadDisturbance(const nlohmann::json& v, const std::string& path) {
+  model::DisturbanceTerm d;
+  if (v.is_string()) {
+    d.expression = v.get<std::string>();
+    if (d.expression.empty()) throw std::invalid_argument(fmt::format("{}: is empty", path));
+    return d;
+  }
+  const JsonReader in(v, path);
+  d.amplitude = in.Number("amplitude");
+  d.frequency_rad_s = in.Number("frequency_rad_s");
+  d.phase_rad = in.Number("phase_rad", 0.0);
+  d.offset = in.Number("offset", 0.0);
+  in.Finish();
+  return d;
+}
+
+}  // namespace
+
+CaseSpec CaseSpecFromJson(const nlohmann::json& json, const std::string& name,
+                          const std::string& path) {
+  const JsonReader in(json, path);
+  const std::string description = in.String("description", "");
+  const std::string case_name = in.String("name", name);
+  const double alpha = in.Number("alpha");
+  if (!(alpha > 0.0 && alpha <= 1.0)) {
+    throw std::invalid_argument(
+        fmt::format("{}: {} is outside the allowed range (0, 1]", in.PathOf("alpha"), alpha));
+  }
+  const std::vector<double> x0 = in.Numbers("x0");
+  const int n = static_cast<int>(x0.size());
+  if (n < 2) {
+    throw std::invalid_argument(
+        fmt::format("{}: has {} entries, the order n must be >= 2", in.PathOf("x0"), n));
+  }
+
+  const nlohmann::json& dj = in.Raw("disturbances");
+  if (!dj.is_array() || dj.size() != static_cast<size_t>(n)) {
+    throw std::invalid_argument(fmt::format("{}: must be an array of {} entries (n = {})",
+                                            in.PathOf("disturbances"), n, n));
+  }
+  std::vector<model::DisturbanceTerm> disturbances;
+  for (size_t i = 0; i < dj.size(); ++i) {
+    disturbances.push_back(ReadDisturbance(dj[i], fmt::format("{}[{}]", in.PathOf("disturbances"), i)));
+  }
+
+  const JsonReader plant(in.Raw("plant"), in.PathOf("plant"));
+  const std::string kind = plant.Choice("kind", {"chua-hartley", "expression"}, "chua-hartley");
+  auto build_plant = [&]() {
+    if (kind == "chua-hartley") {
+      if (n != 3) {
+        throw std::invalid_argument(fmt::format(
+            "{}: has {} entries, the chua-hartley plant has n = 3", in.PathOf("x0"), n));
+      }
+      std::vector<double> parameters;
+      if (plant.Has("parameters")) parameters = plant.Numbers("parameters", 4);
+      return model::Plant::ChuaHartley(disturbances, parameters);
+    }
+    const nlohmann::json& fj = plant.Raw("f");
+    if (!fj.is_array() || fj.size() != static_cast<size_t>(n)) {
+      throw std::invalid_argument(fmt::format("{}: must be an array of {} expressions (n = {})",
+                                              plant.PathOf("f"), n, n));
+    }
+    std::vector<std::string> f;
+    for (size_t i = 0; i < fj.size(); ++i) {
+      if (!fj[i].is_string()) {
+        throw std::invalid_argument(
+            fmt::format("{}[{}]: must be a string expression", plant.PathOf("f"), i));
+      }
+      f.push_back(fj[i].get<std::string>());
+    }
+    return model::Plant::FromExpressions(f, disturbances, plant.path());
+  };
+  model::Plant built = build_plant();
+  plant.Finish();
+
+  model::Reference reference;
+  if (in.Has("reference")) {
+    const JsonReader ref(in.Raw("reference"), in.PathOf("reference"));
+    reference.amplitude = ref.Number("amplitude", 1.0);
+    reference.frequency_rad_s = ref.Number("frequency_rad_s", 2.0);
+    reference.phase_rad = ref.Number("phase_rad", 0.0);
+    reference.offset = ref.Number("offset", 0.0);
+    reference.derivative = ref.Choice("derivative", {"weyl", "caputo"}, "weyl") == "weyl"
+                               ? model::ReferenceDerivative::kWeyl
+                               : model::ReferenceDerivative::kCaputo;
+    ref.Finish();
+  }
+
+  fde::FdeOptions solver;
+  solver.alpha = alpha;
+  solver.final_time_s = in.Number("horizon_s");
+  solver.step_s = in.Number("step_s");
+  solver.divergence_bound = 1e6;
+  if (in.Has("solver")) {
+    const JsonReader s(in.Raw("solver"), in.PathOf("solver"));
+    solver.method = s.Choice("method", {"pi1-explicit", "pece", "pi2-implicit"}, "pece");
+    solver.history = s.Choice("history", {"fast", "direct"}, "fast");
+    solver.corrector_passes = s.Integer("corrector_passes", 1, 1, 100);
+    solver.divergence_bound = s.Number("divergence_bound", 1e6);
+    s.Finish();
+  }
+  in.Finish();
+  if (const std::string problems = solver.Validate(); !problems.empty()) {
+    throw std::invalid_argument(fmt::format("{} (case.horizon_s is T, case.step_s is h)", problems));
+  }
+
+  CaseSpec spec{case_name, description, std::move(built), alpha,
+                Eigen::Map<const Eigen::VectorXd>(x0.data(), n), reference, solver};
+  return spec;
+}
+
+CaseSpec LoadCaseFile(const std::string& file) {
+  const nlohmann::json json = ReadJsonFile(file, "case file");
+  try {
+    return CaseSpecFromJson(json, std::filesystem::path(file).stem().string());
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(fmt::format("case file '{}': {}", file, e.what()));
+  }
+}
+
+}  // namespace fotune::io

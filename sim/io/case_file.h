@@ -1,0 +1,50 @@
+// Case files: the plant, alpha, x(0), disturbances, reference, horizon, step and solver.
+// Shipped example: studies/cases/paper_chua.json.
+//
+//   {
+//     "name": "paper_chua",                      optional (default: the file's stem)
+//     "description": "...",                      optional
+//     "plant": {"kind": "chua-hartley", "parameters": [10/7, 10, 1, 100/7]}   parameters optional
+//           | {"kind": "expression", "f": ["10/7*(x1 - x1^3)", "10*x1 - x2", "-100/7*x2"]},
+//     "alpha": 0.98,                             in (0, 1]
+//     "x0": [0.8, -2, 1],                        n entries
+//     "disturbances": [{"amplitude": 1, "frequency_rad_s": 1, "phase_rad": 0, "offset": 0}
+//                      | "expression of t", ...],          n entries: d_i = A sin(w t + p) + offset
+//     "reference": {"amplitude": 1, "frequency_rad_s": 2, "phase_rad": 0, "offset": 0,
+//                   "derivative": "weyl" | "caputo"},     y_d = A cos(w t + p) + offset
+//     "horizon_s": 20, "step_s": 0.001,
+//     "solver": {"method": "pece", "history": "fast", "corrector_passes": 1,
+//                "divergence_bound": 1e6}                 optional, these defaults
+//   }
+// Unknown keys are errors; every error names its JSON path ("case.x0[1]: must be a finite
+// number").
+#pragma once
+
+#include <string>
+
+#include <Eigen/Dense>
+#include <nlohmann/json.hpp>
+
+#include "sim/fde/solver.h"
+#include "sim/model/plant.h"
+#include "sim/model/reference.h"
+
+namespace fotune::io {
+
+struct CaseSpec {
+  std::string name;
+  std::string description;
+  model::Plant plant;
+  double alpha = 1.0;
+  Eigen::VectorXd x0;
+  model::Reference reference;
+  fde::FdeOptions solver;  // alpha, horizon and step included
+
+  int order() const { return plant.order(); }
+};
+
+CaseSpec CaseSpecFromJson(const nlohmann::json& json, const std::string& name = "case",
+                          const std::string& path = "case");
+CaseSpec LoadCaseFile(const std::string& file);
+
+}  // namespace fotune::io

@@ -1,0 +1,163 @@
+#include "sim/io/json_reader.h"
+
+#include <cmath>
+#include <fstream>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+namespace fotune::io {
+
+namespace {
+
+std::string Describe(const nlohmann::json& v) {
+  std::string s = v.dump();
+  if (s.size() > 40) s = s.substr(0, 37) + "...";
+  return s;
+}
+
+}  // namespace
+
+nlohmann::json ReadJsonFile(const std::string& path, const std::string& what) {
+  std::ifstream in(path);
+  if (!in) throw std::invalid_argument(fmt::format("{} '{}': cannot open", what, path));
+  try {
+    return nlohmann::json::parse(in, nullptr, true, /*ignore_comments=*/false);
+  } catch (const nlohmann::json::parse_error& e) {
+    throw std::invalid_argument(fmt::format("{} '{}': invalid JSON: {}", what, path, e.what()));
+  }
+}
+
+double NumberAt(const nlohmann::json& value, const std::string& path) {
+  if (!value.is_number()) {
+    throw std::invalid_argument(
+        fmt::format("{}: must be a finite number, got {}", path, Describe(value)));
+  }
+  const double x = value.get<double>();
+  if (!std::isfinite(x)) throw std::invalid_argument(fmt::format("{}: must be finite", path));
+  return x;
+}
+
+JsonReader::JsonReader(const nlohmann::json& value, std::string path)
+    : value_(value), path_(std::move(path)) {
+  if (!value_.is_object()) {
+    throw std::invalid_argument(
+        fmt::format("{}: must be an object, got {}", path_, Describe(value_)));
+  }
+}
+
+bool JsonReader::Has(const std::string& key) const { return value_.contains(key); }
+
+std::string JsonReader::PathOf(const std::string& key) const { return path_ + "." + key; }
+
+const nlohmann::json& JsonReader::Raw(const std::string& key) const {
+  read_.insert(key);
+  if (!value_.contains(key)) {
+    throw std::invalid_argument(fmt::format("{}: is required", PathOf(key)));
+  }
+  return value_.at(key);
+}
+
+void JsonReader::Ignore(const std::string& key) const { read_.insert(key); }
+
+double JsonReader::Number(const std::string& key) const {
+  return NumberAt(Raw(key), PathOf(key));
+}
+
+double JsonReader::Number(const std::string& key, double fallback) const {
+  read_.insert(key);
+  return Has(key) ? Number(key) : fallback;
+}
+
+double JsonReader::Positive(const std::string& key) const {
+  const double x = Number(key);
+  if (!(x > 0.0)) throw std::invalid_argument(fmt::format("{}: must be > 0, got {}", PathOf(key), x));
+  return x;
+}
+
+int JsonReader::Integer(const std::string& key, int fallback, int min, int max) const {
+  read_.insert(key);
+  if (!Has(key)) return fallback;
+  const nlohmann::json& v = value_.at(key);
+  if (!v.is_number_integer()) {
+    throw std::invalid_argument(
+        fmt::format("{}: must be an integer in [{}, {}], got {}", PathOf(key), min, max, Describe(v)));
+  }
+  const long long x = v.get<long long>();
+  if (x < min || x > max) {
+    throw std::invalid_argument(
+        fmt::format("{}: {} is outside the allowed range [{}, {}]", PathOf(key), x, min, max));
+  }
+  return static_cast<int>(x);
+}
+
+std::string JsonReader::String(const std::string& key) const {
+  const nlohmann::json& v = Raw(key);
+  if (!v.is_string()) {
+    throw std::invalid_argument(fmt::format("{}: must be a string, got {}", PathOf(key), Describe(v)));
+  }
+  return v.get<std::string>();
+}
+
+std::string JsonReader::String(const std::string& key, const std::string& fallback) const {
+  read_.insert(key);
+  return Has(key) ? String(key) : fallback;
+}
+
+std::string JsonReader::Choice(const std::string& key, const std::vector<std::string>& valid,
+                               const std::string& fallback) const {
+  const std::string s = String(key, fallback);
+  for (const auto& v : valid) {
+    if (v == s) return s;
+  }
+  throw std::invalid_argument(fmt::format("{}: unknown value '{}' (valid: {})", PathOf(key), s,
+                                          fmt::join(valid, ", ")));
+}
+
+bool JsonReader::Boolean(const std::string& key, bool fallback) const {
+  read_.insert(key);
+  if (!Has(key)) return fallback;
+  const nlohmann::json& v = value_.at(key);
+  if (!v.is_boolean()) {
+    throw std::invalid_argument(fmt::format("{}: must be true or false, got {}", PathOf(key), Describe(v)));
+  }
+  return v.get<bool>();
+}
+
+std::vector<double> JsonReader::Numbers(const std::string& key, int size) const {
+  const nlohmann::json& v = Raw(key);
+  if (!v.is_array()) {
+    throw std::invalid_argument(fmt::format("{}: must be an array of numbers, got {}", PathOf(key), Describe(v)));
+  }
+  if (size >= 0 && v.size() != static_cast<size_t>(size)) {
+    throw std::invalid_argument(
+        fmt::format("{}: has {} entries, must have {}", PathOf(key), v.size(), size));
+  }
+  std::vector<double> out;
+  out.reserve(v.size());
+  for (size_t i = 0; i < v.size(); ++i) {
+    out.push_back(NumberAt(v[i], fmt::format("{}[{}]", PathOf(key), i)));
+  }
+  return out;
+}
+
+std::vector<double> JsonReader::PositiveNumbers(const std::string& key, int size) const {
+  std::vector<double> out = Numbers(key, size);
+  for (size_t i = 0; i < out.size(); ++i) {
+    if (!(out[i] > 0.0)) {
+      throw std::invalid_argument(fmt::format("{}[{}]: must be > 0, got {}", PathOf(key), i, out[i]));
+    }
+  }
+  return out;
+}
+
+void JsonReader::Finish() const {
+  for (auto it = value_.begin(); it != value_.end(); ++it) {
+    if (!read_.count(it.key())) {
+      throw std::invalid_argument(fmt::format("{}: unknown key (allowed: {})", PathOf(it.key()),
+                                              fmt::join(read_, ", ")));
+    }
+  }
+}
+
+}  // namespace fotune::io

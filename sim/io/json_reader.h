@@ -1,0 +1,70 @@
+// Path-aware reading of JSON input files: every error names its JSON path and what is allowed,
+// and keys that the reader never asked for are reported as unknown (typos must not pass).
+//
+//   JsonReader root(json, "gains");                 // errors read "gains.r[2]: must be ..."
+//   std::vector<double> r = root.Numbers("r", n);   // exactly n finite numbers
+//   double omega = root.Number("omega", 0.1);       // optional, with default
+//   root.Finish();                                  // throws on keys never read
+//
+// All errors are std::invalid_argument. A reader is cheap; nested objects get their own reader.
+#pragma once
+
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+namespace fotune::io {
+
+// Reads and parses a JSON file; `what` names it in errors ("case file"). Throws
+// std::invalid_argument on a missing file or a syntax error (with line and column).
+nlohmann::json ReadJsonFile(const std::string& path, const std::string& what);
+
+class JsonReader {
+ public:
+  // `value` must be an object (else throws "<path>: must be an object").
+  JsonReader(const nlohmann::json& value, std::string path);
+
+  bool Has(const std::string& key) const;
+  // The path of a key, for messages: "gains.r".
+  std::string PathOf(const std::string& key) const;
+
+  // A finite number. Without default the key is required.
+  double Number(const std::string& key) const;
+  double Number(const std::string& key, double fallback) const;
+  // A number with bounds checked: lower < x (or <=), x < upper (or <=); message shows the range.
+  double Positive(const std::string& key) const;
+  int Integer(const std::string& key, int fallback, int min, int max) const;
+  std::string String(const std::string& key) const;
+  std::string String(const std::string& key, const std::string& fallback) const;
+  // A string from a fixed set; the message lists the valid ones.
+  std::string Choice(const std::string& key, const std::vector<std::string>& valid,
+                     const std::string& fallback) const;
+  bool Boolean(const std::string& key, bool fallback) const;
+  // An array of finite numbers; size checked when size >= 0.
+  std::vector<double> Numbers(const std::string& key, int size = -1) const;
+  // An array of positive numbers (> 0).
+  std::vector<double> PositiveNumbers(const std::string& key, int size = -1) const;
+  // The raw value (for nested objects/arrays); marks the key as read.
+  const nlohmann::json& Raw(const std::string& key) const;
+  // Marks a key as known without reading it (for example "provenance").
+  void Ignore(const std::string& key) const;
+
+  // Throws if the object has a key that was never read or ignored, naming it and listing the
+  // keys read.
+  void Finish() const;
+
+  const std::string& path() const { return path_; }
+
+ private:
+  const nlohmann::json& value_;
+  std::string path_;
+  mutable std::set<std::string> read_;
+};
+
+// Helpers for values not reached through a reader (array elements).
+double NumberAt(const nlohmann::json& value, const std::string& path);
+
+}  // namespace fotune::io

@@ -1,0 +1,216 @@
+#include "sim/model/closed_loop.h"
+
+#include <cmath>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+namespace fotune::model {
+
+FilterKind FilterKindFromName(const std::string& name) {
+  if (name == "nonlinear") return FilterKind::kNonlinear;
+  if (name == "linear") return FilterKind::kLinear;
+  throw std::invalid_argument(
+      fmt::format("filter: unknown kind '{}' (valid: nonlinear, linear)", name));
+}
+
+const char* FilterKindName(FilterKind kind) {
+  return kind == FilterKind::kNonlinear ? "nonlinear" : "linear";
+}
+
+Layout::Layout(int order, int rule_count) : n(order), rules(rule_count) {
+  x = 0;
+  xh = n;
+  phi = 2 * n;
+  xi = 3 * n;
+  theta = xi + n * rules;
+  Mh = theta + (n - 1);
+  dim = Mh + (n - 1);
+}
+
+ClosedLoop::ClosedLoop(Plant plant, GainSet gains, Reference reference, double alpha,
+                       FilterKind filter)
+    : plant_(std::move(plant)),
+      gains_(std::move(gains)),
+      reference_(reference),
+      alpha_(alpha),
+      filter_(filter),
+      layout_(plant_.order(), static_cast<int>(gains_.fuzzy.centres.size())) {
+  const int n = layout_.n;
+  if (const std::string problems = Validate(gains_, n); !problems.empty()) {
+    throw std::invalid_argument(problems);
+  }
+  if (!(alpha > 0.0 && alpha <= 1.0)) {
+    throw std::invalid_argument(fmt::format("alpha: {} is outside the allowed range (0, 1]", alpha));
+  }
+  const auto& g = gains_;
+  tau1_gain_ = 1.0 / (2.0 * g.b1[0]) + (g.b4[0] + g.b15 + g.b16 * (1.0 + g.a[0])) / 2.0;
+  psi_.resize(n, layout_.rules);
+  logw_.resize(static_cast<size_t>(layout_.rules));
+  for (auto* v : {&f_, &d_, &fh_, &Dh_, &S_, &tau_}) v->resize(static_cast<size_t>(n));
+  for (auto* v : {&vt_, &dtheta_}) v->resize(static_cast<size_t>(n - 1));
+}
+
+ClosedLoop::ClosedLoop(const ClosedLoop& other)
+    : ClosedLoop(other.plant_, other.gains_, other.reference_, other.alpha_, other.filter_) {}
+
+void ClosedLoop::Compute(double t, const double* X, double* dX, Signals* out) const {
+  const Layout& L = layout_;
+  const int n = L.n, R = L.rules;
+  const GainSet& g = gains_;
+  const double* x = X + L.x;
+  const double* xh = X + L.xh;
+  const double* phi = X + L.phi;
+  const double* xi = X + L.xi;
+  const double* theta = X + L.theta;
+  const double* Mh = X + L.Mh;
+
+  // 1. Fuzzy basis psi_i(xh_1..xh_i): normalised products of Gaussian memberships, in log form.
+  const double inv_width = 1.0 / g.fuzzy.width;
+  for (int l = 0; l < R; ++l) logw_[l] = 0.0;
+  for (int i = 0; i < n; ++i) {
+    double top = -INFINITY;
+    for (int l = 0; l < R; ++l) {
+      const double z = xh[i] - g.fuzzy.centres[static_cast<size_t>(l)];
+      logw_[l] -= z * z * inv_width;
+      top = std::max(top, logw_[l]);
+    }
+    double sum = 0.0;
+    for (int l = 0; l < R; ++l) {
+      const double w = std::exp(logw_[l] - top);
+      psi_(i, l) = w;
+      sum += w;
+    }
+    double dot = 0.0;
+    for (int l = 0; l < R; ++l) {
+      psi_(i, l) /= sum;
+      dot += xi[i * R + l] * psi_(i, l);
+    }
+    fh_[i] = dot / g.a[i];
+    // 2. Disturbance estimate (28).
+    Dh_[i] = phi[i] + g.a[i] * xh[i];
+  }
+
+  // 3. Error surfaces (22) and 4./5. virtual controls with the filter.
+  const double y = x[0];
+  const double ey = y - xh[0];
+  const double y_d = reference_.Value(t);
+  const double dy_d = reference_.FractionalDerivative(t, alpha_);
+  S_[0] = y - y_d;
+  for (int i = 1; i < n; ++i) S_[i] = xh[i] - theta[i - 1];
+  auto filter = [&](int i) {
+    const double v = vt_[i];
+    double rate = -v / g.zeta[i];
+    if (filter_ == FilterKind::kNonlinear) {
+      const double m2 = Mh[i] * Mh[i];
+      rate -= S_[i] + m2 * v / std::sqrt(m2 * v * v + g.omega * g.omega);
+    }
+    return rate;
+  };
+  tau_[0] = -g.c[0] * S_[0] - fh_[0] - Dh_[0] + dy_d - tau1_gain_ * S_[0];
+  for (int i = 0; i < n; ++i) {
+    if (i > 0) {
+      tau_[i] = -g.c[i] * S_[i] - g.r[i] * ey - S_[i - 1] - fh_[i] - Dh_[i] -
+                g.b4[i] / (2.0 * g.a[i] * g.a[i]) * S_[i] + dtheta_[i - 1];
+    }
+    if (i < n - 1) {
+      vt_[i] = theta[i] - tau_[i];
+      dtheta_[i] = filter(i);
+    }
+  }
+  const double u = tau_[n - 1];
+
+  if (dX != nullptr) {
+    plant_.Nonlinearities(x, f_.data());
+    plant_.Disturbances(t, d_.data());
+    for (int i = 0; i < n; ++i) {
+      const double next_x = i + 1 < n ? x[i + 1] : u;
+      const double next_xh = i + 1 < n ? xh[i + 1] : u;
+      dX[L.x + i] = next_x + f_[i] + d_[i];                                    // (8)
+      dX[L.xh + i] = next_xh + fh_[i] + Dh_[i] + g.r[i] * ey;                  // (11)
+      dX[L.phi + i] = -g.a[i] * (next_xh + fh_[i] + phi[i] + g.a[i] * xh[i]);  // (28)
+      const double gain = g.eta[i] / g.a[i] * S_[i];
+      for (int l = 0; l < R; ++l) {
+        dX[L.xi + i * R + l] = gain * psi_(i, l) - g.etab[i] * xi[i * R + l];  // (26)
+      }
+    }
+    for (int i = 0; i < n - 1; ++i) {
+      dX[L.theta + i] = dtheta_[i];                                         // (20)/(25)
+      dX[L.Mh + i] = g.zeta1[i] * std::abs(vt_[i]) - g.zetab1[i] * Mh[i];  // (21)
+    }
+  }
+
+  if (out != nullptr) {
+    out->t = t;
+    out->y_d = y_d;
+    out->dy_d = dy_d;
+    out->u = u;
+    out->ey = ey;
+    out->S = S_;
+    out->tau = tau_;
+    out->vt = vt_;
+    out->dtheta = dtheta_;
+    out->Dh = Dh_;
+    out->fh = fh_;
+    out->d.resize(static_cast<size_t>(n));
+    plant_.Disturbances(t, out->d.data());
+    out->xi_norm.resize(static_cast<size_t>(n));
+    for (int i = 0; i < n; ++i) {
+      double s = 0.0;
+      for (int l = 0; l < R; ++l) s += xi[i * R + l] * xi[i * R + l];
+      out->xi_norm[static_cast<size_t>(i)] = std::sqrt(s);
+    }
+  }
+}
+
+Eigen::VectorXd ClosedLoop::InitialState(const Eigen::VectorXd& x0) const {
+  const int n = layout_.n;
+  if (x0.size() != n) {
+    throw std::invalid_argument(fmt::format("x0: has {} entries, must have {}", x0.size(), n));
+  }
+  for (int i = 0; i < n; ++i) {
+    if (!std::isfinite(x0[i])) {
+      throw std::invalid_argument(fmt::format("x0[{}]: must be finite, got {}", i, x0[i]));
+    }
+  }
+  Eigen::VectorXd X = Eigen::VectorXd::Zero(layout_.dim);
+  X.segment(layout_.x, n) = x0;
+  // theta_i(0) = tau_i(0): tau_i depends on theta_1..theta_{i-1} only (through S_i and the
+  // filter rate of block i-1, which vanishes once theta_{i-1} = tau_{i-1}), so fix them in order.
+  Signals s;
+  for (int i = 0; i < n - 1; ++i) {
+    Evaluate(0.0, X, s);
+    X[layout_.theta + i] = s.tau[static_cast<size_t>(i)];
+  }
+  return X;
+}
+
+void ClosedLoop::Rhs(double t, const Eigen::VectorXd& X, Eigen::VectorXd& dX) const {
+  Compute(t, X.data(), dX.data(), nullptr);
+}
+
+void ClosedLoop::Evaluate(double t, const Eigen::VectorXd& X, Signals& signals) const {
+  Compute(t, X.data(), nullptr, &signals);
+}
+
+fde::FdeSystem ClosedLoop::AsSystem() const {
+  fde::FdeSystem s;
+  s.dim = layout_.dim;
+  s.rhs = [this](double t, const Eigen::VectorXd& X, Eigen::VectorXd& dX) { Rhs(t, X, dX); };
+  return s;
+}
+
+fde::FdeSystem FreePlantSystem(const Plant& plant) {
+  fde::FdeSystem s;
+  s.dim = plant.order();
+  auto f = std::make_shared<std::vector<double>>(static_cast<size_t>(plant.order()));
+  auto p = std::make_shared<Plant>(plant);
+  s.rhs = [f, p](double, const Eigen::VectorXd& x, Eigen::VectorXd& dx) {
+    const int n = p->order();
+    p->Nonlinearities(x.data(), f->data());
+    for (int i = 0; i < n; ++i) dx[i] = (i + 1 < n ? x[i + 1] : 0.0) + (*f)[static_cast<size_t>(i)];
+  };
+  return s;
+}
+
+}  // namespace fotune::model

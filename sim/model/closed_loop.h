@@ -1,0 +1,102 @@
+// The closed loop of MODEL.md sections 1-5: plant, fuzzy state observer, disturbance observer,
+// virtual controls, nonlinear (or linear) filter and adaptive laws, as one Caputo system
+// D^a X = F(t, X) of dimension 3n + nR + 2(n-1) (28 for the paper's case).
+//
+// State layout (block offsets in Layout):
+//   x     [n]     plant state (8)
+//   xh    [n]     fuzzy state observer (11)
+//   phi   [n]     disturbance-observer auxiliaries (28)
+//   xi    [n R]   fuzzy weights, block i holds xi_i in R^R (26)
+//   theta [n-1]   filter outputs (20)/(25)
+//   Mh    [n-1]   bound estimates (21)
+// Every signal is evaluated in MODEL.md 3's order: fuzzy basis psi_i, Dh_i = phi_i + a_i xh_i,
+// S_1 = y - y_d, S_i = xh_i - theta_{i-1}, tau_1..tau_n with vt_i = theta_i - tau_i and
+// D^a theta_i (the filter) known before tau_{i+1} is formed, u = tau_n.
+//
+// The fuzzy basis uses the log-sum-exp form of psi_i (the same value as MODEL.md's product
+// ratio, without underflow for large |xh|). It is computed once per evaluation and shared by
+// the observer, the weights and the controls.
+//
+// A ClosedLoop holds parameters only; the state is the vector X. Evaluation reuses internal
+// scratch (no allocation per call), so one instance is used by one thread at a time: copy it for
+// another thread.
+#pragma once
+
+#include <vector>
+
+#include <Eigen/Dense>
+
+#include "sim/fde/solver.h"
+#include "sim/model/gains.h"
+#include "sim/model/plant.h"
+#include "sim/model/reference.h"
+
+namespace fotune::model {
+
+enum class FilterKind {
+  kNonlinear,  // D^a theta = -vt/zeta - S - Mh^2 vt / sqrt(Mh^2 vt^2 + omega^2)
+  kLinear,     // D^a theta = -vt/zeta
+};
+// "nonlinear" | "linear"; throws std::invalid_argument listing the valid names.
+FilterKind FilterKindFromName(const std::string& name);
+const char* FilterKindName(FilterKind kind);
+
+struct Layout {
+  int n = 0, rules = 0;
+  int x = 0, xh = 0, phi = 0, xi = 0, theta = 0, Mh = 0, dim = 0;
+  explicit Layout(int order = 0, int rule_count = 0);
+};
+
+// Every named signal at one instant (the trace's columns).
+struct Signals {
+  double t = 0.0, y_d = 0.0, dy_d = 0.0, u = 0.0, ey = 0.0;
+  std::vector<double> S, tau, vt, dtheta, Dh, fh, d, xi_norm;
+};
+
+class ClosedLoop {
+ public:
+  // Throws std::invalid_argument when the gains do not fit the plant's order or alpha is not in
+  // (0, 1].
+  ClosedLoop(Plant plant, GainSet gains, Reference reference, double alpha, FilterKind filter);
+  ClosedLoop(const ClosedLoop& other);
+  ClosedLoop& operator=(const ClosedLoop&) = delete;
+
+  const Layout& layout() const { return layout_; }
+  int dim() const { return layout_.dim; }
+  int order() const { return layout_.n; }
+  double alpha() const { return alpha_; }
+  const GainSet& gains() const { return gains_; }
+  const Plant& plant() const { return plant_; }
+  const Reference& reference() const { return reference_; }
+  FilterKind filter() const { return filter_; }
+
+  // X(0): x0 for the plant, zeros elsewhere, theta_i(0) = tau_i(0) in order i = 1..n-1 (20).
+  Eigen::VectorXd InitialState(const Eigen::VectorXd& x0) const;
+
+  void Rhs(double t, const Eigen::VectorXd& X, Eigen::VectorXd& dX) const;
+  // The signals at (t, X); `signals` vectors are resized on first use only.
+  void Evaluate(double t, const Eigen::VectorXd& X, Signals& signals) const;
+
+  // The closed loop as an FDE system (holds a pointer to this object).
+  fde::FdeSystem AsSystem() const;
+
+ private:
+  void Compute(double t, const double* X, double* dX, Signals* out) const;
+
+  Plant plant_;
+  GainSet gains_;
+  Reference reference_;
+  double alpha_;
+  FilterKind filter_;
+  Layout layout_;
+  double tau1_gain_ = 0.0;  // 1/(2 b11) + (b14 + b15 + b16 (1 + a1))/2
+  // Scratch for one evaluation.
+  mutable Eigen::MatrixXd psi_;       // n x R, row i = psi_{i+1}
+  mutable std::vector<double> logw_;  // R
+  mutable std::vector<double> f_, d_, fh_, Dh_, S_, tau_, vt_, dtheta_;
+};
+
+// The plant alone with u = d = 0 (the paper's Figure 1): D^a x_i = x_{i+1} + f_i, D^a x_n = f_n.
+fde::FdeSystem FreePlantSystem(const Plant& plant);
+
+}  // namespace fotune::model

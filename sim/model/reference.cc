@@ -1,0 +1,28 @@
+#include "sim/model/reference.h"
+
+#include <cmath>
+#include <numbers>
+
+#include "sim/fde/mittag_leffler.h"
+
+namespace fotune::model {
+
+double Reference::Value(double t) const {
+  return amplitude * std::cos(frequency_rad_s * t + phase_rad) + offset;
+}
+
+double Reference::FractionalDerivative(double t, double alpha) const {
+  const double w = frequency_rad_s;
+  if (derivative == ReferenceDerivative::kWeyl) {
+    return amplitude * std::pow(w, alpha) *
+           std::cos(w * t + phase_rad + alpha * std::numbers::pi / 2.0);
+  }
+  if (t <= 0.0) return 0.0;
+  const double z = -w * w * t * t;
+  const double d_cos = -w * w * std::pow(t, 2.0 - alpha) * fde::MittagLeffler(2.0, 3.0 - alpha, z);
+  const double d_sin = w * std::pow(t, 1.0 - alpha) * fde::MittagLeffler(2.0, 2.0 - alpha, z);
+  // cos(w t + p) = cos p cos(w t) - sin p sin(w t)
+  return amplitude * (std::cos(phase_rad) * d_cos - std::sin(phase_rad) * d_sin);
+}
+
+}  // namespace fotune::model

@@ -1,0 +1,197 @@
+#include "sim/model/simulation.h"
+
+#include <cmath>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+namespace fotune::model {
+
+nlohmann::json Metrics::ToJson() const {
+  return {{"ise", ise},
+          {"iae", iae},
+          {"itae", itae},
+          {"itse", itse},
+          {"control_energy", control_energy},
+          {"observer_error_ise", observer_error_ise},
+          {"rms_s1_tail", rms_s1_tail},
+          {"max_abs_s1_tail", max_abs_s1_tail},
+          {"max_abs_u", max_abs_u},
+          {"rms_u_tail", rms_u_tail},
+          {"max_obs_err_tail", max_obs_err_tail},
+          {"diverged", diverged},
+          {"diverged_at", diverged ? nlohmann::json(diverged_at) : nlohmann::json(nullptr)},
+          {"status", status},
+          {"message", message},
+          {"wall_time_s", wall_time_s},
+          {"steps", steps},
+          {"rhs_evals", rhs_evals}};
+}
+
+Metrics ComputeMetrics(const GridSeries& s, double horizon_s) {
+  Metrics m;
+  const size_t count = s.t.size();
+  const size_t n = s.observer_error.size();
+  m.max_obs_err_tail.assign(n, 0.0);
+  const double tail_start = horizon_s / 2.0 - 1e-9 * horizon_s;
+  double tail_s1 = 0, tail_u = 0, tail_length = 0;
+  for (size_t k = 0; k < count; ++k) {
+    const double e = s.s1[k], u = s.u[k];
+    m.max_abs_u = std::max(m.max_abs_u, std::abs(u));
+    if (s.t[k] >= tail_start) {
+      m.max_abs_s1_tail = std::max(m.max_abs_s1_tail, std::abs(e));
+      for (size_t i = 0; i < n; ++i) {
+        m.max_obs_err_tail[i] = std::max(m.max_obs_err_tail[i], std::abs(s.observer_error[i][k]));
+      }
+    }
+    if (k == 0) continue;
+    const double dt = s.t[k] - s.t[k - 1];
+    const double e0 = s.s1[k - 1], u0 = s.u[k - 1], t0 = s.t[k - 1], t1 = s.t[k];
+    auto trap = [dt](double a, double b) { return 0.5 * dt * (a + b); };
+    m.ise += trap(e0 * e0, e * e);
+    m.iae += trap(std::abs(e0), std::abs(e));
+    m.itae += trap(t0 * std::abs(e0), t1 * std::abs(e));
+    m.itse += trap(t0 * e0 * e0, t1 * e * e);
+    m.control_energy += trap(u0 * u0, u * u);
+    double o0 = 0, o1 = 0;
+    for (size_t i = 0; i < n; ++i) {
+      o0 += s.observer_error[i][k - 1] * s.observer_error[i][k - 1];
+      o1 += s.observer_error[i][k] * s.observer_error[i][k];
+    }
+    m.observer_error_ise += trap(o0, o1);
+    if (t0 >= tail_start) {
+      tail_s1 += trap(e0 * e0, e * e);
+      tail_u += trap(u0 * u0, u * u);
+      tail_length += dt;
+    }
+  }
+  if (tail_length > 0) {
+    m.rms_s1_tail = std::sqrt(tail_s1 / tail_length);
+    m.rms_u_tail = std::sqrt(tail_u / tail_length);
+  }
+  return m;
+}
+
+std::vector<std::string> TraceColumns(int n) {
+  std::vector<std::string> c = {"t"};
+  for (int i = 1; i <= n; ++i) c.push_back(fmt::format("x{}", i));
+  for (int i = 1; i <= n; ++i) c.push_back(fmt::format("xh{}", i));
+  c.push_back("y_d");
+  c.push_back("u");
+  for (int i = 1; i <= n; ++i) c.push_back(fmt::format("S{}", i));
+  for (int i = 1; i < n; ++i) c.push_back(fmt::format("theta{}", i));
+  for (int i = 1; i < n; ++i) c.push_back(fmt::format("Mh{}", i));
+  for (int i = 1; i <= n; ++i) c.push_back(fmt::format("Dh{}", i));
+  for (int i = 1; i <= n; ++i) c.push_back(fmt::format("xi_norm{}", i));
+  return c;
+}
+
+namespace {
+
+int SampleStride(const fde::FdeOptions& solver_options, const SimulationOptions& options) {
+  if (!(options.sample_dt_s > 0.0) || !std::isfinite(options.sample_dt_s)) {
+    throw std::invalid_argument(
+        fmt::format("sample_dt: {} must be finite and > 0", options.sample_dt_s));
+  }
+  const double ratio = options.sample_dt_s / solver_options.step_s;
+  const long stride = std::lround(ratio);
+  if (stride < 1) {
+    throw std::invalid_argument(fmt::format("sample_dt: {} must be >= h = {}", options.sample_dt_s,
+                                            solver_options.step_s));
+  }
+  return static_cast<int>(stride);
+}
+
+void Finish(SimulationResult& r, double horizon_s) {
+  r.metrics = ComputeMetrics(r.series, horizon_s);
+  r.metrics.diverged = r.solve.status != fde::SolveStatus::kOk;
+  r.metrics.diverged_at = r.solve.failure_time_s;
+  r.metrics.status = fde::SolveStatusName(r.solve.status);
+  r.metrics.message = r.solve.message;
+  r.metrics.wall_time_s = r.solve.wall_time_s;
+  r.metrics.steps = r.solve.steps;
+  r.metrics.rhs_evals = r.solve.rhs_evaluations;
+}
+
+}  // namespace
+
+SimulationResult Simulate(const ClosedLoop& loop, const Eigen::VectorXd& x0,
+                          const fde::FdeOptions& solver_options, const SimulationOptions& options,
+                          fde::FdeSolver* solver) {
+  if (std::abs(solver_options.alpha - loop.alpha()) > 0.0) {
+    throw std::invalid_argument(fmt::format("solver alpha {} differs from the model's alpha {}",
+                                            solver_options.alpha, loop.alpha()));
+  }
+  const int stride = SampleStride(solver_options, options);
+  std::unique_ptr<fde::FdeSolver> own;
+  auto same = [](const fde::FdeOptions& a, const fde::FdeOptions& b) {
+    return a.alpha == b.alpha && a.final_time_s == b.final_time_s && a.step_s == b.step_s &&
+           a.method == b.method && a.history == b.history &&
+           a.corrector_passes == b.corrector_passes && a.newton_tolerance == b.newton_tolerance &&
+           a.newton_max_iterations == b.newton_max_iterations &&
+           a.divergence_bound == b.divergence_bound;
+  };
+  if (solver == nullptr || solver->dim() != loop.dim() || !same(solver->options(), solver_options)) {
+    own = std::make_unique<fde::FdeSolver>(solver_options, loop.dim());
+    solver = own.get();
+  }
+  const int n = loop.order();
+  const Layout& L = loop.layout();
+  SimulationResult r;
+  const size_t expected = static_cast<size_t>(solver_options.NumSteps()) + 1;
+  r.series.t.reserve(expected);
+  r.series.s1.reserve(expected);
+  r.series.u.reserve(expected);
+  r.series.observer_error.assign(static_cast<size_t>(n), {});
+  for (auto& v : r.series.observer_error) v.reserve(expected);
+  if (options.record_trace) r.trace_columns = TraceColumns(n);
+
+  Signals s;
+  const Eigen::VectorXd X0 = loop.InitialState(x0);
+  r.solve = solver->Solve(loop.AsSystem(), X0, [&](int step, double t, const Eigen::VectorXd& X) {
+    loop.Evaluate(t, X, s);
+    r.series.t.push_back(t);
+    r.series.s1.push_back(s.S[0]);
+    r.series.u.push_back(s.u);
+    for (int i = 0; i < n; ++i) {
+      r.series.observer_error[static_cast<size_t>(i)].push_back(X[L.x + i] - X[L.xh + i]);
+    }
+    if (!options.record_trace || step % stride != 0) return;
+    std::vector<double> row;
+    row.reserve(r.trace_columns.size());
+    row.push_back(t);
+    for (int i = 0; i < n; ++i) row.push_back(X[L.x + i]);
+    for (int i = 0; i < n; ++i) row.push_back(X[L.xh + i]);
+    row.push_back(s.y_d);
+    row.push_back(s.u);
+    for (int i = 0; i < n; ++i) row.push_back(s.S[static_cast<size_t>(i)]);
+    for (int i = 0; i < n - 1; ++i) row.push_back(X[L.theta + i]);
+    for (int i = 0; i < n - 1; ++i) row.push_back(X[L.Mh + i]);
+    for (int i = 0; i < n; ++i) row.push_back(s.Dh[static_cast<size_t>(i)]);
+    for (int i = 0; i < n; ++i) row.push_back(s.xi_norm[static_cast<size_t>(i)]);
+    r.trace.push_back(std::move(row));
+  });
+  Finish(r, solver_options.final_time_s);
+  return r;
+}
+
+SimulationResult SimulateFree(const Plant& plant, const Eigen::VectorXd& x0,
+                              const fde::FdeOptions& solver_options,
+                              const SimulationOptions& options) {
+  const int stride = SampleStride(solver_options, options);
+  const int n = plant.order();
+  fde::FdeSolver solver(solver_options, n);
+  SimulationResult r;
+  r.trace_columns = {"t"};
+  for (int i = 1; i <= n; ++i) r.trace_columns.push_back(fmt::format("x{}", i));
+  r.solve = solver.Solve(FreePlantSystem(plant), x0, [&](int step, double t, const Eigen::VectorXd& x) {
+    if (!options.record_trace || step % stride != 0) return;
+    std::vector<double> row = {t};
+    for (int i = 0; i < n; ++i) row.push_back(x[i]);
+    r.trace.push_back(std::move(row));
+  });
+  Finish(r, solver_options.final_time_s);
+  return r;
+}
+
+}  // namespace fotune::model

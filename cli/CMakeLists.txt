@@ -2,6 +2,8 @@
 add_executable(fotune
   main.cc
   output.cc
+  plots.cc
+  simulate_command.cc
   verify_command.cc
 )
 target_link_libraries(fotune PRIVATE fotune_sim fotune_tuning CLI11::CLI11 fmt::fmt

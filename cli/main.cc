@@ -8,6 +8,7 @@
 #include <CLI/CLI.hpp>
 
 #include "cli/output.h"
+#include "cli/simulate_command.h"
 #include "cli/verify_command.h"
 
 int main(int argc, char** argv) {
@@ -20,6 +21,7 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", "fotune 0.1.0");
   std::vector<std::function<int()>> commands;
   commands.push_back(AddVerifyCommand(app));
+  commands.push_back(AddSimulateCommand(app));
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -2,4 +2,5 @@
 add_library(fotune_tuning
   conditions.cc
 )
-target_link_libraries(fotune_tuning PUBLIC fotune_sim Eigen3::Eigen fmt::fmt)
+target_link_libraries(fotune_tuning
+  PUBLIC fotune_sim Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json)

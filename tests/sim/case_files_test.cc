@@ -1,0 +1,157 @@
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <string>
+
+#include "sim/io/case_file.h"
+#include "sim/io/gain_file.h"
+#include "sim/io/json_reader.h"
+
+namespace fotune::io {
+namespace {
+
+std::string Source(const std::string& relative) {
+  const char* root = std::getenv("FOTUNE_SOURCE_DIR");
+  return std::string(root ? root : ".") + "/" + relative;
+}
+
+nlohmann::json PaperCaseJson() { return ReadJsonFile(Source("studies/cases/paper_chua.json"), "case"); }
+nlohmann::json PaperGainsJson() { return ReadJsonFile(Source("studies/gains/paper.json"), "gains"); }
+
+void ExpectCaseError(const nlohmann::json& j, const std::string& fragment) {
+  try {
+    CaseSpecFromJson(j);
+    FAIL() << "accepted; expected an error containing: " << fragment;
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+  }
+}
+
+void ExpectGainError(const nlohmann::json& j, const std::string& fragment) {
+  try {
+    GainSetFromJson(j);
+    FAIL() << "accepted; expected an error containing: " << fragment;
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+  }
+}
+
+TEST(CaseFile, ShippedPaperCaseLoads) {
+  const CaseSpec c = LoadCaseFile(Source("studies/cases/paper_chua.json"));
+  EXPECT_EQ(c.name, "paper_chua");
+  EXPECT_EQ(c.order(), 3);
+  EXPECT_TRUE(c.plant.is_builtin());
+  EXPECT_DOUBLE_EQ(c.alpha, 0.98);
+  EXPECT_DOUBLE_EQ(c.solver.final_time_s, 20.0);
+  EXPECT_DOUBLE_EQ(c.solver.step_s, 1e-3);
+  EXPECT_EQ(c.solver.method, "pece");
+  EXPECT_DOUBLE_EQ(c.x0[1], -2.0);
+  EXPECT_DOUBLE_EQ(c.plant.disturbances()[1].frequency_rad_s, 0.5);
+  EXPECT_DOUBLE_EQ(c.reference.frequency_rad_s, 2.0);
+}
+
+TEST(CaseFile, BadFilesNameTheirJsonPath) {
+  nlohmann::json j = PaperCaseJson();
+  j["alpha"] = 1.2;
+  ExpectCaseError(j, "case.alpha: 1.2 is outside the allowed range (0, 1]");
+  j = PaperCaseJson();
+  j["x0"][1] = "two";
+  ExpectCaseError(j, "case.x0[1]: must be a finite number");
+  j = PaperCaseJson();
+  j["x0"] = {0.8, -2.0};
+  ExpectCaseError(j, "case.disturbances: must be an array of 2 entries");
+  j = PaperCaseJson();
+  j["horizon"] = 20;
+  ExpectCaseError(j, "case.horizon: unknown key");
+  j = PaperCaseJson();
+  j["reference"]["frequency"] = 2;
+  ExpectCaseError(j, "case.reference.frequency: unknown key");
+  j = PaperCaseJson();
+  j["solver"]["method"] = "rk4";
+  ExpectCaseError(j, "case.solver.method: unknown value 'rk4' (valid: pi1-explicit, pece, pi2-implicit)");
+  j = PaperCaseJson();
+  j["disturbances"][2].erase("amplitude");
+  ExpectCaseError(j, "case.disturbances[2].amplitude: is required");
+  j = PaperCaseJson();
+  j["step_s"] = -1;
+  ExpectCaseError(j, "h: -1 must be finite and > 0");
+  j = PaperCaseJson();
+  j["plant"] = {{"kind", "expression"}, {"f", {"x1", "x1 + x3", "x2"}}};
+  ExpectCaseError(j, "case.plant.f[1]: uses x3");
+  j = PaperCaseJson();
+  j["plant"] = {{"kind", "van-der-pol"}};
+  ExpectCaseError(j, "case.plant.kind: unknown value 'van-der-pol'");
+}
+
+TEST(CaseFile, ExpressionPlantOfOrderTwo) {
+  nlohmann::json j = PaperCaseJson();
+  j["plant"] = {{"kind", "expression"}, {"f", {"-x1", "x1*x2"}}};
+  j["x0"] = {0.1, 0.2};
+  j["disturbances"] = {"0.1*sin(t)", {{"amplitude", 0.2}, {"frequency_rad_s", 3}}};
+  const CaseSpec c = CaseSpecFromJson(j);
+  EXPECT_EQ(c.order(), 2);
+  double d[2];
+  c.plant.Disturbances(1.0, d);
+  EXPECT_NEAR(d[0], 0.1 * std::sin(1.0), 1e-15);
+  EXPECT_NEAR(d[1], 0.2 * std::sin(3.0), 1e-15);
+}
+
+TEST(GainFile, ShippedPaperGainsEqualModelSection5) {
+  const model::GainSet g = LoadGainFile(Source("studies/gains/paper.json"));
+  const model::GainSet p = model::PaperGains();
+  EXPECT_EQ(g.c, p.c);
+  EXPECT_EQ(g.a, p.a);
+  EXPECT_EQ(g.r, p.r);
+  EXPECT_EQ(g.zeta, p.zeta);
+  EXPECT_EQ(g.b2, p.b2);
+  EXPECT_EQ(g.b3, p.b3);
+  EXPECT_EQ(g.b4, p.b4);
+  EXPECT_EQ(g.eta, p.eta);
+  EXPECT_DOUBLE_EQ(g.b01, 20);
+  EXPECT_DOUBLE_EQ(g.b02, 0.25);
+  EXPECT_DOUBLE_EQ(g.omega, 0.1);
+  EXPECT_TRUE(g.Q.isIdentity(0));
+  EXPECT_EQ(g.fuzzy.centres, p.fuzzy.centres);
+}
+
+TEST(GainFile, RoundTripIsBitForBit) {
+  model::GainSet g = model::PaperGains();
+  g.c = {1.0 / 3.0, 2.0 / 7.0, 0.1 + 0.2};
+  g.Q = Eigen::Matrix3d{{2.0, 0.1, 0.0}, {0.1, 1.0 / 3.0, 0.0}, {0.0, 0.0, 5.0}};
+  const nlohmann::json once = GainSetToJson(g);
+  const model::GainSet back = GainSetFromJson(nlohmann::json::parse(once.dump()));
+  EXPECT_EQ(back.c, g.c);
+  EXPECT_EQ(back.Q, g.Q);
+  EXPECT_EQ(GainSetToJson(back).dump(), once.dump());
+}
+
+TEST(GainFile, BadFilesNameTheirJsonPath) {
+  nlohmann::json j = PaperGainsJson();
+  j["r"][2] = "sixty";
+  ExpectGainError(j, "gains.r[2]: must be a finite number");
+  j = PaperGainsJson();
+  j["r"] = {5, 30};
+  ExpectGainError(j, "gains.r: has 2 entries, must have 3");
+  j = PaperGainsJson();
+  j["zeta"][0] = -1;
+  ExpectGainError(j, "gains.zeta[0]: must be > 0, got -1");
+  j = PaperGainsJson();
+  j["gamma"] = 1;
+  ExpectGainError(j, "gains.gamma: unknown key");
+  j = PaperGainsJson();
+  j.erase("b15");
+  ExpectGainError(j, "gains.b15: is required");
+  j = PaperGainsJson();
+  j["Q"] = {{1, 2, 0}, {0, 1, 0}, {0, 0, 1}};
+  ExpectGainError(j, "gains.Q: must be symmetric");
+  j = PaperGainsJson();
+  j["Q"] = {{1, 0}, {0, 1}};
+  ExpectGainError(j, "gains.Q: must be \"identity\" or an 3x3 array");
+  j = PaperGainsJson();
+  j["fuzzy"]["width"] = 0;
+  ExpectGainError(j, "gains.fuzzy.width: must be > 0");
+  EXPECT_THROW(LoadGainFile("/nonexistent/gains.json"), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace fotune::io

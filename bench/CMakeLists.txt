@@ -1,3 +1,5 @@
 # Google Benchmark binaries. Run from the build tree, e.g. ./build/bench/fde_bench
 add_executable(fde_bench fde_bench.cc)
 target_link_libraries(fde_bench PRIVATE fotune_sim benchmark::benchmark)
+add_executable(closed_loop_bench closed_loop_bench.cc)
+target_link_libraries(closed_loop_bench PRIVATE fotune_sim benchmark::benchmark)

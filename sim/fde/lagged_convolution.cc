@@ -35,7 +35,10 @@ FftwBuffer<fftw_complex> AllocComplex(size_t n) {
 
 // Base block length r: sums within a block are direct. Chosen with bench/fde_bench
 // (docs/performance.md): 32, 64 and 128 are within a few per cent of each other.
-constexpr int kBaseBlock = 64;
+#ifndef FOTUNE_BASE_BLOCK
+#define FOTUNE_BASE_BLOCK 64
+#endif
+constexpr int kBaseBlock = FOTUNE_BASE_BLOCK;
 
 }  // namespace
 
@@ -85,6 +88,7 @@ LaggedConvolution::LaggedConvolution(HistoryAlgorithm algorithm,
   }
   const size_t rows = static_cast<size_t>(num_steps) + 1;
   values_.assign(rows * static_cast<size_t>(dim), 0.0);
+  for (const auto& w : kernels_) reversed_.emplace_back(w.rbegin() + (w.size() - rows), w.rend());
   if (algorithm_ == HistoryAlgorithm::kDirect) return;
 
   pending_.assign(kernels_.size(), std::vector<double>(rows * static_cast<size_t>(dim), 0.0));
@@ -184,13 +188,23 @@ void LaggedConvolution::PropagateBlock(int end) {
 void LaggedConvolution::History(int k, double* out) const {
   const int n = pushed_;
   const size_t rows = static_cast<size_t>(num_steps_) + 1;
-  const double* w = kernels_[static_cast<size_t>(k)].data();
+  // reversed[q] = w_{N-q}, so w_{n-j} = reversed[N-n+j]: both operands run forward in j.
+  const double* w = reversed_[static_cast<size_t>(k)].data() + (num_steps_ - n);
   const bool fast = algorithm_ == HistoryAlgorithm::kFast;
   const int first = fast ? (n / block_) * block_ : 0;
   for (int i = 0; i < dim_; ++i) {
     const double* f = values_.data() + static_cast<size_t>(i) * rows;
-    double sum = 0.0;
-    for (int j = first; j < n; ++j) sum += w[n - j] * f[j];
+    // Four partial sums in a fixed order: vectorisable and the same bits on every run.
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+    int j = first;
+    for (; j + 4 <= n; j += 4) {
+      s0 += w[j] * f[j];
+      s1 += w[j + 1] * f[j + 1];
+      s2 += w[j + 2] * f[j + 2];
+      s3 += w[j + 3] * f[j + 3];
+    }
+    for (; j < n; ++j) s0 += w[j] * f[j];
+    const double sum = (s0 + s1) + (s2 + s3);
     out[i] = fast ? pending_[static_cast<size_t>(k)][static_cast<size_t>(i) * rows + n] + sum : sum;
   }
 }

@@ -64,6 +64,7 @@ class LaggedConvolution {
 
   HistoryAlgorithm algorithm_;
   std::vector<std::vector<double>> kernels_;
+  std::vector<std::vector<double>> reversed_;  // kernels_ reversed over lags 0..num_steps
   int num_steps_;
   int dim_;
   int block_;  // base block length r (fast only)

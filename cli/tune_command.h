@@ -1,0 +1,10 @@
+// `fotune tune`: search a space of gains for the case's best objective, with NLopt or Ceres.
+#pragma once
+
+#include <CLI/CLI.hpp>
+
+namespace fotune::cli {
+
+std::function<int()> AddTuneCommand(CLI::App& app);
+
+}  // namespace fotune::cli

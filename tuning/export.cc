@@ -1,0 +1,62 @@
+#include "tuning/export.h"
+
+#include <chrono>
+#include <ctime>
+
+#include <fmt/format.h>
+
+#include "sim/io/gain_file.h"
+
+#ifndef FOTUNE_VERSION
+#define FOTUNE_VERSION "0.1.0"
+#endif
+#ifndef FOTUNE_GIT_COMMIT
+#define FOTUNE_GIT_COMMIT "unknown"
+#endif
+
+namespace fotune::tuning {
+
+const char* FotuneVersion() { return FOTUNE_VERSION; }
+const char* FotuneGitCommit() { return FOTUNE_GIT_COMMIT; }
+
+nlohmann::json BestGainsJson(const TuningProblem& problem, const Evaluation& best,
+                             const Provenance& p) {
+  nlohmann::json j = io::GainSetToJson(problem.space().ToGains(best.x));
+  const io::CaseSpec& spec = problem.spec();
+  nlohmann::json parts = nlohmann::json::object();
+  for (const auto& [name, value] : best.parts) parts[name] = value;
+  nlohmann::json margins = nlohmann::json::object();
+  for (const auto& [name, value] : best.margins) margins[name] = value;
+  const std::time_t now = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
+  char stamp[32];
+  std::strftime(stamp, sizeof stamp, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
+  j["provenance"] = {
+      {"case",
+       {{"name", spec.name},
+        {"file", p.case_file},
+        {"T", spec.solver.final_time_s},
+        {"h", spec.solver.step_s},
+        {"method", spec.solver.method},
+        {"history", spec.solver.history},
+        {"filter", model::FilterKindName(problem.filter())}}},
+      {"objective",
+       {{"definition", problem.objective().ToJson()},
+        {"value", best.objective},
+        {"cost_with_penalties", best.cost},
+        {"parts", parts}}},
+      {"constraints",
+       {{"conditions", problem.constraints().conditions},
+        {"mode", ConstraintModeName(problem.constraints().mode)}}},
+      {"margins", margins},
+      {"verdict", p.verdict},
+      {"parameters", problem.space().PointToJson(best.x)},
+      {"optimizer", {{"name", p.optimizer}, {"settings", p.settings}}},
+      {"evaluations", p.evaluations},
+      {"wall_time_s", p.wall_time_s},
+      {"seed", p.seed},
+      {"fotune", {{"version", FotuneVersion()}, {"git_commit", FotuneGitCommit()}}},
+      {"created_utc", stamp}};
+  return j;
+}
+
+}  // namespace fotune::tuning

@@ -1,0 +1,36 @@
+// Tuned gain sets as files: a complete gain file (sim/io/gain_file.h) that `simulate` and
+// `check` accept as is, plus a "provenance" block that says where it came from:
+//   provenance.case            {name, file, T, h, method, history, filter}
+//   provenance.objective       {definition, value, parts {metric: value}}
+//   provenance.margins         {name: normalised margin}, provenance.verdict "feasible" | ...
+//   provenance.optimizer       {name, settings}, provenance.evaluations, wall_time_s, seed
+//   provenance.fotune          {version, git_commit}, provenance.created_utc
+#pragma once
+
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "tuning/problem.h"
+
+namespace fotune::tuning {
+
+// "0.1.0" and the git commit the binary was configured from ("unknown" outside a checkout).
+const char* FotuneVersion();
+const char* FotuneGitCommit();
+
+struct Provenance {
+  std::string case_file;
+  std::string optimizer;          // "nlopt:LN_COBYLA" | "ceres"
+  nlohmann::json settings;        // the optimiser's options
+  int evaluations = 0;
+  double wall_time_s = 0.0;
+  unsigned seed = 0;
+  std::string verdict;            // "feasible" | "infeasible" | "unconstrained"
+};
+
+// The gain file of `best` (a point of problem's space) with its provenance block.
+nlohmann::json BestGainsJson(const TuningProblem& problem, const Evaluation& best,
+                             const Provenance& provenance);
+
+}  // namespace fotune::tuning

@@ -1,0 +1,179 @@
+#include "tuning/nlopt_backend.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+#include <fmt/format.h>
+#include <nlopt.hpp>
+
+#include "tuning/feasibility.h"
+
+namespace fotune::tuning {
+
+const std::vector<std::string>& NloptAlgorithmNames() {
+  static const std::vector<std::string> names = {"GN_ISRES",   "GN_DIRECT_L", "GN_CRS2_LM",
+                                                 "GN_MLSL",    "LN_COBYLA",   "LN_BOBYQA",
+                                                 "LN_SBPLX",   "LN_NELDERMEAD", "AUGLAG"};
+  return names;
+}
+
+namespace {
+
+const std::vector<std::string> kLocal = {"LN_COBYLA", "LN_BOBYQA", "LN_SBPLX", "LN_NELDERMEAD"};
+
+nlopt::algorithm AlgorithmFromName(const std::string& name) {
+  if (name == "GN_ISRES") return nlopt::GN_ISRES;
+  if (name == "GN_DIRECT_L") return nlopt::GN_DIRECT_L;
+  if (name == "GN_CRS2_LM") return nlopt::GN_CRS2_LM;
+  if (name == "GN_MLSL") return nlopt::G_MLSL_LDS;
+  if (name == "LN_COBYLA") return nlopt::LN_COBYLA;
+  if (name == "LN_BOBYQA") return nlopt::LN_BOBYQA;
+  if (name == "LN_SBPLX") return nlopt::LN_SBPLX;
+  if (name == "LN_NELDERMEAD") return nlopt::LN_NELDERMEAD;
+  if (name == "AUGLAG") return nlopt::AUGLAG;
+  throw std::invalid_argument(fmt::format("optimizer: unknown NLopt algorithm '{}' (valid: {})",
+                                          name, fmt::join(NloptAlgorithmNames(), ", ")));
+}
+
+bool TakesConstraints(const std::string& name) {
+  return name == "GN_ISRES" || name == "LN_COBYLA" || name == "AUGLAG";
+}
+
+std::string ResultName(nlopt::result r) {
+  switch (r) {
+    case nlopt::SUCCESS: return "SUCCESS";
+    case nlopt::STOPVAL_REACHED: return "STOPVAL_REACHED";
+    case nlopt::FTOL_REACHED: return "FTOL_REACHED";
+    case nlopt::XTOL_REACHED: return "XTOL_REACHED";
+    case nlopt::MAXEVAL_REACHED: return "MAXEVAL_REACHED";
+    case nlopt::MAXTIME_REACHED: return "MAXTIME_REACHED";
+    case nlopt::ROUNDOFF_LIMITED: return "ROUNDOFF_LIMITED";
+    case nlopt::FORCED_STOP: return "FORCED_STOP";
+    default: return fmt::format("FAILURE({})", static_cast<int>(r));
+  }
+}
+
+}  // namespace
+
+std::string NloptOptions::Validate() const {
+  std::string out;
+  const auto& names = NloptAlgorithmNames();
+  if (std::find(names.begin(), names.end(), algorithm) == names.end()) {
+    out += fmt::format("optimizer: unknown NLopt algorithm '{}' (valid: nlopt:{})\n", algorithm,
+                       fmt::join(names, ", nlopt:"));
+  }
+  if ((algorithm == "GN_MLSL" || algorithm == "AUGLAG") &&
+      std::find(kLocal.begin(), kLocal.end(), local_algorithm) == kLocal.end()) {
+    out += fmt::format("local_algorithm: '{}' is not one of {}\n", local_algorithm,
+                       fmt::join(kLocal, ", "));
+  }
+  if (max_evaluations < 1) out += fmt::format("max_evaluations: {} must be >= 1\n", max_evaluations);
+  if (!(max_time_s >= 0)) out += fmt::format("max_time_s: {} must be >= 0\n", max_time_s);
+  if (!(xtol_rel >= 0)) out += fmt::format("xtol_rel: {} must be >= 0\n", xtol_rel);
+  if (!(ftol_rel >= 0)) out += fmt::format("ftol_rel: {} must be >= 0\n", ftol_rel);
+  if (!(initial_step >= 0)) out += fmt::format("initial_step: {} must be >= 0\n", initial_step);
+  return out;
+}
+
+std::string NloptSummary::BriefReport() const {
+  return fmt::format("nlopt:{} {}: {} evaluations in {:.1f} s, best cost {:.6g} ({})", algorithm,
+                     result, evaluations, wall_time_s, best.cost,
+                     feasible ? "feasible" : "infeasible");
+}
+
+std::string NloptSummary::FullReport() const {
+  std::string s = fmt::format(
+      "optimizer:         nlopt:{}\ntermination:       {}\nevaluations:       {}\n"
+      "wall time:         {:.3f} s\nbest cost:         {:.10g}\nobjective:         {:.10g}\n"
+      "verdict:           {}\n",
+      algorithm, result, evaluations, wall_time_s, best.cost, best.objective,
+      feasible ? "feasible" : "infeasible");
+  for (const auto& [name, v] : best.parts) s += fmt::format("  part {:<16} {:.10g}\n", name, v);
+  for (const auto& [name, v] : best.margins) {
+    s += fmt::format("  margin {:<14} {:+.6g} {}\n", name, v, v > 0 ? "holds" : "FAILS");
+  }
+  if (best.failed) s += "  best run failed: " + best.failure + "\n";
+  return s;
+}
+
+NloptSummary RunNlopt(const TuningProblem& problem, std::vector<double> x0,
+                      const NloptOptions& options, Tracker& tracker) {
+  TuningProblem::Workspace workspace;
+  return MinimizeWithNlopt(
+      [&](const std::vector<double>& x) { return problem.Evaluate(x, workspace); },
+      problem.LowerBounds(), problem.UpperBounds(), problem.num_hard_constraints(),
+      problem.hard_constraint_names(), std::move(x0), options, tracker);
+}
+
+NloptSummary MinimizeWithNlopt(const EvaluationFunction& evaluate_point,
+                               const std::vector<double>& lower,
+                               const std::vector<double>& upper, int num_constraints,
+                               const std::vector<std::string>& constraint_names,
+                               std::vector<double> x0, const NloptOptions& options,
+                               Tracker& tracker) {
+  if (const std::string problems = options.Validate(); !problems.empty()) {
+    throw std::invalid_argument(problems);
+  }
+  if (num_constraints > 0 && !TakesConstraints(options.algorithm)) {
+    throw std::invalid_argument(fmt::format(
+        "optimizer: nlopt:{} does not take hard constraints ({}); use nlopt:GN_ISRES, "
+        "nlopt:LN_COBYLA or nlopt:AUGLAG, or --constraint-mode penalty",
+        options.algorithm, fmt::join(constraint_names, ", ")));
+  }
+  const auto start = std::chrono::steady_clock::now();
+  const unsigned dim = static_cast<unsigned>(lower.size());
+  nlopt::opt opt(AlgorithmFromName(options.algorithm), dim);
+  opt.set_lower_bounds(lower);
+  opt.set_upper_bounds(upper);
+  opt.set_maxeval(options.max_evaluations);
+  if (options.max_time_s > 0) opt.set_maxtime(options.max_time_s);
+  opt.set_xtol_rel(options.xtol_rel);
+  opt.set_ftol_rel(options.ftol_rel);
+  if (options.initial_step > 0 && options.algorithm.starts_with("LN_")) {
+    opt.set_initial_step(options.initial_step);
+  }
+  if (options.algorithm == "GN_MLSL" || options.algorithm == "AUGLAG") {
+    nlopt::opt local(AlgorithmFromName(options.local_algorithm), dim);
+    local.set_xtol_rel(options.xtol_rel);
+    local.set_ftol_rel(options.ftol_rel);
+    local.set_maxeval(std::max(10, options.max_evaluations / 10));
+    opt.set_local_optimizer(local);
+  }
+  nlopt::srand(options.seed);
+
+  // Objective and constraints at one point come from one evaluation: cache the last one.
+  std::vector<double> cached_x;
+  Evaluation cached;
+  auto evaluate = [&](const std::vector<double>& x) -> const Evaluation& {
+    if (x != cached_x) {
+      cached = evaluate_point(x);
+      cached_x = x;
+      tracker.Record(cached);
+    }
+    return cached;
+  };
+  std::vector<ScalarFunction> constraints;
+  for (int k = 0; k < num_constraints; ++k) {
+    constraints.push_back([&, k](const std::vector<double>& x) {
+      return evaluate(x).constraints.at(static_cast<size_t>(k));
+    });
+  }
+  for (size_t i = 0; i < x0.size(); ++i) x0[i] = std::clamp(x0[i], lower[i], upper[i]);
+  const int before = tracker.count();
+  const GuardedResult r = OptimizeGuarded(
+      opt, [&](const std::vector<double>& x) { return evaluate(x).cost; }, false, x0, constraints,
+      0.0);
+
+  NloptSummary s;
+  s.algorithm = options.algorithm;
+  s.result = ResultName(r.result);
+  s.evaluations = tracker.count() - before;
+  s.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  tracker.Best(s.best);
+  s.feasible = s.best.feasible;
+  return s;
+}
+
+}  // namespace fotune::tuning

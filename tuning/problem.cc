@@ -1,0 +1,184 @@
+#include "tuning/problem.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include <fmt/format.h>
+
+#include "tuning/conditions.h"
+#include "tuning/feasibility.h"
+
+namespace fotune::tuning {
+
+ConstraintMode ConstraintModeFromName(const std::string& name) {
+  if (name == "hard") return ConstraintMode::kHard;
+  if (name == "penalty") return ConstraintMode::kPenalty;
+  throw std::invalid_argument(
+      fmt::format("--constraint-mode: unknown mode '{}' (valid: hard, penalty)", name));
+}
+
+const char* ConstraintModeName(ConstraintMode mode) {
+  return mode == ConstraintMode::kHard ? "hard" : "penalty";
+}
+
+TuningProblem::TuningProblem(io::CaseSpec spec, Space space, Objective objective,
+                             ConstraintOptions constraints, model::FilterKind filter)
+    : spec_(std::move(spec)),
+      space_(std::move(space)),
+      objective_(std::move(objective)),
+      constraints_(std::move(constraints)),
+      filter_(filter) {
+  if (space_.order() != spec_.order()) {
+    throw std::invalid_argument(fmt::format("space: its base gain set has n = {}, the case has n = {}",
+                                            space_.order(), spec_.order()));
+  }
+  if (!(constraints_.penalty_weight > 0)) {
+    throw std::invalid_argument("penalty_weight: must be > 0");
+  }
+  for (const auto& c : constraints_.conditions) hard_names_.push_back(c);
+  for (const auto& l : objective_.limits()) hard_names_.push_back(l.name);
+  if (constraints_.mode == ConstraintMode::kPenalty) hard_names_.clear();
+}
+
+std::vector<std::pair<std::string, double>> TuningProblem::ConditionMargins(
+    const model::GainSet& g) const {
+  std::vector<std::pair<std::string, double>> out;
+  if (constraints_.conditions.empty()) return out;
+  const ConditionReport report = CheckConditions(g);
+  double max_real = 0.0;
+  for (const auto& e : report.eig_A) max_real = std::max(max_real, e.real());
+  const double unstable = -2.0 - std::log1p(max_real);
+  const std::vector<NormalisedMargin> all = NormalisedMargins(report, g);
+  for (const auto& name : constraints_.conditions) {
+    const auto it = std::find_if(all.begin(), all.end(),
+                                 [&](const NormalisedMargin& m) { return m.name == name; });
+    if (it == all.end()) throw std::invalid_argument("unknown condition " + name);
+    const double m = std::isfinite(it->normalised) && report.hurwitz ? it->normalised : unstable;
+    out.emplace_back(name, m);
+  }
+  return out;
+}
+
+model::SimulationResult TuningProblem::Simulate(const model::GainSet& gains, Workspace& workspace,
+                                                bool record_trace) const {
+  const model::ClosedLoop loop(spec_.plant, gains, spec_.reference, spec_.alpha, filter_);
+  if (!workspace.solver || workspace.solver->dim() != loop.dim()) {
+    workspace.solver = std::make_unique<fde::FdeSolver>(spec_.solver, loop.dim());
+  }
+  model::SimulationOptions options;
+  options.record_trace = record_trace;
+  return model::Simulate(loop, spec_.x0, spec_.solver, options, workspace.solver.get());
+}
+
+Evaluation TuningProblem::Evaluate(const std::vector<double>& x, Workspace& workspace) const {
+  Evaluation e;
+  e.x = x;
+  const model::GainSet gains = space_.ToGains(x);
+  const model::SimulationResult run = Simulate(gains, workspace);
+  const ObjectiveValue v = objective_.Evaluate(run, spec_.solver.final_time_s);
+  e.objective = v.cost;
+  e.parts = v.parts;
+  e.failed = v.failed;
+  e.failure = v.failure;
+  e.rhs_evals = run.solve.rhs_evaluations;
+  e.margins = ConditionMargins(gains);
+  for (const auto& l : v.limit_margins) e.margins.push_back(l);
+  e.feasible = !e.failed;
+  double penalty = 0.0;
+  for (const auto& [name, m] : e.margins) {
+    if (!(m > 0.0)) e.feasible = false;
+    penalty += std::min(0.0, m) * std::min(0.0, m);
+  }
+  e.cost = e.objective;
+  if (constraints_.mode == ConstraintMode::kPenalty) {
+    e.cost += constraints_.penalty_weight * penalty;
+  } else {
+    for (const auto& [name, m] : e.margins) e.constraints.push_back(-m);
+  }
+  return e;
+}
+
+int TuningProblem::ResidualCount() const {
+  const int margins = static_cast<int>(constraints_.conditions.size() + objective_.limits().size());
+  return objective_.ResidualCount(spec_.solver.NumSteps(), spec_.solver.step_s, spec_.order()) +
+         margins;
+}
+
+bool TuningProblem::Residuals(const std::vector<double>& x, Workspace& workspace,
+                              double* residuals) const {
+  if (!objective_.IsLeastSquares()) {
+    throw std::invalid_argument(
+        "objective: Ceres needs a least-squares objective (terms among ise, itse, "
+        "control_energy, observer_error_ise)");
+  }
+  const model::GainSet gains = space_.ToGains(x);
+  const model::SimulationResult run = Simulate(gains, workspace);
+  if (!objective_.Residuals(run, spec_.solver.step_s, residuals)) return false;
+  int at = objective_.ResidualCount(spec_.solver.NumSteps(), spec_.solver.step_s, spec_.order());
+  const double scale = std::sqrt(constraints_.penalty_weight);
+  for (const auto& [name, m] : ConditionMargins(gains)) residuals[at++] = scale * std::min(0.0, m);
+  const ObjectiveValue v = objective_.Evaluate(run, spec_.solver.final_time_s);
+  for (const auto& [name, m] : v.limit_margins) residuals[at++] = scale * std::min(0.0, m);
+  return true;
+}
+
+double SmallestMargin(const Evaluation& e) {
+  double m = std::numeric_limits<double>::infinity();
+  for (const auto& [name, value] : e.margins) m = std::min(m, value);
+  return m;
+}
+
+namespace {
+
+// Whether a is better than b: feasible beats infeasible; among feasible, lower cost; among
+// infeasible, larger smallest margin, then lower cost.
+bool Better(const Evaluation& a, const Evaluation& b) {
+  if (a.feasible != b.feasible) return a.feasible;
+  if (a.feasible) return a.cost < b.cost;
+  if (a.failed != b.failed) return !a.failed;
+  const double ma = SmallestMargin(a), mb = SmallestMargin(b);
+  if (ma != mb) return ma > mb;
+  return a.cost < b.cost;
+}
+
+}  // namespace
+
+int Tracker::Record(const Evaluation& e) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  history_.push_back(e);
+  if (e.failed) ++failures_;
+  const int index = static_cast<int>(history_.size()) - 1;
+  if (best_ < 0 || Better(e, history_[static_cast<size_t>(best_)])) best_ = index;
+  return index + 1;
+}
+
+bool Tracker::Best(Evaluation& out) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (best_ < 0) return false;
+  out = history_[static_cast<size_t>(best_)];
+  return true;
+}
+
+bool Tracker::AnyFeasible() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return best_ >= 0 && history_[static_cast<size_t>(best_)].feasible;
+}
+
+int Tracker::count() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return static_cast<int>(history_.size());
+}
+
+int Tracker::failures() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return failures_;
+}
+
+std::vector<Evaluation> Tracker::History() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return history_;
+}
+
+}  // namespace fotune::tuning

@@ -1,0 +1,122 @@
+// The tuning problem: the one abstraction every optimiser backend adapts to (pagmo2's idea).
+//
+// A point x (optimiser coordinates of a Space) maps to a gain set; Evaluate() simulates the
+// case's closed loop with it, scores the run with the Objective, and computes the margins of the
+// chosen stability conditions (MODEL.md 6, normalised as in feasibility.h) and of the
+// objective's hard limits. Constraints are either hard (returned to the backend as c_k(x) <= 0,
+// c_k = -normalised margin) or penalties added to the cost:
+//   cost = objective + penalty_weight * sum_k min(0, margin_k)^2.
+// A run that diverges gets the objective's finite divergence penalty; nothing returned is NaN.
+//
+// Thread safety: Evaluate() is const and thread-safe when each thread passes its own Workspace
+// (which holds the FDE solver, reused across evaluations). The Tracker records evaluations in
+// the order the backend hands them over (backends call Record serially, in a deterministic
+// order), keeps the history and the best point.
+#pragma once
+
+#include <memory>
+#include <mutex>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "sim/io/case_file.h"
+#include "sim/model/closed_loop.h"
+#include "tuning/objective.h"
+#include "tuning/space.h"
+
+namespace fotune::tuning {
+
+enum class ConstraintMode { kHard, kPenalty };
+// "hard" | "penalty".
+ConstraintMode ConstraintModeFromName(const std::string& name);
+const char* ConstraintModeName(ConstraintMode mode);
+
+struct ConstraintOptions {
+  std::vector<std::string> conditions;  // margin names (ParseConditionList); empty: none
+  ConstraintMode mode = ConstraintMode::kHard;
+  double penalty_weight = 1e3;  // penalty mode
+};
+
+struct Evaluation {
+  std::vector<double> x;
+  double cost = 0.0;       // objective (+ penalties in penalty mode); always finite
+  double objective = 0.0;  // the objective's cost alone
+  std::vector<std::pair<std::string, double>> parts;    // objective metrics
+  std::vector<std::pair<std::string, double>> margins;  // chosen conditions and limits, normalised
+  std::vector<double> constraints;  // hard constraints c_k <= 0 (empty in penalty mode)
+  bool feasible = true;             // every chosen margin > 0 and the run finished
+  bool failed = false;              // the run diverged or failed
+  std::string failure;
+  long rhs_evals = 0;
+};
+
+class TuningProblem {
+ public:
+  struct Workspace {
+    std::unique_ptr<fde::FdeSolver> solver;
+  };
+
+  TuningProblem(io::CaseSpec spec, Space space, Objective objective, ConstraintOptions constraints,
+                model::FilterKind filter = model::FilterKind::kNonlinear);
+
+  int dimension() const { return space_.dimension(); }
+  std::vector<double> LowerBounds() const { return space_.LowerBounds(); }
+  std::vector<double> UpperBounds() const { return space_.UpperBounds(); }
+  // Names of the hard constraints, in the order of Evaluation::constraints.
+  const std::vector<std::string>& hard_constraint_names() const { return hard_names_; }
+  int num_hard_constraints() const { return static_cast<int>(hard_names_.size()); }
+
+  Evaluation Evaluate(const std::vector<double>& x, Workspace& workspace) const;
+  // The simulation behind an evaluation (for exports and residuals).
+  model::SimulationResult Simulate(const model::GainSet& gains, Workspace& workspace,
+                                   bool record_trace = false) const;
+
+  // Least squares (Ceres): residuals whose squares sum to the objective, then one penalty
+  // residual sqrt(penalty_weight) min(0, margin_k) per chosen constraint (hard constraints are
+  // penalties there). Requires objective().IsLeastSquares().
+  int ResidualCount() const;
+  // Returns false when the run fails (the backend rejects the step).
+  bool Residuals(const std::vector<double>& x, Workspace& workspace, double* residuals) const;
+
+  const io::CaseSpec& spec() const { return spec_; }
+  const Space& space() const { return space_; }
+  const Objective& objective() const { return objective_; }
+  const ConstraintOptions& constraints() const { return constraints_; }
+  model::FilterKind filter() const { return filter_; }
+
+ private:
+  std::vector<std::pair<std::string, double>> ConditionMargins(const model::GainSet& g) const;
+
+  io::CaseSpec spec_;
+  Space space_;
+  Objective objective_;
+  ConstraintOptions constraints_;
+  model::FilterKind filter_;
+  std::vector<std::string> hard_names_;
+};
+
+// Evaluations in the order recorded, the best point, and counts. Thread-safe.
+class Tracker {
+ public:
+  // Records one evaluation; returns its 1-based index.
+  int Record(const Evaluation& e);
+  // The best feasible evaluation (lowest cost); while none is feasible, the least violating one
+  // (largest smallest margin). False when nothing was recorded.
+  bool Best(Evaluation& out) const;
+  bool AnyFeasible() const;
+  int count() const;
+  int failures() const;
+  std::vector<Evaluation> History() const;
+
+ private:
+  mutable std::mutex mutex_;
+  std::vector<Evaluation> history_;
+  int best_ = -1;
+  int failures_ = 0;
+};
+
+// The smallest margin of an evaluation (+inf without margins).
+double SmallestMargin(const Evaluation& e);
+
+}  // namespace fotune::tuning

@@ -117,21 +117,18 @@ int RunTune(const TuneArgs& args) {
 
   std::string brief, full, termination;
   double wall = 0;
-  int evaluations = 0;
   if (use_ceres) {
     const tuning::CeresSummary s = tuning::RunCeres(problem, x0, ceres_options, tracker);
     brief = s.BriefReport();
     full = s.FullReport();
     termination = s.termination;
     wall = s.wall_time_s;
-    evaluations = s.simulations;
   } else {
     const tuning::NloptSummary s = tuning::RunNlopt(problem, x0, nlopt_options, tracker);
     brief = s.BriefReport();
     full = s.FullReport();
     termination = s.result;
     wall = s.wall_time_s;
-    evaluations = s.evaluations;
   }
   tuning::Evaluation best;
   tracker.Best(best);

@@ -73,6 +73,16 @@ model::SimulationResult TuningProblem::Simulate(const model::GainSet& gains, Wor
 }
 
 Evaluation TuningProblem::Evaluate(const std::vector<double>& x, Workspace& workspace) const {
+  return Evaluate(x, workspace, nullptr, nullptr);
+}
+
+Evaluation TuningProblem::Evaluate(const std::vector<double>& x, Workspace& workspace,
+                                   double* residuals, bool* residuals_ok) const {
+  if (residuals != nullptr && !objective_.IsLeastSquares()) {
+    throw std::invalid_argument(
+        "objective: Ceres needs a least-squares objective (terms among ise, itse, "
+        "control_energy, observer_error_ise)");
+  }
   Evaluation e;
   e.x = x;
   const model::GainSet gains = space_.ToGains(x);
@@ -97,6 +107,15 @@ Evaluation TuningProblem::Evaluate(const std::vector<double>& x, Workspace& work
   } else {
     for (const auto& [name, m] : e.margins) e.constraints.push_back(-m);
   }
+  if (residuals != nullptr) {
+    const fde::FdeOptions& solver = spec_.solver;
+    *residuals_ok = objective_.Residuals(run, solver.step_s, residuals);
+    if (*residuals_ok) {
+      int at = objective_.ResidualCount(solver.NumSteps(), solver.step_s, spec_.order());
+      const double scale = std::sqrt(constraints_.penalty_weight);
+      for (const auto& [name, m] : e.margins) residuals[at++] = scale * std::min(0.0, m);
+    }
+  }
   return e;
 }
 
@@ -108,20 +127,9 @@ int TuningProblem::ResidualCount() const {
 
 bool TuningProblem::Residuals(const std::vector<double>& x, Workspace& workspace,
                               double* residuals) const {
-  if (!objective_.IsLeastSquares()) {
-    throw std::invalid_argument(
-        "objective: Ceres needs a least-squares objective (terms among ise, itse, "
-        "control_energy, observer_error_ise)");
-  }
-  const model::GainSet gains = space_.ToGains(x);
-  const model::SimulationResult run = Simulate(gains, workspace);
-  if (!objective_.Residuals(run, spec_.solver.step_s, residuals)) return false;
-  int at = objective_.ResidualCount(spec_.solver.NumSteps(), spec_.solver.step_s, spec_.order());
-  const double scale = std::sqrt(constraints_.penalty_weight);
-  for (const auto& [name, m] : ConditionMargins(gains)) residuals[at++] = scale * std::min(0.0, m);
-  const ObjectiveValue v = objective_.Evaluate(run, spec_.solver.final_time_s);
-  for (const auto& [name, m] : v.limit_margins) residuals[at++] = scale * std::min(0.0, m);
-  return true;
+  bool ok = false;
+  Evaluate(x, workspace, residuals, &ok);
+  return ok;
 }
 
 double SmallestMargin(const Evaluation& e) {

@@ -68,6 +68,11 @@ class TuningProblem {
   int num_hard_constraints() const { return static_cast<int>(hard_names_.size()); }
 
   Evaluation Evaluate(const std::vector<double>& x, Workspace& workspace) const;
+  // The same, and from the same run the least-squares residuals (ResidualCount entries, a
+  // least-squares objective only; see Residuals). *residuals_ok is false when the run did not
+  // reach T, and the residuals are then not filled.
+  Evaluation Evaluate(const std::vector<double>& x, Workspace& workspace, double* residuals,
+                      bool* residuals_ok) const;
   // The simulation behind an evaluation (for exports and residuals).
   model::SimulationResult Simulate(const model::GainSet& gains, Workspace& workspace,
                                    bool record_trace = false) const;

@@ -1,0 +1,712 @@
+#include "tuning/ceres_backend.h"
+
+#include <ceres/ceres.h>
+#include <fmt/format.h>
+#include <oneapi/tbb/info.h>
+#include <oneapi/tbb/parallel_for.h>
+#include <oneapi/tbb/task_arena.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <exception>
+#include <limits>
+#include <memory>
+#include <stdexcept>
+
+#include "tuning/conditions.h"
+#include "tuning/feasibility.h"
+
+namespace fotune::tuning {
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+std::string Fmt(double v) { return std::isnan(v) ? std::string("n/a") : fmt::format("{:.6g}", v); }
+
+std::string TrimNewlines(std::string s) {
+  while (!s.empty() && s.back() == '\n') s.pop_back();
+  return s;
+}
+
+// The residuals and difference Jacobian of a BoxLeastSquares: the stencil, the parallel probes,
+// caches of the last centres and of the Jacobian columns at one point, the counters, the best
+// point and the first exception. Evaluate never throws.
+class DifferenceEvaluator {
+ public:
+  DifferenceEvaluator(const BoxLeastSquares& problem, const CeresOptions& options)
+      : p_(problem),
+        d_(problem.dimension),
+        m_(problem.num_residuals),
+        step_(options.relative_step),
+        threads_(CeresThreadCount(options, problem.dimension)),
+        centres_(kCentreCache),
+        probes_(static_cast<size_t>(2 * d_)),
+        jac_r_(static_cast<size_t>(m_)),
+        jac_valid_(static_cast<size_t>(d_), false),
+        columns_(static_cast<size_t>(d_), std::vector<double>(static_cast<size_t>(m_))) {
+    for (Centre& c : centres_) c.r.resize(static_cast<size_t>(m_));
+    for (Probe& probe : probes_) probe.r.resize(static_cast<size_t>(m_));
+    if (threads_ > 1) arena_ = std::make_unique<oneapi::tbb::task_arena>(threads_);
+  }
+
+  // Residuals (m) at x (d values) and the Jacobian columns j (m each) for which columns[j] is
+  // not null (`columns` itself may be null).
+  bool Evaluate(const double* x, double* residuals, double* const* columns) {
+    if (error_) return false;
+    try {
+      const Centre* c = AtCentre(x);
+      if (!c->ok) return false;
+      std::copy(c->r.begin(), c->r.end(), residuals);
+      if (columns == nullptr) return true;
+      std::vector<bool> wanted(static_cast<size_t>(d_));
+      for (int j = 0; j < d_; ++j) wanted[static_cast<size_t>(j)] = columns[j] != nullptr;
+      if (std::find(wanted.begin(), wanted.end(), true) == wanted.end()) return true;
+      if (!Columns(*c, wanted)) return false;
+      for (int j = 0; j < d_; ++j) {
+        if (wanted[static_cast<size_t>(j)]) {
+          const std::vector<double>& col = columns_[static_cast<size_t>(j)];
+          std::copy(col.begin(), col.end(), columns[j]);
+        }
+      }
+      return true;
+    } catch (...) {
+      if (!error_) error_ = std::current_exception();
+      return false;
+    }
+  }
+
+  // g = 2 J^T r at x over every coordinate (the missing columns are computed).
+  bool Gradient(const std::vector<double>& x, std::vector<double>& g) {
+    std::vector<double*> columns(static_cast<size_t>(d_));
+    std::vector<std::vector<double>> storage(static_cast<size_t>(d_),
+                                             std::vector<double>(static_cast<size_t>(m_)));
+    for (int j = 0; j < d_; ++j)
+      columns[static_cast<size_t>(j)] = storage[static_cast<size_t>(j)].data();
+    std::vector<double> r(static_cast<size_t>(m_));
+    if (!Evaluate(x.data(), r.data(), columns.data())) return false;
+    g.assign(static_cast<size_t>(d_), 0.0);
+    for (int j = 0; j < d_; ++j)
+      g[static_cast<size_t>(j)] = 2.0 * Dot(storage[static_cast<size_t>(j)], r);
+    return true;
+  }
+
+  // The coordinates j of the last Jacobian point with a column, not in `fixed`, that lie on a
+  // bound with the cost decreasing outwards (g_j > 0 at the lower bound, < 0 at the upper).
+  std::vector<int> OutwardAtBounds(const std::vector<bool>& fixed) const {
+    std::vector<int> out;
+    for (int j = 0; j < d_; ++j) {
+      const size_t k = static_cast<size_t>(j);
+      if (fixed[k] || !jac_valid_[k]) continue;
+      const double g = Dot(columns_[k], jac_r_);
+      if ((jac_x_[k] == p_.lower[k] && g > 0.0) || (jac_x_[k] == p_.upper[k] && g < 0.0)) {
+        out.push_back(j);
+      }
+    }
+    return out;
+  }
+
+  std::exception_ptr error() const { return error_; }
+  int simulations() const { return simulations_; }
+  int failures() const { return failures_; }
+  int jacobians() const { return jacobians_; }
+  int threads() const { return threads_; }
+  bool have_best() const { return have_best_; }
+  const std::vector<double>& best_x() const { return best_x_; }
+  double best_cost() const { return best_cost_; }
+  // The cost of a centre evaluated at exactly x (NaN if none, or it failed).
+  double CentreCost(const std::vector<double>& x) const {
+    for (const auto& [cx, cost] : centre_costs_) {
+      if (cx == x) return cost;
+    }
+    return kNaN;
+  }
+
+ private:
+  static constexpr int kCentreCache = 4;
+
+  struct Centre {
+    std::vector<double> x;  // empty: unused
+    std::vector<double> r;
+    bool ok = false;
+  };
+
+  struct Probe {
+    std::vector<double> x;
+    std::vector<double> r;
+    bool needed = false;
+    bool ok = false;
+    double cost = kNaN;
+    int workspace = 0;
+    std::exception_ptr error;
+  };
+
+  static double Dot(const std::vector<double>& a, const std::vector<double>& b) {
+    double sum = 0.0;
+    for (size_t i = 0; i < a.size(); ++i) sum += a[i] * b[i];
+    return sum;
+  }
+
+  // One residual evaluation; false for a failure or a non-finite residual.
+  bool Run(const std::vector<double>& x, const EvaluationContext& at, double* r, double& cost) {
+    cost = kNaN;
+    if (!p_.residuals(x, at, r)) return false;
+    double sum = 0.0;
+    for (int i = 0; i < m_; ++i) sum += r[i] * r[i];
+    if (!std::isfinite(sum)) return false;
+    cost = sum;
+    return true;
+  }
+
+  void Observe(const std::vector<double>& x, const EvaluationContext& at, bool ok, double cost) {
+    ++simulations_;
+    if (!ok) ++failures_;
+    if (ok && (!have_best_ || cost < best_cost_)) {
+      have_best_ = true;
+      best_cost_ = cost;
+      best_x_ = x;
+    }
+    if (p_.observer) p_.observer(x, at, ok, cost);
+  }
+
+  // The cached centre at x, or a new evaluation there (replacing the oldest entry).
+  const Centre* AtCentre(const double* x) {
+    for (const Centre& c : centres_) {
+      if (!c.x.empty() && std::equal(c.x.begin(), c.x.end(), x)) return &c;
+    }
+    Centre& c = centres_[static_cast<size_t>(next_centre_)];
+    next_centre_ = (next_centre_ + 1) % kCentreCache;
+    c.x.clear();
+    std::vector<double> point(x, x + d_);
+    double cost = kNaN;
+    const EvaluationContext at{0, 0};
+    const bool ok = Run(point, at, c.r.data(), cost);
+    c.x = point;
+    c.ok = ok;
+    centre_costs_.emplace_back(point, cost);
+    Observe(c.x, at, ok, cost);
+    return &c;
+  }
+
+  void RunProbe(int index, int workspace) {
+    Probe& probe = probes_[static_cast<size_t>(index - 1)];
+    probe.workspace = workspace;
+    try {
+      probe.ok = Run(probe.x, {index, workspace}, probe.r.data(), probe.cost);
+    } catch (...) {
+      probe.ok = false;
+      probe.error = std::current_exception();
+    }
+  }
+
+  // Fills columns_[j] at the centre c for every wanted j not cached yet.
+  bool Columns(const Centre& c, const std::vector<bool>& wanted) {
+    if (c.x != jac_x_) {
+      jac_x_ = c.x;
+      jac_r_ = c.r;
+      std::fill(jac_valid_.begin(), jac_valid_.end(), false);
+    }
+    std::vector<int> needed;
+    for (int j = 0; j < d_; ++j) {
+      const size_t k = static_cast<size_t>(j);
+      const double xj = c.x[k];
+      const double h = step_ * std::max(std::abs(xj), 1.0);
+      const double points[2] = {std::min(xj + h, p_.upper[k]), std::max(xj - h, p_.lower[k])};
+      for (int side = 0; side < 2; ++side) {
+        Probe& probe = probes_[static_cast<size_t>(2 * j + side)];
+        probe.needed = wanted[k] && !jac_valid_[k] && points[side] != xj;
+        probe.ok = false;
+        probe.cost = kNaN;
+        probe.error = nullptr;
+        if (!probe.needed) continue;
+        probe.x = c.x;
+        probe.x[k] = points[side];
+        needed.push_back(2 * j + side + 1);
+      }
+    }
+    const int count = static_cast<int>(needed.size());
+    if (count > 0) ++jacobians_;
+    if (arena_ == nullptr || count < 2) {
+      for (int k = 0; k < count; ++k) RunProbe(needed[static_cast<size_t>(k)], 0);
+    } else {
+      arena_->execute([&] {
+        oneapi::tbb::this_task_arena::isolate([&] {
+          oneapi::tbb::parallel_for(0, count, [&](int k) {
+            const int slot = oneapi::tbb::this_task_arena::current_thread_index();
+            RunProbe(needed[static_cast<size_t>(k)], std::clamp(slot, 0, threads_ - 1));
+          });
+        });
+      });
+    }
+    // Serially, in index order: hand over the evaluations, then the first exception.
+    for (int index : needed) {
+      const Probe& probe = probes_[static_cast<size_t>(index - 1)];
+      if (probe.error) {
+        if (!error_) error_ = probe.error;
+        continue;
+      }
+      Observe(probe.x, {index, probe.workspace}, probe.ok, probe.cost);
+    }
+    if (error_) return false;
+
+    for (int j = 0; j < d_; ++j) {
+      const size_t k = static_cast<size_t>(j);
+      if (!wanted[k] || jac_valid_[k]) continue;
+      const Probe& plus = probes_[2 * k];
+      const Probe& minus = probes_[2 * k + 1];
+      const bool use_plus = plus.needed && plus.ok, use_minus = minus.needed && minus.ok;
+      if (!use_plus && !use_minus) return false;
+      const double* rp = use_plus ? plus.r.data() : c.r.data();
+      const double* rm = use_minus ? minus.r.data() : c.r.data();
+      const double xp = use_plus ? plus.x[k] : c.x[k];
+      const double xm = use_minus ? minus.x[k] : c.x[k];
+      const double inverse = 1.0 / (xp - xm);
+      std::vector<double>& col = columns_[k];
+      for (int i = 0; i < m_; ++i) col[static_cast<size_t>(i)] = (rp[i] - rm[i]) * inverse;
+      jac_valid_[k] = true;
+    }
+    return true;
+  }
+
+  const BoxLeastSquares& p_;
+  const int d_;
+  const int m_;
+  const double step_;
+  const int threads_;
+  std::unique_ptr<oneapi::tbb::task_arena> arena_;
+  std::vector<Centre> centres_;  // the last kCentreCache centres (trial points and Jacobians)
+  int next_centre_ = 0;
+  std::vector<Probe> probes_;
+  // The Jacobian columns computed at jac_x_ (residuals jac_r_ there).
+  std::vector<double> jac_x_;  // empty until the first Jacobian
+  std::vector<double> jac_r_;
+  std::vector<bool> jac_valid_;
+  std::vector<std::vector<double>> columns_;
+  std::vector<std::pair<std::vector<double>, double>> centre_costs_;  // every centre, its cost
+  std::exception_ptr error_;
+  int simulations_ = 0;
+  int failures_ = 0;
+  int jacobians_ = 0;
+  bool have_best_ = false;
+  std::vector<double> best_x_;
+  double best_cost_ = kNaN;
+};
+
+// One parameter block of size 1 per coordinate, so that a coordinate held on its bound is a
+// constant block (and Ceres asks for no column there).
+class DifferenceCostFunction : public ceres::CostFunction {
+ public:
+  DifferenceCostFunction(DifferenceEvaluator& evaluator, int dimension, int residuals)
+      : evaluator_(evaluator), x_(static_cast<size_t>(dimension)) {
+    set_num_residuals(residuals);
+    for (int j = 0; j < dimension; ++j) mutable_parameter_block_sizes()->push_back(1);
+  }
+
+  bool Evaluate(double const* const* parameters, double* residuals,
+                double** jacobians) const override {
+    for (size_t j = 0; j < x_.size(); ++j) x_[j] = parameters[j][0];
+    return evaluator_.Evaluate(x_.data(), residuals, jacobians);
+  }
+
+ private:
+  DifferenceEvaluator& evaluator_;
+  mutable std::vector<double> x_;  // Ceres calls with num_threads = 1
+};
+
+// Aborts after an exception; stops when another iteration could exceed the budget, or when a
+// free coordinate reaches a bound with the cost decreasing outwards (the active set changes).
+class Guard : public ceres::IterationCallback {
+ public:
+  Guard(const DifferenceEvaluator& evaluator, const std::vector<bool>& fixed, int per_iteration,
+        int budget)
+      : evaluator_(evaluator), fixed_(fixed), per_iteration_(per_iteration), budget_(budget) {}
+
+  ceres::CallbackReturnType operator()(const ceres::IterationSummary& summary) override {
+    if (evaluator_.error()) return ceres::SOLVER_ABORT;
+    if (evaluator_.simulations() + per_iteration_ > budget_) {
+      budget_reached_ = true;
+      return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
+    }
+    if (summary.step_is_successful && !evaluator_.OutwardAtBounds(fixed_).empty()) {
+      bound_reached_ = true;
+      return ceres::SOLVER_TERMINATE_SUCCESSFULLY;
+    }
+    return ceres::SOLVER_CONTINUE;
+  }
+
+  bool budget_reached() const { return budget_reached_; }
+  bool bound_reached() const { return bound_reached_; }
+
+ private:
+  const DifferenceEvaluator& evaluator_;
+  const std::vector<bool>& fixed_;
+  const int per_iteration_;
+  const int budget_;
+  bool budget_reached_ = false;
+  bool bound_reached_ = false;
+};
+
+void CheckProblem(const BoxLeastSquares& p, const CeresOptions& options) {
+  std::string problems = options.Validate();
+  if (p.dimension < 1) problems += fmt::format("dimension {}: must be >= 1\n", p.dimension);
+  if (p.num_residuals < 1) {
+    problems += fmt::format("residual count {}: must be >= 1\n", p.num_residuals);
+  }
+  if (!p.residuals) problems += "residual function: missing\n";
+  const size_t d = static_cast<size_t>(std::max(p.dimension, 0));
+  if (p.lower.size() != d || p.upper.size() != d) {
+    problems += fmt::format("bounds: {} lower and {} upper for dimension {}\n", p.lower.size(),
+                            p.upper.size(), p.dimension);
+  } else {
+    for (size_t j = 0; j < d; ++j) {
+      if (!(p.lower[j] < p.upper[j])) {
+        problems +=
+            fmt::format("bounds[{}]: lower {} must be < upper {}\n", j, p.lower[j], p.upper[j]);
+      }
+    }
+  }
+  if (!problems.empty()) throw std::invalid_argument("ceres: " + TrimNewlines(problems));
+}
+
+std::vector<double> ClampStart(const BoxLeastSquares& p, std::vector<double> x) {
+  if (x.size() != static_cast<size_t>(p.dimension)) {
+    throw std::invalid_argument(
+        fmt::format("ceres: start point has {} entries, the problem {}", x.size(), p.dimension));
+  }
+  for (size_t j = 0; j < x.size(); ++j) {
+    if (!std::isfinite(x[j])) {
+      throw std::invalid_argument(
+          fmt::format("ceres: start point x[{}] = {} is not finite", j, x[j]));
+    }
+    x[j] = std::clamp(x[j], p.lower[j], p.upper[j]);
+  }
+  return x;
+}
+
+std::string Margins(const Evaluation& e) {
+  std::string out;
+  for (const auto& [name, m] : e.margins) {
+    out += fmt::format("    {:<14} {:>12}  {}\n", name, Fmt(m), m > 0.0 ? "pass" : "FAIL");
+  }
+  return out;
+}
+
+}  // namespace
+
+std::string CeresOptions::Validate() const {
+  std::string out;
+  if (max_iterations < 1) out += fmt::format("max iterations {}: must be >= 1\n", max_iterations);
+  if (max_evaluations < 1) {
+    out += fmt::format("max evaluations {}: must be >= 1\n", max_evaluations);
+  }
+  if (!(relative_step >= 1e-10 && relative_step <= 0.1)) {
+    out += fmt::format("relative step {}: must be in [1e-10, 0.1]\n", relative_step);
+  }
+  if (threads < 0) out += fmt::format("threads {}: must be >= 0 (0: every core)\n", threads);
+  const auto tolerance = [&](const char* name, double v) {
+    if (!(v >= 0.0 && std::isfinite(v))) {
+      out += fmt::format("{} {}: must be finite and >= 0\n", name, v);
+    }
+  };
+  tolerance("function tolerance", function_tolerance);
+  tolerance("gradient tolerance", gradient_tolerance);
+  tolerance("parameter tolerance", parameter_tolerance);
+  return out;
+}
+
+int CeresThreadCount(const CeresOptions& options, int dimension) {
+  const int wanted =
+      options.threads > 0 ? options.threads : oneapi::tbb::info::default_concurrency();
+  return std::max(1, std::min(wanted, 2 * std::max(dimension, 1)));
+}
+
+std::string CeresSummary::BriefReport() const {
+  std::string feasibility = feasible ? "feasible" : "infeasible";
+  if (!best.margins.empty())
+    feasibility += fmt::format(" (smallest margin {})", Fmt(SmallestMargin(best)));
+  return fmt::format("ceres: {} after {} iterations, {} simulations, {:.3g} s; best cost {}, {}",
+                     termination_type, iterations, simulations, wall_time_s, Fmt(best.cost),
+                     feasibility);
+}
+
+std::string CeresSummary::FullReport() const {
+  std::string out = "Ceres Solver: Levenberg-Marquardt, DENSE_QR, central differences\n";
+  out += fmt::format("  termination: {}\n", termination);
+  out += fmt::format("  iterations: {} ({} successful, {} unsuccessful), Ceres solves: {}\n",
+                     iterations, successful_iterations, unsuccessful_iterations, phases);
+  out += fmt::format("  simulations: {} ({} failed), Jacobians: {}, threads: {}\n", simulations,
+                     failed_simulations, jacobian_evaluations, threads);
+  out += fmt::format("  wall time: {:.3f} s\n", wall_time_s);
+  out += fmt::format("  sum of squared residuals: start {}, final {}\n", Fmt(initial_cost),
+                     Fmt(final_cost));
+  out += fmt::format("  best: cost {}, objective {}, {}{}\n", Fmt(best.cost), Fmt(best.objective),
+                     feasible ? "feasible" : "infeasible",
+                     best.failed ? " (run failed: " + best.failure + ")" : "");
+  const auto label = [&](int j) {
+    return static_cast<size_t>(j) < point.size() ? point[static_cast<size_t>(j)].first
+                                                 : fmt::format("x[{}]", j);
+  };
+  std::vector<std::string> active;
+  for (int j : active_lower) active.push_back(label(j) + " at its lower bound");
+  for (int j : active_upper) active.push_back(label(j) + " at its upper bound");
+  out += fmt::format("  active bounds: {}\n",
+                     active.empty() ? "none" : fmt::format("{}", fmt::join(active, ", ")));
+  if (!best.parts.empty()) {
+    out += "  objective parts:\n";
+    for (const auto& [name, v] : best.parts)
+      out += fmt::format("    {:<14} {:>12}\n", name, Fmt(v));
+  }
+  if (!best.margins.empty()) {
+    out += "  margins (normalised, > 0 holds):\n" + Margins(best);
+  }
+  if (!point.empty()) {
+    out += "  best point:\n";
+    for (const auto& [label, v] : point) out += fmt::format("    {:<14} {:>12}\n", label, Fmt(v));
+  }
+  return out;
+}
+
+bool DifferenceJacobian(const BoxLeastSquares& problem, const std::vector<double>& x,
+                        const CeresOptions& options, std::vector<double>& residuals,
+                        std::vector<double>& jacobian) {
+  CheckProblem(problem, options);
+  if (ClampStart(problem, x) != x) throw std::invalid_argument("ceres: x is outside the box");
+  const size_t m = static_cast<size_t>(problem.num_residuals);
+  const size_t d = static_cast<size_t>(problem.dimension);
+  DifferenceEvaluator evaluator(problem, options);
+  std::vector<std::vector<double>> storage(d, std::vector<double>(m));
+  std::vector<double*> columns(d);
+  for (size_t j = 0; j < d; ++j) columns[j] = storage[j].data();
+  residuals.assign(m, 0.0);
+  const bool ok = evaluator.Evaluate(x.data(), residuals.data(), columns.data());
+  if (evaluator.error()) std::rethrow_exception(evaluator.error());
+  jacobian.assign(m * d, 0.0);
+  for (size_t i = 0; i < m; ++i) {
+    for (size_t j = 0; j < d; ++j) jacobian[i * d + j] = storage[j][i];
+  }
+  return ok;
+}
+
+CeresSummary SolveBoxLeastSquares(const BoxLeastSquares& problem, std::vector<double> x0,
+                                  const CeresOptions& options) {
+  CheckProblem(problem, options);
+  x0 = ClampStart(problem, std::move(x0));
+  const auto start = std::chrono::steady_clock::now();
+  const int d = problem.dimension;
+  const int per_iteration = 2 * d + 1;
+
+  DifferenceEvaluator evaluator(problem, options);
+  DifferenceCostFunction cost(evaluator, d, problem.num_residuals);
+  std::vector<double> x = x0;
+  std::vector<double*> blocks;
+  for (double& v : x) blocks.push_back(&v);
+  ceres::Problem::Options problem_options;
+  problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem ceres_problem(problem_options);
+  ceres_problem.AddResidualBlock(&cost, nullptr, blocks);
+  for (int j = 0; j < d; ++j) {
+    const size_t k = static_cast<size_t>(j);
+    if (std::isfinite(problem.lower[k]))
+      ceres_problem.SetParameterLowerBound(blocks[k], 0, problem.lower[k]);
+    if (std::isfinite(problem.upper[k]))
+      ceres_problem.SetParameterUpperBound(blocks[k], 0, problem.upper[k]);
+  }
+
+  ceres::Solver::Options solver_options;
+  solver_options.minimizer_type = ceres::TRUST_REGION;
+  solver_options.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
+  solver_options.linear_solver_type = ceres::DENSE_QR;
+  solver_options.num_threads = 1;
+  solver_options.function_tolerance = options.function_tolerance;
+  solver_options.gradient_tolerance = options.gradient_tolerance;
+  solver_options.parameter_tolerance = options.parameter_tolerance;
+  // With bounds, Ceres runs a projected Armijo line search along every step; with one trial and
+  // function values only (no Jacobians) it evaluates just the step itself, served from the cache.
+  solver_options.line_search_interpolation_type = ceres::QUADRATIC;
+  solver_options.max_num_line_search_step_size_iterations = 1;
+  solver_options.logging_type = ceres::SILENT;
+  solver_options.minimizer_progress_to_stdout = false;
+
+  CeresSummary s;
+  std::vector<bool> fixed(static_cast<size_t>(d), false);
+  const int max_phases = 3 * d + 3;
+  for (int round = 1;; ++round) {
+    s.phases = round;
+    if (std::find(fixed.begin(), fixed.end(), false) == fixed.end()) {
+      s.termination_type = "CONVERGENCE";
+      s.termination = "CONVERGENCE: every coordinate is held on a bound the cost decreases across";
+      break;
+    }
+    if (s.iterations >= options.max_iterations) {
+      s.termination_type = "NO_CONVERGENCE";
+      s.termination = fmt::format("NO_CONVERGENCE: maximum number of iterations ({}) reached",
+                                  options.max_iterations);
+      break;
+    }
+    for (int j = 0; j < d; ++j) {
+      if (fixed[static_cast<size_t>(j)]) {
+        ceres_problem.SetParameterBlockConstant(blocks[static_cast<size_t>(j)]);
+      } else {
+        ceres_problem.SetParameterBlockVariable(blocks[static_cast<size_t>(j)]);
+      }
+    }
+    Guard guard(evaluator, fixed, per_iteration, options.max_evaluations);
+    solver_options.max_num_iterations = options.max_iterations - s.iterations;
+    solver_options.callbacks = {&guard};
+    std::string invalid;
+    if (!solver_options.IsValid(&invalid)) throw std::invalid_argument("ceres: " + invalid);
+
+    ceres::Solver::Summary phase;
+    ceres::Solve(solver_options, &ceres_problem, &phase);
+    if (evaluator.error()) std::rethrow_exception(evaluator.error());
+    // Iteration 0 (the start of a phase) counts as a successful step in Ceres.
+    const int zero = phase.iterations.empty() ? 0 : 1;
+    s.successful_iterations += phase.num_successful_steps - zero;
+    s.unsuccessful_iterations += phase.num_unsuccessful_steps;
+    s.iterations = s.successful_iterations + s.unsuccessful_iterations;
+    if (!phase.iterations.empty()) {
+      solver_options.initial_trust_region_radius = phase.iterations.back().trust_region_radius;
+    }
+    if (guard.budget_reached()) {
+      s.termination_type = "BUDGET";
+      s.termination =
+          fmt::format("BUDGET: {} of {} simulations used; another iteration could need {}",
+                      evaluator.simulations(), options.max_evaluations, per_iteration);
+      break;
+    }
+    const bool converged = phase.termination_type == ceres::CONVERGENCE;
+    if (!converged && !guard.bound_reached()) {
+      s.termination_type = ceres::TerminationTypeToString(phase.termination_type);
+      s.termination = s.termination_type + ": " + phase.message;
+      if (phase.termination_type == ceres::NO_CONVERGENCE &&
+          s.iterations >= options.max_iterations) {
+        s.termination = fmt::format("NO_CONVERGENCE: maximum number of iterations ({}) reached",
+                                    options.max_iterations);
+      }
+      break;
+    }
+    // The active set at x: the coordinates on a bound that the cost decreases across.
+    if (round >= max_phases) {
+      s.termination_type = "NO_CONVERGENCE";
+      s.termination = fmt::format("NO_CONVERGENCE: the active set changed {} times", round);
+      break;
+    }
+    if (evaluator.simulations() + 2 * d > options.max_evaluations) {
+      s.termination_type = "BUDGET";
+      s.termination =
+          fmt::format("BUDGET: {} of {} simulations used; the bound check could need {}",
+                      evaluator.simulations(), options.max_evaluations, 2 * d);
+      break;
+    }
+    std::vector<double> g;
+    if (!evaluator.Gradient(x, g)) {
+      if (evaluator.error()) std::rethrow_exception(evaluator.error());
+      s.termination_type = "FAILURE";
+      s.termination = "FAILURE: the gradient at the final point could not be evaluated";
+      break;
+    }
+    std::vector<bool> active(static_cast<size_t>(d), false);
+    for (size_t k = 0; k < active.size(); ++k) {
+      active[k] =
+          (x[k] == problem.lower[k] && g[k] > 0.0) || (x[k] == problem.upper[k] && g[k] < 0.0);
+    }
+    if (converged && active == fixed) {
+      s.termination_type = "CONVERGENCE";
+      s.termination = "CONVERGENCE: " + phase.message;
+      break;
+    }
+    fixed = active;
+  }
+
+  for (int j = 0; j < d; ++j) {
+    if (!fixed[static_cast<size_t>(j)]) continue;
+    (x[static_cast<size_t>(j)] == problem.lower[static_cast<size_t>(j)] ? s.active_lower
+                                                                        : s.active_upper)
+        .push_back(j);
+  }
+  s.simulations = evaluator.simulations();
+  s.failed_simulations = evaluator.failures();
+  s.jacobian_evaluations = evaluator.jacobians();
+  s.threads = evaluator.threads();
+  s.initial_cost = evaluator.CentreCost(x0);
+  s.final_cost = evaluator.CentreCost(x);
+  s.x0 = x0;
+  s.x = x;
+  if (evaluator.have_best()) {
+    s.best.x = evaluator.best_x();
+    s.best.cost = s.best.objective = evaluator.best_cost();
+    s.best.feasible = s.feasible = true;
+  } else {
+    s.best.x = x0;
+    s.best.cost = s.best.objective = kNaN;
+    s.best.feasible = s.feasible = false;
+    s.best.failed = true;
+    s.best.failure = "no point could be evaluated";
+  }
+  for (int j = 0; j < d; ++j)
+    s.point.emplace_back(fmt::format("x[{}]", j), s.best.x[static_cast<size_t>(j)]);
+  s.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return s;
+}
+
+Evaluation EvaluateWithResiduals(const TuningProblem& problem, const std::vector<double>& x,
+                                 TuningProblem::Workspace& workspace, double* residuals,
+                                 bool& residuals_ok) {
+  return problem.Evaluate(x, workspace, residuals, &residuals_ok);
+}
+
+CeresSummary RunCeres(const TuningProblem& problem, std::vector<double> x0,
+                      const CeresOptions& options, Tracker& tracker) {
+  if (!problem.objective().IsLeastSquares()) {
+    throw std::invalid_argument(
+        "ceres: the objective must be least squares (terms among ise, itse, control_energy, "
+        "observer_error_ise)");
+  }
+  if (std::string problems = options.Validate(); !problems.empty()) {
+    throw std::invalid_argument("ceres: " + TrimNewlines(problems));
+  }
+  const auto start = std::chrono::steady_clock::now();
+  const int d = problem.dimension();
+  std::vector<TuningProblem::Workspace> workspaces(
+      static_cast<size_t>(CeresThreadCount(options, d)));
+  std::vector<Evaluation> batch(static_cast<size_t>(2 * d + 1));
+  Tracker run_tracker;  // this run's evaluations only, for its best point
+
+  BoxLeastSquares ls;
+  ls.dimension = d;
+  ls.num_residuals = problem.ResidualCount();
+  ls.lower = problem.LowerBounds();
+  ls.upper = problem.UpperBounds();
+  ls.residuals = [&](const std::vector<double>& x, const EvaluationContext& at, double* r) {
+    bool ok = false;
+    batch[static_cast<size_t>(at.index)] =
+        EvaluateWithResiduals(problem, x, workspaces[static_cast<size_t>(at.workspace)], r, ok);
+    return ok;
+  };
+  ls.observer = [&](const std::vector<double>&, const EvaluationContext& at, bool, double) {
+    const Evaluation& e = batch[static_cast<size_t>(at.index)];
+    tracker.Record(e);
+    run_tracker.Record(e);
+  };
+  CeresSummary s = SolveBoxLeastSquares(ls, std::move(x0), options);
+
+  Evaluation best;
+  if (run_tracker.Best(best)) {
+    s.best = problem.Evaluate(best.x, workspaces[0]);
+    ++s.simulations;
+    s.feasible = s.best.feasible;
+  } else {
+    s.feasible = false;
+  }
+  s.point.clear();
+  const std::vector<double> natural = problem.space().NaturalValues(s.best.x);
+  for (int j = 0; j < d; ++j) {
+    s.point.emplace_back(problem.space().coordinates()[static_cast<size_t>(j)].label,
+                         natural[static_cast<size_t>(j)]);
+  }
+  s.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return s;
+}
+
+}  // namespace fotune::tuning

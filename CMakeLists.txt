@@ -30,6 +30,7 @@ include_directories(${PROJECT_SOURCE_DIR})
 
 add_subdirectory(sim)
 add_subdirectory(tuning)
+add_subdirectory(studies)
 add_subdirectory(cli)
 
 if(FOTUNE_BUILD_TESTS)

@@ -4,6 +4,8 @@
 //   ./build/bench/closed_loop_bench
 #include <benchmark/benchmark.h>
 
+#include <malloc.h>
+
 #include <chrono>
 
 #include "sim/model/closed_loop.h"
@@ -68,4 +70,12 @@ BENCHMARK_CAPTURE(BM_PaperCase, direct, "direct")->Unit(benchmark::kMillisecond)
 
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  // As the fotune CLI does: keep large freed blocks in the heap (no page faults per run).
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  benchmark::Initialize(&argc, argv);
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

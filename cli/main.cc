@@ -1,5 +1,7 @@
 // fotune: tuning the gains of fractional-order adaptive controllers. The command-line front end:
 // it parses, loads and validates files, calls the libraries and writes outputs; no numerics.
+#include <malloc.h>
+
 #include <exception>
 #include <functional>
 #include <iostream>
@@ -7,21 +9,34 @@
 
 #include <CLI/CLI.hpp>
 
+#include "cli/check_command.h"
+#include "cli/merge_command.h"
 #include "cli/output.h"
 #include "cli/simulate_command.h"
+#include "cli/study_command.h"
+#include "cli/tune_command.h"
 #include "cli/verify_command.h"
 
 int main(int argc, char** argv) {
   using namespace fotune::cli;
+  // A simulation allocates tens of MB of history buffers; glibc would hand such blocks back to
+  // the kernel on free and fault them in again for the next run. Keep them in the heap instead
+  // (measured on robustness_mc: docs/performance.md).
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
   CLI::App app{
       "fotune: simulate, check and tune fractional-order adaptive fuzzy controllers.\n"
       "Exit codes: 0 done (check: all conditions hold), 1 a run diverged or failed (check: a\n"
-      "condition fails), 2 bad input (nothing written)."};
+      "condition fails; tune: the verdict is infeasible), 2 bad input (nothing written)."};
   app.require_subcommand(1);
   app.set_version_flag("--version", "fotune 0.1.0");
   std::vector<std::function<int()>> commands;
   commands.push_back(AddVerifyCommand(app));
   commands.push_back(AddSimulateCommand(app));
+  commands.push_back(AddCheckCommand(app));
+  commands.push_back(AddTuneCommand(app));
+  commands.push_back(AddStudyCommand(app));
+  commands.push_back(AddMergeCommand(app));
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -36,19 +36,11 @@ void WriteTrace(const std::filesystem::path& path, const model::SimulationResult
   });
 }
 
-int RunSimulate(const SimulateArgs& args) {
-  io::CaseSpec spec = io::LoadCaseFile(args.case_file);
-  if (args.T->count()) spec.solver.final_time_s = args.final_time_s;
-  if (args.h->count()) spec.solver.step_s = args.step_s;
-  if (!args.method.empty()) spec.solver.method = args.method;
-  if (!args.history.empty()) spec.solver.history = args.history;
-  if (const std::string problems = spec.solver.Validate(); !problems.empty()) {
-    throw UsageError(problems);
-  }
+// One run into `out`; returns the metrics written.
+nlohmann::json RunOne(const SimulateArgs& args, const io::CaseSpec& spec, const std::string& filter,
+                      const std::filesystem::path& out, bool& ok) {
   model::SimulationOptions options;
   options.sample_dt_s = args.sample_dt_s;
-  const std::filesystem::path out(args.out_dir);
-
   model::SimulationResult result;
   if (args.free) {
     result = model::SimulateFree(spec.plant, spec.x0, spec.solver, options);
@@ -60,12 +52,12 @@ int RunSimulate(const SimulateArgs& args) {
                                    args.gains_file, gains.order(), spec.order()));
     }
     const model::ClosedLoop loop(spec.plant, gains, spec.reference, spec.alpha,
-                                 model::FilterKindFromName(args.filter));
+                                 model::FilterKindFromName(filter));
     result = model::Simulate(loop, spec.x0, spec.solver, options);
   }
   nlohmann::json metrics = result.metrics.ToJson();
   metrics["case"] = spec.name;
-  metrics["filter"] = args.free ? "none (free plant)" : args.filter;
+  metrics["filter"] = args.free ? "none (free plant)" : filter;
   metrics["method"] = spec.solver.method;
   metrics["history"] = spec.solver.history;
   metrics["h"] = spec.solver.step_s;
@@ -80,7 +72,7 @@ int RunSimulate(const SimulateArgs& args) {
   std::filesystem::create_directories(out);
   WriteTrace(out / "trace.csv", result);
   WriteFileAtomically(out / "metrics.json", [&](std::ostream& o) { o << metrics.dump(2) << "\n"; });
-  fmt::print("{} ({} filter): {}\n", spec.name, args.free ? "free plant, no" : args.filter,
+  fmt::print("{} ({} filter): {}\n", spec.name, args.free ? "free plant, no" : filter,
              result.solve.BriefReport());
   if (!args.free) {
     fmt::print("ISE {:.6g}  IAE {:.6g}  ITAE {:.6g}  tail rms |S1| {:.4g}  max |u| {:.4g}\n",
@@ -96,9 +88,61 @@ int RunSimulate(const SimulateArgs& args) {
   }
   if (!result.solve.ok()) {
     std::cerr << "fotune simulate: " << result.solve.BriefReport() << "\n";
-    return kExitResultFail;
+    ok = false;
   }
-  return kExitOk;
+  return metrics;
+}
+
+// comparison.md and comparison.json of the nonlinear and the linear filter.
+void WriteComparison(const std::filesystem::path& out, const nlohmann::json& nonlinear,
+                     const nlohmann::json& linear) {
+  const std::vector<std::pair<const char*, const char*>> rows = {
+      {"ise", "ISE of S1 over [0, T]"},
+      {"iae", "IAE of S1"},
+      {"itae", "ITAE of S1"},
+      {"rms_s1_tail", "RMS of S1 on [T/2, T]"},
+      {"max_abs_s1_tail", "max abs S1 on [T/2, T]"},
+      {"max_abs_u", "max abs u"},
+      {"rms_u_tail", "RMS of u on [T/2, T]"},
+      {"control_energy", "integral of u^2"}};
+  nlohmann::json j = {{"nonlinear", nonlinear}, {"linear", linear}};
+  std::string md = fmt::format(
+      "# Nonlinear against linear filter: {}\n\nSame case, gains, solver ({}, h = {}, T = {} s); "
+      "only the filter differs (MODEL.md 3.5).\n\n| metric | nonlinear | linear | linear / "
+      "nonlinear |\n|---|---|---|---|\n",
+      nonlinear["case"].get<std::string>(), nonlinear["method"].get<std::string>(),
+      nonlinear["h"].get<double>(), nonlinear["T"].get<double>());
+  for (const auto& [key, label] : rows) {
+    const double a = nonlinear[key].get<double>(), b = linear[key].get<double>();
+    md += fmt::format("| {} | {:.6g} | {:.6g} | {:.3f} |\n", label, a, b, a != 0 ? b / a : 0.0);
+    j["ratio_linear_over_nonlinear"][key] = a != 0 ? b / a : 0.0;
+  }
+  md += fmt::format("\nDiverged: nonlinear {}, linear {}.\n", nonlinear["diverged"].dump(),
+                    linear["diverged"].dump());
+  WriteFileAtomically(out / "comparison.md", [&](std::ostream& o) { o << md; });
+  WriteFileAtomically(out / "comparison.json", [&](std::ostream& o) { o << j.dump(2) << "\n"; });
+  fmt::print("wrote {}/comparison.md and comparison.json\n", out.string());
+}
+
+int RunSimulate(const SimulateArgs& args) {
+  io::CaseSpec spec = io::LoadCaseFile(args.case_file);
+  if (args.T->count()) spec.solver.final_time_s = args.final_time_s;
+  if (args.h->count()) spec.solver.step_s = args.step_s;
+  if (!args.method.empty()) spec.solver.method = args.method;
+  if (!args.history.empty()) spec.solver.history = args.history;
+  if (const std::string problems = spec.solver.Validate(); !problems.empty()) {
+    throw UsageError(problems);
+  }
+  const std::filesystem::path out(args.out_dir);
+  bool ok = true;
+  if (args.filter == "both" && !args.free) {
+    const nlohmann::json a = RunOne(args, spec, "nonlinear", out / "nonlinear", ok);
+    const nlohmann::json b = RunOne(args, spec, "linear", out / "linear", ok);
+    WriteComparison(out, a, b);
+  } else {
+    RunOne(args, spec, args.filter == "both" ? "nonlinear" : args.filter, out, ok);
+  }
+  return ok ? kExitOk : kExitResultFail;
 }
 
 }  // namespace
@@ -109,8 +153,9 @@ std::function<int()> AddSimulateCommand(CLI::App& app) {
   cmd->add_option("--case", args->case_file, "case file (JSON)")->required();
   cmd->add_option("--gains", args->gains_file, "gain file (JSON); not needed with --free");
   cmd->add_option("--out", args->out_dir, "output directory")->required();
-  cmd->add_option("--filter", args->filter, "nonlinear | linear")
-      ->check(CLI::IsMember({"nonlinear", "linear"}))
+  cmd->add_option("--filter", args->filter,
+                  "nonlinear | linear | both (DIR/nonlinear, DIR/linear and DIR/comparison.md)")
+      ->check(CLI::IsMember({"nonlinear", "linear", "both"}))
       ->capture_default_str();
   cmd->add_flag("--free", args->free, "the plant alone with u = d = 0 (the paper's Figure 1)");
   args->T = cmd->add_option("--T", args->final_time_s, "horizon [s] (overrides the case)");

@@ -14,3 +14,18 @@ fotune_add_test(fde_solver_test SOURCES sim/weights_test.cc sim/fde_solver_test.
 fotune_add_test(conditions_test SOURCES tuning/conditions_test.cc LIBS fotune_tuning)
 fotune_add_test(closed_loop_test SOURCES sim/closed_loop_test.cc LIBS fotune_sim)
 fotune_add_test(case_files_test SOURCES sim/case_files_test.cc LIBS fotune_sim)
+fotune_add_test(space_test SOURCES tuning/space_test.cc LIBS fotune_tuning)
+fotune_add_test(feasibility_test SOURCES tuning/feasibility_test.cc LIBS fotune_tuning)
+fotune_add_test(check_command_test SOURCES cli/check_command_test.cc LIBS fotune_tuning)
+target_compile_definitions(check_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
+add_dependencies(check_command_test fotune)
+fotune_add_test(ceres_backend_test SOURCES tuning/ceres_backend_test.cc LIBS fotune_tuning)
+fotune_add_test(studies_engine_test SOURCES studies/engine_test.cc studies/toy_study.cc
+                LIBS fotune_studies)
+add_executable(study_kill_helper studies/study_kill_helper.cc studies/toy_study.cc)
+target_link_libraries(study_kill_helper PRIVATE fotune_studies)
+target_compile_definitions(studies_engine_test
+                           PRIVATE FOTUNE_STUDY_KILL_HELPER="$<TARGET_FILE:study_kill_helper>")
+add_dependencies(studies_engine_test study_kill_helper)
+fotune_add_test(tuning_test SOURCES tuning/tuning_test.cc LIBS fotune_tuning)
+fotune_add_test(study_kinds_test SOURCES studies/study_kinds_test.cc LIBS fotune_study_kinds)

@@ -1,0 +1,318 @@
+#include "studies/engine/engine.h"
+
+#include <fmt/format.h>
+#include <oneapi/tbb/blocked_range.h>
+#include <oneapi/tbb/global_control.h>
+#include <oneapi/tbb/info.h>
+#include <oneapi/tbb/parallel_for.h>
+#include <oneapi/tbb/partitioner.h>
+#include <oneapi/tbb/task_arena.h>
+
+#include <chrono>
+#include <exception>
+#include <iostream>
+#include <sstream>
+#include <stdexcept>
+
+#include "studies/engine/progress.h"
+#include "studies/engine/tables.h"
+
+namespace fotune::studies {
+
+namespace {
+
+constexpr const char* kJournalName = "trials.jsonl";
+
+void ThrowIfProblems(std::string problems, const std::string& what) {
+  if (problems.empty()) return;
+  while (!problems.empty() && problems.back() == '\n') problems.pop_back();
+  throw std::invalid_argument(what + ": " + problems);
+}
+
+TrialRecord RunOne(const TrialFunction& run, int index, uint64_t seed) {
+  const auto start = std::chrono::steady_clock::now();
+  TrialRecord record;
+  record.trial = index;
+  record.seed = seed;
+  try {
+    const TrialContext context{index, seed};
+    record.result = oneapi::tbb::this_task_arena::isolate([&] { return run(context); });
+    record.ok = true;
+  } catch (const std::exception& e) {
+    record.error = e.what();
+    if (record.error.empty()) record.error = "exception with an empty message";
+  } catch (...) {
+    record.error = "unknown exception (not derived from std::exception)";
+  }
+  if (!record.ok) record.result = nullptr;
+  record.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return record;
+}
+
+// Every record must be one this study and shard would have written.
+void CheckRecords(const std::vector<std::optional<TrialRecord>>& slots, const JournalHeader& header,
+                  const std::string& where) {
+  for (const std::optional<TrialRecord>& record : slots) {
+    if (!record) continue;
+    if (!header.shard.Owns(record->trial)) {
+      throw std::invalid_argument(fmt::format("{}: trial {} does not belong to shard {}", where,
+                                              record->trial, header.shard.ToString()));
+    }
+    if (record->seed != TrialSeed(header.seed, record->trial)) {
+      throw std::invalid_argument(fmt::format(
+          "{}: trial {} has seed {}, expected {} from study seed {}", where, record->trial,
+          record->seed, TrialSeed(header.seed, record->trial), header.seed));
+    }
+  }
+}
+
+bool SameRecord(const TrialRecord& a, const TrialRecord& b) {
+  return a.trial == b.trial && a.seed == b.seed && a.ok == b.ok && a.error == b.error &&
+         a.result == b.result;
+}
+
+}  // namespace
+
+uint64_t TrialSeed(uint64_t study_seed, int index) {
+  uint64_t z = study_seed + 0x9e3779b97f4a7c15ULL * (static_cast<uint64_t>(index) + 1);
+  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+  return z ^ (z >> 31);
+}
+
+std::string Study::Validate() const {
+  std::string out;
+  if (trial_count < 0) out += fmt::format("trial_count: {} must be >= 0\n", trial_count);
+  if (!run) out += "run: the study has no trial function\n";
+  return out;
+}
+
+std::string EngineOptions::Validate() const {
+  std::string out;
+  if (out_dir.empty()) out += "out_dir: is required (the study directory)\n";
+  if (threads < 0) out += fmt::format("threads: {} must be >= 0 (0 = all cores)\n", threads);
+  if (shard.count < 1 || shard.index < 0 || shard.index >= shard.count) {
+    out += fmt::format("shard: {} must be i/N with N >= 1 and 0 <= i < N\n", shard.ToString());
+  }
+  if (retry_failed && !resume) out += "retry_failed: only with resume\n";
+  if (!(log_interval_s > 0)) {
+    out += fmt::format("log_interval_s: {} must be > 0\n", log_interval_s);
+  }
+  return out;
+}
+
+EngineResult RunTrials(const Study& study, const EngineOptions& options) {
+  ThrowIfProblems(study.Validate() + options.Validate(), "study engine");
+  const auto start = std::chrono::steady_clock::now();
+  EngineResult result;
+  JournalHeader& header = result.header;
+  header.study = study.name;
+  header.fingerprint = Fingerprint(study.definition, study.seed, study.trial_count);
+  header.seed = study.seed;
+  header.trial_count = study.trial_count;
+  header.shard = options.shard;
+  header.definition = study.definition;
+
+  const std::filesystem::path dir(options.out_dir);
+  std::filesystem::create_directories(dir);
+  const std::filesystem::path path = dir / kJournalName;
+  const std::string where = path.string();
+  JournalWriter writer(path, options.sync);  // locks first, then reads
+  const JournalContents contents = ReadJournal(path);
+  if (contents.header) {
+    const JournalHeader& old = *contents.header;
+    if (!options.resume) {
+      throw std::invalid_argument(fmt::format(
+          "{}: a journal exists (study '{}'): resume it (--resume) or remove the directory", where,
+          old.study));
+    }
+    if (old.fingerprint != header.fingerprint) {
+      throw std::invalid_argument(fmt::format(
+          "{}: fingerprint mismatch: the journal is study '{}' with fingerprint {}, this study has "
+          "fingerprint {} (its definition, seed or trial count differ); use another directory",
+          where, old.study, old.fingerprint, header.fingerprint));
+    }
+    if (old.shard != header.shard) {
+      throw std::invalid_argument(fmt::format("{}: the journal is shard {}, this run is shard {}",
+                                              where, old.shard.ToString(),
+                                              header.shard.ToString()));
+    }
+  }
+  result.trials = contents.Latest(study.trial_count, where);
+  CheckRecords(result.trials, header, where);
+  writer.Truncate(contents.header ? contents.valid_bytes : 0);  // drop a torn tail
+  if (!contents.header) writer.WriteHeader(header);
+
+  std::vector<int> todo;
+  int owned = 0;
+  for (int i = options.shard.index; i < study.trial_count; i += options.shard.count) {
+    ++owned;
+    const std::optional<TrialRecord>& record = result.trials[i];
+    if (!record || (options.retry_failed && !record->ok)) todo.push_back(i);
+  }
+  result.skipped = owned - static_cast<int>(todo.size());
+  result.threads = options.threads > 0 ? options.threads : oneapi::tbb::info::default_concurrency();
+
+  Progress progress(study.name, owned, result.skipped, options.quiet ? nullptr : &std::cerr,
+                    StderrIsTerminal(), options.log_interval_s);
+  try {
+    // Beyond the cores TBB has no workers for the arena unless the global limit is raised.
+    std::optional<oneapi::tbb::global_control> allow;
+    if (result.threads > oneapi::tbb::info::default_concurrency()) {
+      allow.emplace(oneapi::tbb::global_control::max_allowed_parallelism, result.threads);
+    }
+    oneapi::tbb::task_arena arena(result.threads);
+    arena.execute([&] {
+      oneapi::tbb::parallel_for(
+          oneapi::tbb::blocked_range<size_t>(0, todo.size(), 1),
+          [&](const oneapi::tbb::blocked_range<size_t>& range) {
+            for (size_t k = range.begin(); k != range.end(); ++k) {
+              const int index = todo[k];
+              const TrialRecord record = RunOne(study.run, index, TrialSeed(study.seed, index));
+              // Distinct tasks write distinct slots: no lock needed.
+              result.trials[index] = writer.Append(record, header.fingerprint);
+              progress.Tick(!result.trials[index]->ok);
+            }
+          },
+          oneapi::tbb::simple_partitioner());
+    });
+  } catch (...) {
+    progress.Finish();
+    throw;
+  }
+  progress.Finish();
+
+  result.ran = static_cast<int>(todo.size());
+  for (int i = options.shard.index; i < study.trial_count; i += options.shard.count) {
+    if (!result.trials[i]) {
+      ++result.missing;
+    } else if (!result.trials[i]->ok) {
+      ++result.failed;
+    }
+  }
+  result.wall_time_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return result;
+}
+
+nlohmann::ordered_json StudySummary(const JournalHeader& header,
+                                    const std::vector<std::optional<TrialRecord>>& trials,
+                                    const nlohmann::json& result) {
+  int in_shard = 0, finished = 0, failed = 0;
+  nlohmann::ordered_json failures = nlohmann::ordered_json::array();
+  for (int i = 0; i < header.trial_count; ++i) {
+    if (!header.shard.Owns(i)) continue;
+    ++in_shard;
+    if (i >= static_cast<int>(trials.size()) || !trials[i]) continue;
+    ++finished;
+    if (!trials[i]->ok) {
+      ++failed;
+      failures.push_back({{"trial", i}, {"error", trials[i]->error}});
+    }
+  }
+  nlohmann::ordered_json summary;
+  summary["study"] = header.study;
+  summary["fingerprint"] = header.fingerprint;
+  summary["seed"] = header.seed;
+  summary["trial_count"] = header.trial_count;
+  summary["shard"] = header.shard.ToString();
+  summary["trials"] = {{"in_shard", in_shard},
+                       {"finished", finished},
+                       {"ok", finished - failed},
+                       {"failed", failed},
+                       {"missing", in_shard - finished}};
+  summary["failures"] = std::move(failures);
+  if (!result.is_null()) summary["result"] = result;
+  return summary;
+}
+
+void WriteStudyOutputs(const std::filesystem::path& out_dir, const nlohmann::ordered_json& summary,
+                       const std::vector<std::optional<TrialRecord>>& trials) {
+  WriteFileAtomically(
+      out_dir / "summary.json",
+      summary.dump(2, ' ', false, nlohmann::ordered_json::error_handler_t::replace) + "\n");
+  std::ostringstream csv;
+  WriteTrialsCsv(csv, trials);
+  WriteFileAtomically(out_dir / "trials.csv", csv.str());
+}
+
+EngineResult RunStudy(const Study& study, const EngineOptions& options) {
+  EngineResult result = RunTrials(study, options);
+  const nlohmann::json kind = study.summarize ? study.summarize(result.trials) : nlohmann::json();
+  result.summary = StudySummary(result.header, result.trials, kind);
+  WriteStudyOutputs(options.out_dir, result.summary, result.trials);
+  return result;
+}
+
+MergeReport MergeShards(const std::vector<std::filesystem::path>& inputs,
+                        const std::filesystem::path& out_dir) {
+  if (inputs.empty()) throw std::invalid_argument("merge: no study directories given");
+  MergeReport report;
+  std::vector<std::optional<TrialRecord>> merged;
+  std::vector<size_t> source;  // input that gave each merged record
+  bool out_is_input = false;
+  for (size_t k = 0; k < inputs.size(); ++k) {
+    const std::filesystem::path path = inputs[k] / kJournalName;
+    const std::string where = path.string();
+    if (!std::filesystem::is_regular_file(path)) {
+      throw std::invalid_argument(fmt::format("merge: '{}' has no {} (not a study directory)",
+                                              inputs[k].string(), kJournalName));
+    }
+    const JournalContents contents = ReadJournal(path);
+    if (!contents.header) throw std::invalid_argument(where + ": empty journal");
+    const JournalHeader& header = *contents.header;
+    if (k == 0) {
+      report.header = header;
+      report.header.shard = Shard{};
+      merged.resize(header.trial_count);
+      source.resize(header.trial_count);
+    } else if (header.fingerprint != report.header.fingerprint) {
+      throw std::invalid_argument(fmt::format(
+          "merge: fingerprint mismatch: '{}' is study '{}' with fingerprint {}, '{}' is study "
+          "'{}' with fingerprint {}: they are different studies",
+          inputs[k].string(), header.study, header.fingerprint, inputs[0].string(),
+          report.header.study, report.header.fingerprint));
+    }
+    std::vector<std::optional<TrialRecord>> slots = contents.Latest(header.trial_count, where);
+    CheckRecords(slots, header, where);
+    for (int i = 0; i < header.trial_count; ++i) {
+      if (!slots[i]) continue;
+      if (!merged[i]) {
+        merged[i] = std::move(slots[i]);
+        source[i] = k;
+      } else if (SameRecord(*merged[i], *slots[i])) {
+        ++report.duplicates;
+      } else {
+        throw std::invalid_argument(fmt::format(
+            "merge: trial {} differs between '{}' and '{}' (same study, different results: "
+            "nondeterministic trials?)",
+            i, inputs[source[i]].string(), inputs[k].string()));
+      }
+    }
+    std::error_code error;
+    if (std::filesystem::equivalent(inputs[k], out_dir, error)) out_is_input = true;
+  }
+  const std::filesystem::path out_journal = out_dir / kJournalName;
+  if (!out_is_input && std::filesystem::exists(out_journal)) {
+    throw std::invalid_argument(fmt::format(
+        "merge: '{}' exists and is not one of the inputs: remove it, or list '{}' as an input",
+        out_journal.string(), out_dir.string()));
+  }
+
+  std::vector<TrialRecord> lines;
+  for (int i = 0; i < report.header.trial_count; ++i) {
+    if (!merged[i]) {
+      report.missing.push_back(i);
+      continue;
+    }
+    ++report.merged;
+    if (!merged[i]->ok) ++report.failed;
+    lines.push_back(*merged[i]);
+  }
+  std::filesystem::create_directories(out_dir);
+  WriteJournalFile(out_journal, report.header, lines);
+  WriteStudyOutputs(out_dir, StudySummary(report.header, merged, nullptr), merged);
+  return report;
+}
+
+}  // namespace fotune::studies

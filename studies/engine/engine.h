@@ -1,0 +1,137 @@
+// The study engine: runs the trials of a study in parallel (oneTBB), deterministically, with a
+// journal that survives kill -9, resume, shards and merge. A study kind (multistart, sweep,
+// montecarlo, compare) is only a Study: a trial count, a function that runs trial i with its seed
+// and returns JSON, and optionally a serial reduction of all results. docs/studies.md is the
+// user's view.
+//
+//   Study study{.name = "ms", .definition = json, .seed = 7, .trial_count = 64,
+//               .run = [](const TrialContext& c) { ...own optimiser, seeded with c.seed...; },
+//               .summarize = [](const auto& trials) { ...best of trials...; }};
+//   EngineOptions options{.out_dir = "results/ms", .threads = 2, .resume = true};
+//   EngineResult result = RunStudy(study, options);  // DIR/trials.jsonl, summary.json, trials.csv
+//
+// Determinism: trial i gets seed TrialSeed(study.seed, i), never anything from the thread; each
+// result goes into its own slot by index; reductions run serially in index order afterwards. So
+// results, summary.json and trials.csv are byte-identical at any thread count, across resume and
+// across shards + merge. The result a study sees is the one parsed back from its journal line (see
+// FormatRecordLine), so a resumed trial and a fresh one look the same.
+//
+// Threads: a tbb::task_arena of options.threads (0: tbb::info::default_concurrency(); more than
+// the cores raises TBB's limit with a global_control for the run); one task
+// per trial (the trial function builds its own optimiser: nothing may be shared between trials
+// unless thread-safe). Each trial runs inside this_task_arena::isolate, so a trial that uses TBB
+// itself never picks up another trial while it waits. An exception out of a trial makes a failed
+// record with its message (e.what()); the study goes on. Errors that are not a trial's (journal
+// I/O) stop the study; finished trials stay in the journal.
+//
+// Errors: bad studies or options, an existing journal without resume, a journal of another study
+// (fingerprint) or shard, are std::invalid_argument with a message naming the field or file.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "studies/engine/journal.h"
+
+namespace fotune::studies {
+
+// What a trial knows about itself.
+struct TrialContext {
+  int index = 0;      // 0 <= index < trial_count
+  uint64_t seed = 0;  // TrialSeed(study seed, index): seed std::mt19937_64, nlopt::srand, ...
+};
+
+// Runs one trial; must be safe to call from several threads at once. The result should be a JSON
+// object (trials.csv flattens its scalar fields). Throw to report a failed trial.
+using TrialFunction = std::function<nlohmann::json(const TrialContext&)>;
+// Reduces the finished trials (slots by index, empty where not finished or not in this shard)
+// to the "result" object of summary.json. Called once, serially.
+using SummaryFunction =
+    std::function<nlohmann::json(const std::vector<std::optional<TrialRecord>>& trials)>;
+
+// The (index+1)-th output of splitmix64 started at study_seed (Steele, Lea, Flood 2014; the
+// seeding generator of xoshiro): distinct for distinct indices of one study, well mixed even for
+// study seeds 0, 1, 2. Requires index >= 0.
+uint64_t TrialSeed(uint64_t study_seed, int index);
+
+// What is computed: all of it but `name` and the functions enters the fingerprint.
+struct Study {
+  std::string name = "study";  // for progress lines and summary.json
+  nlohmann::json definition;   // the study file as read (or any JSON that defines the trials)
+  uint64_t seed = 1;
+  int trial_count = 0;
+  TrialFunction run;
+  SummaryFunction summarize;  // optional
+
+  // Every problem, one per line ("trial_count: -1 must be >= 0\n"); empty when fine.
+  std::string Validate() const;
+};
+
+// How it is computed: nothing here changes a result.
+struct EngineOptions {
+  std::string out_dir;           // the study directory: trials.jsonl, summary.json, trials.csv
+  int threads = 0;               // 0: all cores (tbb::info::default_concurrency())
+  bool resume = false;           // continue DIR's journal (else an existing journal is an error)
+  bool retry_failed = false;     // with resume: run failed trials again (the new line wins)
+  Shard shard;                   // run only the trials with index % count == index
+  bool quiet = false;            // no progress on stderr
+  bool sync = true;              // fdatasync the journal about once a second (JournalWriter)
+  double log_interval_s = 30.0;  // plain progress lines (stderr not a terminal): at most this apart
+
+  std::string Validate() const;
+};
+
+struct EngineResult {
+  JournalHeader header;  // study name, fingerprint, seed, trial count, shard
+  // Size trial_count, by index: the finished trials of this shard (resumed or run now).
+  std::vector<std::optional<TrialRecord>> trials;
+  int ran = 0;      // trials run by this call
+  int skipped = 0;  // trials of this shard already in the journal
+  int failed = 0;   // failed records among `trials`
+  int missing = 0;  // trials of this shard without a record (0 unless the study was stopped)
+  int threads = 0;  // arena size used
+  double wall_time_s = 0.0;
+  nlohmann::ordered_json summary;  // what RunStudy wrote to summary.json (null after RunTrials)
+};
+
+// Opens (or resumes) the journal, runs this shard's unfinished trials, returns all of its records.
+// Writes only trials.jsonl.
+EngineResult RunTrials(const Study& study, const EngineOptions& options);
+
+// summary.json: the study, its fingerprint, seed, trial count and shard, counts of finished, ok,
+// failed and missing trials, every failure (trial and error), and `result` (omitted when null).
+// Deterministic: no times, no thread counts.
+nlohmann::ordered_json StudySummary(const JournalHeader& header,
+                                    const std::vector<std::optional<TrialRecord>>& trials,
+                                    const nlohmann::json& result);
+
+// Writes DIR/summary.json and DIR/trials.csv (tables.h), each atomically.
+void WriteStudyOutputs(const std::filesystem::path& out_dir, const nlohmann::ordered_json& summary,
+                       const std::vector<std::optional<TrialRecord>>& trials);
+
+// RunTrials, then study.summarize, then WriteStudyOutputs.
+EngineResult RunStudy(const Study& study, const EngineOptions& options);
+
+struct MergeReport {
+  JournalHeader header;      // of the merged journal: shard 0/1
+  int merged = 0;            // distinct finished trials
+  int failed = 0;            // of which failed
+  int duplicates = 0;        // identical records found in more than one input (ignored)
+  std::vector<int> missing;  // trial indices in no input
+};
+
+// Joins the journals of `inputs` (study directories, typically one per shard) into
+// out_dir/trials.jsonl (shard 0/1, lines by index) and writes summary.json (without "result")
+// and trials.csv there. Checks that every journal has the same fingerprint, that a trial found
+// twice has the same record, and that out_dir holds no journal unless it is one of the inputs;
+// on any problem throws std::invalid_argument before writing anything. Missing trials are not an
+// error: `fotune study ... --resume --out DIR` runs them (and writes the kind's outputs).
+MergeReport MergeShards(const std::vector<std::filesystem::path>& inputs,
+                        const std::filesystem::path& out_dir);
+
+}  // namespace fotune::studies

@@ -1,0 +1,116 @@
+#include "studies/engine/tables.h"
+
+#include <fmt/format.h>
+
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <stdexcept>
+
+namespace fotune::studies {
+
+namespace {
+
+bool IsScalar(const nlohmann::json& value) {
+  return value.is_primitive();  // null, boolean, number, string
+}
+
+void Flatten(const nlohmann::json& value, const std::string& prefix,
+             std::vector<std::pair<std::string, nlohmann::json>>* out) {
+  if (value.is_object()) {
+    for (const auto& [key, item] : value.items()) {
+      Flatten(item, prefix.empty() ? key : prefix + "." + key, out);
+    }
+  } else if (value.is_array()) {
+    if (value.size() > kMaxFlatArray) return;
+    for (const nlohmann::json& item : value) {
+      if (!IsScalar(item)) return;
+    }
+    for (size_t i = 0; i < value.size(); ++i) {
+      out->emplace_back(fmt::format("{}[{}]", prefix, i), value[i]);
+    }
+  } else {
+    out->emplace_back(prefix.empty() ? "result" : prefix, value);
+  }
+}
+
+std::string CellText(const nlohmann::json& value) {
+  if (value.is_null()) return "";
+  if (value.is_string()) return value.get<std::string>();
+  return value.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
+}  // namespace
+
+std::vector<std::pair<std::string, nlohmann::json>> FlattenScalars(const nlohmann::json& value,
+                                                                   const std::string& prefix) {
+  std::vector<std::pair<std::string, nlohmann::json>> out;
+  Flatten(value, prefix, &out);
+  return out;
+}
+
+std::string CsvCell(const std::string& text) {
+  if (text.find_first_of(",\"\r\n") == std::string::npos) return text;
+  std::string quoted = "\"";
+  for (const char c : text) {
+    if (c == '"') quoted += '"';
+    quoted += c;
+  }
+  return quoted + "\"";
+}
+
+void WriteTrialsCsv(std::ostream& out, const std::vector<std::optional<TrialRecord>>& trials) {
+  const std::vector<std::string> fixed = {"trial", "seed", "ok", "error"};
+  std::vector<std::string> columns = fixed;
+  std::map<std::string, size_t> column_of;
+  for (size_t i = 0; i < fixed.size(); ++i) column_of[fixed[i]] = i;
+
+  std::vector<std::pair<const TrialRecord*, std::vector<std::pair<size_t, std::string>>>> rows;
+  for (const std::optional<TrialRecord>& record : trials) {
+    if (!record) continue;
+    std::vector<std::pair<size_t, std::string>> cells;
+    if (record->ok) {
+      for (auto& [name, value] : FlattenScalars(record->result)) {
+        const std::string key =
+            column_of.count(name) > 0 && column_of[name] < fixed.size() ? "result." + name : name;
+        auto [it, inserted] = column_of.emplace(key, columns.size());
+        if (inserted) columns.push_back(key);
+        cells.emplace_back(it->second, CellText(value));
+      }
+    }
+    rows.emplace_back(&*record, std::move(cells));
+  }
+
+  for (size_t c = 0; c < columns.size(); ++c) out << (c > 0 ? "," : "") << CsvCell(columns[c]);
+  out << "\n";
+  for (const auto& [record, cells] : rows) {
+    std::vector<std::string> row(columns.size());
+    row[0] = std::to_string(record->trial);
+    row[1] = std::to_string(record->seed);
+    row[2] = record->ok ? "true" : "false";
+    row[3] = record->error;
+    for (const auto& [column, text] : cells) row[column] = text;
+    for (size_t c = 0; c < row.size(); ++c) out << (c > 0 ? "," : "") << CsvCell(row[c]);
+    out << "\n";
+  }
+}
+
+void WriteFileAtomically(const std::filesystem::path& path, const std::string& content) {
+  if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path());
+  std::filesystem::path temporary = path;
+  temporary += ".partial";
+  {
+    std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
+    if (!out) throw std::runtime_error(fmt::format("cannot write '{}'", path.string()));
+    out << content;
+    out.flush();
+    if (!out) {
+      out.close();
+      std::filesystem::remove(temporary);
+      throw std::runtime_error(fmt::format("writing '{}' failed", path.string()));
+    }
+  }
+  std::filesystem::rename(temporary, path);
+}
+
+}  // namespace fotune::studies

@@ -1,0 +1,66 @@
+// Study files: a kind and the case, gain, space and objective files it refers to (paths relative
+// to the study file's folder). The kinds build an engine Study (engine.h): a trial count and a
+// function that runs trial i with its seed.
+//
+//   {
+//     "name": "paper_multistart",           results go to results/<name>/ unless --out
+//     "kind": "multistart" | "sweep" | "montecarlo" | "compare",
+//     "seed": 1,
+//     "case": "cases/paper_chua.json", "gains": "gains/paper.json",
+//     "space": "spaces/paper_core.json",    multistart, sweep
+//     "objective": "objectives/ise.json",   optional (default: ISE over [0, T])
+//     "horizon_s": 20,                      optional: overrides the case's T
+//     "filter": "nonlinear",                optional
+//     "multistart": {"starts": 8, "optimizers": ["nlopt:LN_COBYLA", "ceres"],
+//                    "max_evals": 100, "conditions": "ab,bb", "constraint_mode": "hard"},
+//     "sweep": {"axes": [{"coordinate": "c[0]", "points": 9},
+//                        {"coordinate": "observer_poles.real[0]", "points": 9}]},
+//     "montecarlo": {"samples": 256, "uncertainty": {...}, "pass": {...},
+//                    "envelope_dt_s": 0.1},
+//     "compare": {"samples": 64, "uncertainty": {...}, "pass": {...},
+//                 "variants": [{"name": "nonlinear", "filter": "nonlinear"},
+//                              {"name": "linear", "filter": "linear", "gains": "gains/x.json"}]}
+//   }
+// Uncertainty (every entry optional, uniform draws): "plant_parameters_pct" (built-in plant's
+// coefficients times 1 +- p/100), "disturbance_amplitude_pct", "disturbance_frequency_pct",
+// "disturbance_phase_rad" (+- range), "x0_abs" (+- range on each x_i(0)), "alpha": [lo, hi].
+// Pass spec (every entry optional): upper bounds on metrics.json keys ("max_abs_s1_tail",
+// "rms_s1_tail", "max_abs_u", "ise", ...); a diverged run never passes.
+//
+// Trial results (JSON) per kind: multistart {optimizer, start_cost, cost, objective, feasible,
+// evaluations, x, parameters, margins, parts}; sweep {coordinates, cost, failed, margins (every
+// condition, normalised), raw margins}; montecarlo/compare {sample, metrics, pass, (variants)}.
+// Summaries: multistart best trial and cost spread; sweep the grid; montecarlo the yield with a
+// 95% Wilson interval, metric quantiles and y - y_d envelopes; compare the same per variant.
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "studies/engine/engine.h"
+
+namespace fotune::studies {
+
+// A loaded study: the engine's Study plus what the CLI needs to write the kind's outputs.
+struct LoadedStudy {
+  Study study;
+  std::string kind;
+  std::filesystem::path folder;  // of the study file (relative paths resolve from here)
+  // Kind-specific files written after the run: best gains, grids, envelopes, figures' data.
+  // Returns the list of files written.
+  std::function<std::vector<std::string>(const std::filesystem::path& out_dir,
+                                         const nlohmann::json& summary)>
+      write_outputs;
+};
+
+// Reads and validates a study file; throws std::invalid_argument naming the JSON path
+// ("study.multistart.starts: ...") or the referenced file.
+LoadedStudy LoadStudy(const std::string& file);
+
+// The 95% Wilson score interval of a proportion k/n (n > 0).
+std::pair<double, double> WilsonInterval(int passed, int total, double z = 1.959963984540054);
+
+}  // namespace fotune::studies

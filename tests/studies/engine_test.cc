@@ -1,0 +1,589 @@
+// Tests of the study engine: determinism across thread counts, resume, kill -9 and resume,
+// shards + merge, failing trials, torn journal lines, fingerprints, bad options, tables, progress.
+#include "studies/engine/engine.h"
+
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdio>
+#include <ctime>
+#include <fstream>
+#include <mutex>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include "studies/engine/progress.h"
+#include "studies/engine/tables.h"
+#include "tests/studies/toy_study.h"
+
+namespace fotune::studies {
+namespace {
+
+using testing::MakeToyStudy;
+namespace fs = std::filesystem;
+
+// A fresh directory per test, removed afterwards.
+class EngineTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    root_ = fs::path(::testing::TempDir()) /
+            ("fotune_engine_" + std::to_string(::getpid()) + "_" + info->name());
+    fs::remove_all(root_);
+    fs::create_directories(root_);
+  }
+  void TearDown() override {
+    if (!HasFailure()) fs::remove_all(root_);
+  }
+  std::string Dir(const std::string& name) const { return (root_ / name).string(); }
+
+  fs::path root_;
+};
+
+EngineOptions Options(const std::string& dir, int threads = 2) {
+  EngineOptions options;
+  options.out_dir = dir;
+  options.threads = threads;
+  options.quiet = true;
+  options.sync = false;
+  return options;
+}
+
+std::string ReadFile(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+std::vector<std::string> Lines(const fs::path& path) {
+  std::vector<std::string> lines;
+  std::istringstream in(ReadFile(path));
+  for (std::string line; std::getline(in, line);) lines.push_back(line);
+  return lines;
+}
+
+// What must be identical between two runs of a study: everything but time_s.
+std::string Comparable(const std::vector<std::optional<TrialRecord>>& trials) {
+  std::string out;
+  for (const auto& record : trials) {
+    if (!record) {
+      out += "-\n";
+      continue;
+    }
+    TrialRecord copy = *record;
+    copy.time_s = 0;
+    out += FormatRecordLine(copy, "") + "\n";
+  }
+  return out;
+}
+
+// Summary, table and records of two study directories are byte-identical.
+void ExpectSameOutputs(const std::string& a, const std::string& b) {
+  EXPECT_EQ(ReadFile(fs::path(a) / "summary.json"), ReadFile(fs::path(b) / "summary.json"));
+  EXPECT_EQ(ReadFile(fs::path(a) / "trials.csv"), ReadFile(fs::path(b) / "trials.csv"));
+  const JournalContents journal_a = ReadJournal(fs::path(a) / "trials.jsonl");
+  const JournalContents journal_b = ReadJournal(fs::path(b) / "trials.jsonl");
+  ASSERT_TRUE(journal_a.header && journal_b.header);
+  EXPECT_EQ(journal_a.header->fingerprint, journal_b.header->fingerprint);
+  EXPECT_EQ(Comparable(journal_a.Latest(journal_a.header->trial_count, a)),
+            Comparable(journal_b.Latest(journal_b.header->trial_count, b)));
+}
+
+TEST(TrialSeed, IsSplitMix64) {
+  // Reference outputs of splitmix64 seeded with 0 (Vigna's splitmix64.c).
+  EXPECT_EQ(TrialSeed(0, 0), 0xe220a8397b1dcdafULL);
+  EXPECT_EQ(TrialSeed(0, 1), 0x6e789e6aa1b965f4ULL);
+  EXPECT_EQ(TrialSeed(0, 2), 0x06c45d188009454fULL);
+  std::set<uint64_t> seeds;
+  for (int i = 0; i < 10000; ++i) seeds.insert(TrialSeed(1, i));
+  EXPECT_EQ(seeds.size(), 10000u);
+  EXPECT_NE(TrialSeed(1, 5), TrialSeed(2, 5));
+}
+
+TEST_F(EngineTest, ResultsAreBitwiseEqualAtOneAndTwoThreads) {
+  Study study = MakeToyStudy(48, 4000, 11);
+  std::atomic<int> running{0}, max_running{0};
+  const TrialFunction toy = study.run;
+  study.run = [&](const TrialContext& context) {
+    const int now = ++running;
+    int seen = max_running.load();
+    while (now > seen && !max_running.compare_exchange_weak(seen, now)) {
+    }
+    nlohmann::json result = toy(context);
+    --running;
+    return result;
+  };
+  const EngineResult one = RunStudy(study, Options(Dir("one"), 1));
+  EXPECT_EQ(max_running.load(), 1);
+  max_running = 0;
+  const EngineResult two = RunStudy(study, Options(Dir("two"), 2));
+  EXPECT_LE(max_running.load(), 2);
+  EXPECT_EQ(one.ran, 48);
+  EXPECT_EQ(two.ran, 48);
+  EXPECT_EQ(two.threads, 2);
+  ASSERT_EQ(one.trials.size(), 48u);
+  for (int i = 0; i < 48; ++i) {
+    ASSERT_TRUE(one.trials[i] && two.trials[i]) << i;
+    EXPECT_EQ(one.trials[i]->seed, TrialSeed(11, i));
+    EXPECT_EQ(one.trials[i]->result.dump(), two.trials[i]->result.dump()) << "trial " << i;
+    // The engine's copy is the journal's: doubles survive the text round trip bit for bit.
+    EXPECT_EQ(one.trials[i]->result["weighted_sum"].get<double>(),
+              testing::ToyTrial({i, TrialSeed(11, i)}, 4000)["weighted_sum"].get<double>());
+  }
+  ExpectSameOutputs(Dir("one"), Dir("two"));
+  // Different seeds give different results (the comparison above can fail).
+  const EngineResult other = RunTrials(MakeToyStudy(48, 4000, 12), Options(Dir("other")));
+  EXPECT_NE(other.trials[0]->result.dump(), one.trials[0]->result.dump());
+}
+
+// N threads run N trials at once, also beyond the cores (2 here): each trial waits for the others.
+TEST_F(EngineTest, NThreadsRunNTrialsAtOnce) {
+  for (const int threads : {2, 4}) {
+    std::mutex mutex;
+    std::condition_variable arrived;
+    int count = 0;
+    Study study;
+    study.trial_count = threads;
+    study.run = [&](const TrialContext&) {
+      std::unique_lock lock(mutex);
+      ++count;
+      arrived.notify_all();
+      const bool met =
+          arrived.wait_for(lock, std::chrono::seconds(10), [&] { return count == threads; });
+      return nlohmann::json{{"met", met}};
+    };
+    const std::string dir = Dir(std::to_string(threads) + "-threads");
+    const EngineResult result = RunTrials(study, Options(dir, threads));
+    for (int i = 0; i < threads; ++i) {
+      EXPECT_TRUE(result.trials[i]->result["met"].get<bool>()) << threads << " threads";
+    }
+  }
+}
+
+TEST_F(EngineTest, ResumeSkipsFinishedTrialsAndGivesTheSameResults) {
+  const Study study = MakeToyStudy(30, 2000, 5);
+  RunStudy(study, Options(Dir("full")));
+
+  // A journal with a scattered third of the trials, as a killed parallel run leaves it.
+  const std::vector<std::string> lines = Lines(fs::path(Dir("full")) / "trials.jsonl");
+  ASSERT_EQ(lines.size(), 31u);
+  fs::create_directories(Dir("part"));
+  std::set<int> kept;
+  {
+    std::ofstream out(fs::path(Dir("part")) / "trials.jsonl");
+    out << lines[0] << "\n";
+    for (size_t k = 1; k < lines.size(); k += 3) {
+      out << lines[k] << "\n";
+      kept.insert(nlohmann::json::parse(lines[k])["trial"].get<int>());
+    }
+  }
+  ASSERT_EQ(kept.size(), 10u);
+
+  Study counting = study;
+  std::mutex mutex;
+  std::set<int> called;
+  counting.run = [&](const TrialContext& context) {
+    {
+      std::lock_guard lock(mutex);
+      called.insert(context.index);
+    }
+    return study.run(context);
+  };
+  // Without --resume an existing journal is an error, and nothing runs.
+  try {
+    RunStudy(counting, Options(Dir("part")));
+    ADD_FAILURE() << "expected an error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("--resume"), std::string::npos) << e.what();
+  }
+  EXPECT_TRUE(called.empty());
+
+  EngineOptions options = Options(Dir("part"));
+  options.resume = true;
+  const EngineResult resumed = RunStudy(counting, options);
+  EXPECT_EQ(resumed.skipped, 10);
+  EXPECT_EQ(resumed.ran, 20);
+  EXPECT_EQ(called.size(), 20u);
+  for (int i : kept) EXPECT_EQ(called.count(i), 0u) << "finished trial " << i << " ran again";
+  ExpectSameOutputs(Dir("full"), Dir("part"));
+  EXPECT_EQ(Lines(fs::path(Dir("part")) / "trials.jsonl").size(), 31u);
+
+  // Resuming a finished study runs nothing.
+  called.clear();
+  EXPECT_EQ(RunStudy(counting, options).ran, 0);
+  EXPECT_TRUE(called.empty());
+}
+
+// Spawns study_kill_helper; returns its pid.
+pid_t SpawnHelper(const std::vector<std::string>& args) {
+  std::vector<std::string> all = {FOTUNE_STUDY_KILL_HELPER};
+  all.insert(all.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (std::string& arg : all) argv.push_back(arg.data());
+  argv.push_back(nullptr);
+  pid_t pid = -1;
+  const int error = ::posix_spawn(&pid, argv[0], nullptr, nullptr, argv.data(), ::environ);
+  EXPECT_EQ(error, 0) << "cannot start " << argv[0];
+  return pid;
+}
+
+TEST_F(EngineTest, KillMinus9MidRunThenResumeLosesNothing) {
+  constexpr int kTrials = 40, kWork = 3000;
+  constexpr uint64_t kSeed = 21;
+  RunStudy(MakeToyStudy(kTrials, kWork, kSeed), Options(Dir("reference")));
+
+  // 40 trials of >= 50 ms on 2 threads: >= 1 s; kill it once 8 are in the journal.
+  const fs::path journal = fs::path(Dir("killed")) / "trials.jsonl";
+  const pid_t pid = SpawnHelper(
+      {Dir("killed"), std::to_string(kTrials), std::to_string(kWork), std::to_string(kSeed), "50"});
+  ASSERT_GT(pid, 0);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (std::chrono::steady_clock::now() < deadline) {
+    const std::string text = fs::exists(journal) ? ReadFile(journal) : "";
+    if (std::count(text.begin(), text.end(), '\n') >= 1 + 8) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  ASSERT_EQ(::kill(pid, SIGKILL), 0);
+  int status = 0;
+  ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+  ASSERT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL)
+      << "the helper ended before it was killed (status " << status << ")";
+
+  const JournalContents before = ReadJournal(journal);
+  const int finished = static_cast<int>(before.records.size());
+  ASSERT_GE(finished, 8);
+  ASSERT_LT(finished, kTrials) << "the helper finished everything before the kill";
+  EXPECT_FALSE(fs::exists(fs::path(Dir("killed")) / "summary.json"));
+  {  // and a torn write, as a kill in the middle of write(2) would leave it
+    std::ofstream out(journal, std::ios::app);
+    out << R"({"trial":39,"seed":12345,"ok":tr)";
+  }
+
+  Study counting = MakeToyStudy(kTrials, kWork, kSeed);
+  std::atomic<int> calls{0};
+  const TrialFunction toy = counting.run;
+  counting.run = [&](const TrialContext& context) {
+    ++calls;
+    return toy(context);
+  };
+  EngineOptions options = Options(Dir("killed"));
+  options.resume = true;
+  const EngineResult resumed = RunStudy(counting, options);
+  EXPECT_EQ(resumed.skipped, finished);
+  EXPECT_EQ(calls.load(), kTrials - finished);
+  ExpectSameOutputs(Dir("reference"), Dir("killed"));
+  const std::vector<std::string> lines = Lines(journal);
+  EXPECT_EQ(lines.size(), 1u + kTrials);
+  EXPECT_FALSE(ReadJournal(journal).torn_tail);
+
+  // The helper itself resumes too (a finished study: nothing to run, exit 0).
+  const pid_t again = SpawnHelper({Dir("killed"), std::to_string(kTrials), std::to_string(kWork),
+                                   std::to_string(kSeed), "0", "--resume"});
+  ASSERT_EQ(::waitpid(again, &status, 0), again);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << status;
+  ExpectSameOutputs(Dir("reference"), Dir("killed"));
+}
+
+TEST_F(EngineTest, ShardsMergedEqualASingleRun) {
+  Study study = MakeToyStudy(25, 1500, 3);
+  study.summarize = nullptr;  // merge writes the engine's summary only
+  RunStudy(study, Options(Dir("single")));
+
+  for (int i = 0; i < 2; ++i) {
+    EngineOptions options = Options(Dir("shard" + std::to_string(i)));
+    options.shard = {i, 2};
+    const EngineResult shard = RunStudy(study, options);
+    EXPECT_EQ(shard.ran, i == 0 ? 13 : 12);
+    for (int t = 0; t < 25; ++t) EXPECT_EQ(shard.trials[t].has_value(), t % 2 == i) << t;
+  }
+  // Resuming a shard directory as another shard is an error.
+  EngineOptions wrong = Options(Dir("shard0"));
+  wrong.resume = true;
+  wrong.shard = {1, 2};
+  EXPECT_THROW(RunTrials(study, wrong), std::invalid_argument);
+
+  const MergeReport report = MergeShards({Dir("shard1"), Dir("shard0")}, Dir("merged"));
+  EXPECT_EQ(report.merged, 25);
+  EXPECT_TRUE(report.missing.empty());
+  EXPECT_EQ(report.header.shard, (Shard{0, 1}));
+  ExpectSameOutputs(Dir("single"), Dir("merged"));
+
+  // The merged directory is a finished study: resume runs nothing.
+  EngineOptions resume = Options(Dir("merged"));
+  resume.resume = true;
+  EXPECT_EQ(RunStudy(study, resume).ran, 0);
+  ExpectSameOutputs(Dir("single"), Dir("merged"));
+
+  // One shard only: the rest is missing, and resume fills it in.
+  const MergeReport half = MergeShards({Dir("shard0")}, Dir("half"));
+  EXPECT_EQ(half.merged, 13);
+  ASSERT_EQ(half.missing.size(), 12u);
+  EXPECT_EQ(half.missing[0], 1);
+  resume.out_dir = Dir("half");
+  EXPECT_EQ(RunStudy(study, resume).ran, 12);
+  ExpectSameOutputs(Dir("single"), Dir("half"));
+
+  // An existing journal that is not an input is never overwritten.
+  try {
+    MergeShards({Dir("shard0")}, Dir("single"));
+    ADD_FAILURE() << "expected an error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("not one of the inputs"), std::string::npos);
+  }
+}
+
+TEST_F(EngineTest, AFailingTrialIsRecordedAndTheOthersFinish) {
+  Study study = MakeToyStudy(12, 500, 9);
+  const TrialFunction toy = study.run;
+  std::atomic<int> calls{0};
+  study.run = [&](const TrialContext& context) -> nlohmann::json {
+    ++calls;
+    if (context.index == 3)
+      throw std::runtime_error("boom at 3, seed " + std::to_string(context.seed));
+    if (context.index == 5) throw 42;
+    return toy(context);
+  };
+  const EngineResult result = RunStudy(study, Options(Dir("s")));
+  EXPECT_EQ(result.ran, 12);
+  EXPECT_EQ(result.failed, 2);
+  EXPECT_EQ(result.missing, 0);
+  ASSERT_TRUE(result.trials[3] && result.trials[5]);
+  EXPECT_FALSE(result.trials[3]->ok);
+  EXPECT_EQ(result.trials[3]->error, "boom at 3, seed " + std::to_string(TrialSeed(9, 3)));
+  EXPECT_NE(result.trials[5]->error.find("unknown exception"), std::string::npos);
+  for (int i = 0; i < 12; ++i) {
+    if (i != 3 && i != 5) {
+      EXPECT_TRUE(result.trials[i]->ok) << i;
+    }
+  }
+  EXPECT_EQ(result.summary["trials"]["failed"], 2);
+  EXPECT_EQ(result.summary["failures"][0]["trial"], 3);
+  EXPECT_EQ(result.summary["failures"][1]["trial"], 5);
+  const std::string csv = ReadFile(fs::path(Dir("s")) / "trials.csv");
+  EXPECT_NE(csv.find(",false,\"boom at 3, seed "), std::string::npos) << csv;
+
+  // Failed trials are finished trials: resume runs nothing, unless asked to retry them.
+  EngineOptions options = Options(Dir("s"));
+  options.resume = true;
+  calls = 0;
+  EXPECT_EQ(RunStudy(study, options).ran, 0);
+  options.retry_failed = true;
+  study.run = toy;
+  const EngineResult retried = RunStudy(study, options);
+  EXPECT_EQ(retried.ran, 2);
+  EXPECT_EQ(retried.failed, 0);
+  EXPECT_TRUE(retried.trials[3]->ok);
+  EXPECT_EQ(RunStudy(study, options).ran, 0);
+}
+
+TEST_F(EngineTest, JournalWithATornLastLineReadsItsCompleteLines) {
+  const Study study = MakeToyStudy(4, 100, 1);
+  RunTrials(study, Options(Dir("s")));
+  const fs::path journal = fs::path(Dir("s")) / "trials.jsonl";
+  std::vector<std::string> lines = Lines(journal);
+  ASSERT_EQ(lines.size(), 5u);
+  const std::string complete = lines[0] + "\n" + lines[1] + "\n" + lines[2] + "\n";
+  {
+    std::ofstream out(journal, std::ios::trunc | std::ios::binary);
+    out << complete << lines[3].substr(0, lines[3].size() / 2);
+  }
+  const JournalContents contents = ReadJournal(journal);
+  ASSERT_TRUE(contents.header);
+  EXPECT_EQ(contents.header->trial_count, 4);
+  EXPECT_EQ(contents.records.size(), 2u);
+  EXPECT_TRUE(contents.torn_tail);
+  EXPECT_EQ(contents.valid_bytes, complete.size());
+
+  // Resume cuts the torn tail before appending: every line parses afterwards.
+  EngineOptions options = Options(Dir("s"));
+  options.resume = true;
+  EXPECT_EQ(RunTrials(study, options).ran, 2);
+  const JournalContents after = ReadJournal(journal);
+  EXPECT_FALSE(after.torn_tail);
+  EXPECT_EQ(after.records.size(), 4u);
+
+  // A malformed line that is not the last is an error naming the file and line.
+  {
+    std::ofstream out(journal, std::ios::trunc | std::ios::binary);
+    out << lines[0] << "\n" << lines[1] << "\n{\"trial\": oops\n" << lines[2] << "\n";
+  }
+  try {
+    ReadJournal(journal);
+    ADD_FAILURE() << "expected an error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("trials.jsonl:3"), std::string::npos) << e.what();
+  }
+}
+
+TEST_F(EngineTest, FingerprintMismatchOnResumeAndMergeIsAnError) {
+  const Study a = MakeToyStudy(6, 100, 1);
+  Study b = MakeToyStudy(6, 101, 1);  // another definition
+  RunTrials(a, Options(Dir("a")));
+  RunTrials(b, Options(Dir("b")));
+  const std::string fa = Fingerprint(a.definition, a.seed, a.trial_count);
+  const std::string fb = Fingerprint(b.definition, b.seed, b.trial_count);
+  EXPECT_NE(fa, fb);
+  EXPECT_EQ(fa.size(), 16u);
+  EXPECT_NE(fa, Fingerprint(a.definition, a.seed + 1, a.trial_count));
+  EXPECT_NE(fa, Fingerprint(a.definition, a.seed, a.trial_count + 1));
+  // Key order in the definition does not matter.
+  EXPECT_EQ(fa, Fingerprint(nlohmann::json::parse(R"({"work":100,"kind":"toy"})"), 1, 6));
+
+  EngineOptions options = Options(Dir("a"));
+  options.resume = true;
+  try {
+    RunTrials(b, options);
+    ADD_FAILURE() << "expected an error";
+  } catch (const std::invalid_argument& e) {
+    const std::string message = e.what();
+    EXPECT_NE(message.find("fingerprint mismatch"), std::string::npos) << message;
+    EXPECT_NE(message.find(fa), std::string::npos) << message;
+    EXPECT_NE(message.find(fb), std::string::npos) << message;
+  }
+  try {
+    MergeShards({Dir("a"), Dir("b")}, Dir("m"));
+    ADD_FAILURE() << "expected an error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("fingerprint mismatch"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(fs::path(Dir("m")) / "trials.jsonl"));
+
+  // A line of study b pasted into a's journal is caught by its own fingerprint.
+  const std::vector<std::string> lines_b = Lines(fs::path(Dir("b")) / "trials.jsonl");
+  {
+    std::ofstream out(fs::path(Dir("a")) / "trials.jsonl", std::ios::app);
+    out << lines_b[1] << "\n";
+  }
+  EXPECT_THROW(ReadJournal(fs::path(Dir("a")) / "trials.jsonl"), std::invalid_argument);
+}
+
+TEST_F(EngineTest, BadOptionsGiveClearErrors) {
+  EngineOptions options = Options(Dir("s"));
+  options.threads = -1;
+  EXPECT_NE(options.Validate().find("threads: -1"), std::string::npos);
+  options.threads = 0;
+  options.shard = {2, 2};
+  EXPECT_NE(options.Validate().find("shard: 2/2"), std::string::npos);
+  options.shard = {0, 0};
+  EXPECT_NE(options.Validate().find("shard"), std::string::npos);
+  options.shard = {};
+  EXPECT_EQ(options.Validate(), "");
+  options.out_dir = "";
+  EXPECT_NE(options.Validate().find("out_dir"), std::string::npos);
+
+  Study study = MakeToyStudy(3, 10, 1);
+  study.trial_count = -2;
+  EXPECT_NE(study.Validate().find("trial_count: -2"), std::string::npos);
+
+  options = Options(Dir("s"));
+  options.threads = -3;
+  try {
+    RunTrials(MakeToyStudy(3, 10, 1), options);
+    ADD_FAILURE() << "expected an error";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("threads: -3"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(Dir("s")));
+
+  EXPECT_EQ(ParseShard("1/4"), (Shard{1, 4}));
+  EXPECT_EQ(ParseShard("0/1"), (Shard{0, 1}));
+  for (const char* bad : {"", "1", "a/b", "1/0", "2/2", "5/2", "-1/2", "1/2x", " 1/2", "1//2", "1/",
+                          "/2", "99999999999/2"}) {
+    try {
+      ParseShard(bad);
+      ADD_FAILURE() << "accepted '" << bad << "'";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("--shard"), std::string::npos) << e.what();
+    }
+  }
+
+  // Two processes (here: two writers) on one study directory.
+  fs::create_directories(Dir("locked"));
+  JournalWriter first(fs::path(Dir("locked")) / "trials.jsonl", false);
+  EXPECT_THROW(RunTrials(MakeToyStudy(3, 10, 1), Options(Dir("locked"))), std::invalid_argument);
+}
+
+TEST_F(EngineTest, TrialsCsvFlattensScalarsSortedByIndex) {
+  std::vector<std::optional<TrialRecord>> trials(4);
+  trials[2] = TrialRecord{
+      2,
+      22,
+      true,
+      "",
+      nlohmann::json::parse(
+          R"({"cost": 0.1, "best": {"x": [1, 2.5], "name": "a,b"}, "big": [1,2,3,4,5,6,7,8,9,10,
+          11,12,13,14,15,16,17,18,19,20,21,22,23,24,25,26,27,28,29,30,31,32,33], "flag": true,
+          "trial": 7, "none": null})"),
+      0.5};
+  trials[0] = TrialRecord{0, 11, true, "", nlohmann::json::parse(R"({"extra": "q\"uote"})"), 0.1};
+  trials[3] = TrialRecord{3, 33, false, "bad\nthing", nullptr, 0.2};
+  std::ostringstream csv;
+  WriteTrialsCsv(csv, trials);
+  EXPECT_EQ(csv.str(),
+            "trial,seed,ok,error,extra,best.name,best.x[0],best.x[1],cost,flag,none,result.trial\n"
+            "0,11,true,,\"q\"\"uote\",,,,,,,\n"
+            "2,22,true,,,\"a,b\",1,2.5,0.1,true,,7\n"
+            "3,33,false,\"bad\nthing\",,,,,,,,\n");
+
+  // Non-finite numbers become null at once, as a resumed run would read them.
+  Study study;
+  study.trial_count = 1;
+  study.run = [](const TrialContext&) { return nlohmann::json{{"x", std::nan("")}}; };
+  const EngineResult result = RunTrials(study, Options(Dir("nan")));
+  EXPECT_TRUE(result.trials[0]->ok);
+  EXPECT_TRUE(result.trials[0]->result["x"].is_null());
+}
+
+TEST(Progress, PlainLinesEveryTenthAndAtTheEnd) {
+  std::ostringstream out;
+  Progress progress("demo", 20, 0, &out, /*terminal=*/false, /*interval_s=*/1e9);
+  for (int i = 0; i < 20; ++i) progress.Tick(i == 4);
+  progress.Finish();
+  progress.Finish();
+  const std::string text = out.str();
+  EXPECT_EQ(std::count(text.begin(), text.end(), '\n'), 10) << text;
+  EXPECT_NE(text.find("demo: 2/20 trials (10%)"), std::string::npos) << text;
+  EXPECT_NE(text.find("demo: 20/20 trials (100%)"), std::string::npos) << text;
+  EXPECT_NE(text.find("1 failed"), std::string::npos) << text;
+
+  std::ostringstream bar;
+  Progress tty("demo", 4, 2, &bar, /*terminal=*/true);
+  tty.Tick(false);
+  tty.Tick(false);
+  tty.Finish();
+  EXPECT_NE(bar.str().find("demo [####################] 4/4 100%"), std::string::npos) << bar.str();
+  EXPECT_EQ(bar.str().back(), '\n');
+  EXPECT_EQ(FormatDuration(3723), "1:02:03");
+  EXPECT_EQ(FormatDuration(75), "1:15");
+}
+
+// Manual: ./studies_engine_test --gtest_also_run_disabled_tests --gtest_filter='*Speedup*'
+TEST_F(EngineTest, DISABLED_SpeedupOfTwoThreads) {
+  const Study study = MakeToyStudy(64, 400000, 2);
+  EngineOptions one = Options(Dir("one"), 1);
+  EngineOptions two = Options(Dir("two"), 2);
+  one.sync = two.sync = true;
+  const std::clock_t c0 = std::clock();
+  const double t1 = RunStudy(study, one).wall_time_s;
+  const std::clock_t c1 = std::clock();
+  const double t2 = RunStudy(study, two).wall_time_s;
+  const std::clock_t c2 = std::clock();
+  std::printf(
+      "64 CPU-bound trials: 1 thread %.3f s (cpu %.3f s), 2 threads %.3f s (cpu %.3f s), "
+      "speedup %.2f\n",
+      t1, double(c1 - c0) / CLOCKS_PER_SEC, t2, double(c2 - c1) / CLOCKS_PER_SEC, t1 / t2);
+  ExpectSameOutputs(Dir("one"), Dir("two"));
+  EXPECT_GE(t1 / t2, 1.8);
+}
+
+}  // namespace
+}  // namespace fotune::studies

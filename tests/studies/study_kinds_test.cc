@@ -1,0 +1,172 @@
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "studies/engine/engine.h"
+#include "studies/kinds/study_file.h"
+
+namespace fotune::studies {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string Source(const std::string& relative) {
+  const char* root = std::getenv("FOTUNE_SOURCE_DIR");
+  return std::string(root ? root : ".") + "/" + relative;
+}
+
+// A study file in a temporary folder that refers to the shipped case and gains.
+class StudyFiles : public testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("fotune_kinds_" + std::to_string(::getpid()) + "_" +
+            testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  std::string Write(const std::string& name, nlohmann::json j) {
+    if (!j.contains("case")) j["case"] = Source("studies/cases/paper_chua.json");
+    if (!j.contains("gains")) j["gains"] = Source("studies/gains/paper.json");
+    const fs::path p = dir_ / name;
+    std::ofstream(p) << j.dump(2);
+    return p.string();
+  }
+
+  nlohmann::json MonteCarlo(nlohmann::json pass) {
+    return {{"name", "mc"},
+            {"kind", "montecarlo"},
+            {"seed", 3},
+            {"horizon_s", 2.0},
+            {"montecarlo",
+             {{"samples", 6},
+              {"uncertainty", {{"x0_abs", 0.1}, {"alpha", {0.96, 1.0}}}},
+              {"pass", pass}}}};
+  }
+
+  EngineResult Run(const std::string& file, int threads, const std::string& out) {
+    const LoadedStudy s = LoadStudy(file);
+    EngineOptions o;
+    o.out_dir = (dir_ / out).string();
+    o.threads = threads;
+    o.quiet = true;
+    o.sync = false;
+    return RunStudy(s.study, o);
+  }
+
+  fs::path dir_;
+};
+
+TEST(Wilson, IntervalsOfKnownProportions) {
+  // Wilson 95% for 50/100: 0.40383 .. 0.59617.
+  auto [lo, hi] = WilsonInterval(50, 100);
+  EXPECT_NEAR(lo, 0.40383, 5e-5);
+  EXPECT_NEAR(hi, 0.59617, 5e-5);
+  // All pass: upper 1, lower n / (n + z^2).
+  const double z2 = 1.959963984540054 * 1.959963984540054;
+  std::tie(lo, hi) = WilsonInterval(256, 256);
+  EXPECT_NEAR(lo, 256.0 / (256.0 + z2), 1e-12);
+  EXPECT_DOUBLE_EQ(hi, 1.0);
+  std::tie(lo, hi) = WilsonInterval(0, 40);
+  EXPECT_DOUBLE_EQ(lo, 0.0);
+  EXPECT_NEAR(hi, z2 / (40.0 + z2), 1e-12);
+  EXPECT_THROW(WilsonInterval(0, 0), std::invalid_argument);
+}
+
+TEST_F(StudyFiles, MonteCarloYieldOnCasesWithKnownAnswers) {
+  // A spec nothing can meet (|u| <= 1e-6 while |u(0)| is about 84) and one everything meets.
+  const EngineResult none = Run(Write("none.json", MonteCarlo({{"max_abs_u", 1e-6}})), 2, "none");
+  EXPECT_EQ(none.summary["result"]["passed"].get<int>(), 0);
+  EXPECT_DOUBLE_EQ(none.summary["result"]["yield"].get<double>(), 0.0);
+  const EngineResult all = Run(Write("all.json", MonteCarlo({{"max_abs_u", 1e9}})), 2, "all");
+  EXPECT_EQ(all.summary["result"]["passed"].get<int>(), 6);
+  EXPECT_DOUBLE_EQ(all.summary["result"]["yield"].get<double>(), 1.0);
+  const auto [lo, hi] = WilsonInterval(6, 6);
+  EXPECT_DOUBLE_EQ(all.summary["result"]["yield_ci95"][0].get<double>(), lo);
+  EXPECT_DOUBLE_EQ(all.summary["result"]["yield_ci95"][1].get<double>(), hi);
+  // Same draws in both (same seed): the samples' metrics agree.
+  EXPECT_EQ(none.trials[3]->result["metrics"]["ise"], all.trials[3]->result["metrics"]["ise"]);
+}
+
+TEST_F(StudyFiles, MonteCarloIsBitwiseEqualAtOneAndTwoThreads) {
+  const std::string f = Write("mc.json", MonteCarlo({{"max_abs_s1_tail", 0.3}}));
+  const EngineResult a = Run(f, 1, "one"), b = Run(f, 2, "two");
+  EXPECT_EQ(a.summary.dump(), b.summary.dump());
+  for (size_t k = 0; k < a.trials.size(); ++k) {
+    EXPECT_EQ(a.trials[k]->result.dump(), b.trials[k]->result.dump()) << k;
+  }
+  // The draws differ between samples.
+  EXPECT_NE(a.trials[0]->result["sample"]["alpha"], a.trials[1]->result["sample"]["alpha"]);
+}
+
+TEST_F(StudyFiles, SweepCoversTheGridWithEveryMargin) {
+  const std::string f = Write("sweep.json", {{"kind", "sweep"},
+                                             {"horizon_s", 1.0},
+                                             {"space", Source("studies/spaces/paper_core.json")},
+                                             {"sweep", {{"axes", {{{"coordinate", "c[0]"}, {"points", 3}}}}}}});
+  const EngineResult r = Run(f, 2, "sweep");
+  ASSERT_EQ(r.trials.size(), 3u);
+  const double c0 = r.trials[0]->result["coordinates"]["c[0]"].get<double>();
+  const double c2 = r.trials[2]->result["coordinates"]["c[0]"].get<double>();
+  EXPECT_LT(c0, c2);
+  EXPECT_EQ(r.trials[1]->result["margins"].size(), 7u);  // H, ab1..3, bb1..3
+  EXPECT_LT(r.trials[1]->result["raw_margins"]["H"].get<double>(), 0.0);
+}
+
+TEST_F(StudyFiles, MultistartTunesFromSeededStarts) {
+  const std::string f =
+      Write("ms.json", {{"kind", "multistart"},
+                        {"horizon_s", 1.0},
+                        {"space", Source("studies/spaces/paper_core.json")},
+                        {"multistart",
+                         {{"starts", 2}, {"optimizers", {"nlopt:LN_COBYLA", "ceres"}}, {"max_evals", 12}}}});
+  const EngineResult r = Run(f, 2, "ms");
+  ASSERT_TRUE(r.trials[0] && r.trials[0]->ok) << (r.trials[0] ? r.trials[0]->error : "missing");
+  ASSERT_TRUE(r.trials[1] && r.trials[1]->ok) << (r.trials[1] ? r.trials[1]->error : "missing");
+  EXPECT_EQ(r.trials[0]->result["optimizer"], "nlopt:LN_COBYLA");
+  EXPECT_EQ(r.trials[1]->result["optimizer"], "ceres");
+  for (int k = 0; k < 2; ++k) {
+    EXPECT_LE(r.trials[k]->result["cost"].get<double>(), r.trials[k]->result["start_cost"].get<double>());
+  }
+  EXPECT_FALSE(r.summary["result"]["best_trial"].is_null());
+}
+
+TEST_F(StudyFiles, MalformedStudiesAreRejectedWithTheirJsonPath) {
+  auto expect = [&](nlohmann::json j, const std::string& fragment) {
+    try {
+      LoadStudy(Write("bad.json", j));
+      FAIL() << "accepted " << j.dump();
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    }
+  };
+  expect({{"kind", "grid"}}, "study.kind: unknown value 'grid'");
+  expect(MonteCarlo({{"max_u", 3}}), "study.montecarlo.pass.max_u: unknown key");
+  nlohmann::json j = MonteCarlo(nlohmann::json::object());
+  j["montecarlo"]["samples"] = 0;
+  expect(j, "study.montecarlo.samples: 0 is outside the allowed range");
+  j = MonteCarlo(nlohmann::json::object());
+  j["montecarlo"]["uncertainty"]["alpha"] = {0.9, 1.2};
+  expect(j, "study.montecarlo.uncertainty.alpha: must be [lo, hi]");
+  j = MonteCarlo(nlohmann::json::object());
+  j["extra"] = 1;
+  expect(j, "study.extra: unknown key");
+  expect({{"kind", "sweep"},
+          {"space", Source("studies/spaces/paper_core.json")},
+          {"sweep", {{"axes", {{{"coordinate", "q[9]"}}}}}}},
+         "study.sweep.axes[0].coordinate: 'q[9]' is not a coordinate");
+  expect({{"kind", "multistart"},
+          {"space", Source("studies/spaces/paper_core.json")},
+          {"multistart", {{"optimizers", {"nlopt:FOO"}}}}},
+         "study.multistart.optimizers[0]: 'nlopt:FOO' must be ceres or nlopt:NAME");
+  expect({{"kind", "montecarlo"}, {"case", "missing.json"}, {"montecarlo", {{"samples", 2}}}},
+         "case file");
+}
+
+}  // namespace
+}  // namespace fotune::studies

@@ -1,11 +1,25 @@
 #!/usr/bin/env bash
-# The main job: installs the Debian packages, builds `fotune` and runs it, writing under results/.
-# Today: the solver verification on both exact problems (results/verify/).
+# The main job: installs the Debian packages, builds `fotune` and runs the paper's case end to
+# end, writing everything under results/ (a few minutes on two cores):
+#   results/verify/       solver verification against exact solutions (orders tables, CSV)
+#   results/paper/free/   the free plant (Figure 1)
+#   results/paper/        both filters: nonlinear/, linear/ (trace, metrics, figures 2-6),
+#                         comparison.md and comparison.json
+#   results/paper/check.* the stability conditions of the paper's gains, and the search showing
+#                         that all of them cannot hold (MODEL.md section 6)
+#   results/paper/tune_*/ short tunings (NLopt and Ceres) with ab, bb hard, and the tuned run
+#   results/<study>/      the shipped studies: robustness Monte Carlo, filter comparison, observer
+#                         sweep, multistart tuning
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
 bash scripts/build.sh --target fotune
 fotune=build/cli/fotune
+case=studies/cases/paper_chua.json
+gains=studies/gains/paper.json
+space=studies/spaces/paper_core.json
+
+echo "== 1. solver verification"
 out=results/verify
 mkdir -p "$out"
 for method in pi1-explicit pece pi2-implicit; do
@@ -14,4 +28,33 @@ for method in pi1-explicit pece pi2-implicit; do
   "$fotune" verify --problem diethelm --alpha 0.5 --T 1 --h 0.0625 --method "$method" \
     --refine 5 --csv "$out/diethelm_${method}.csv" | tee "$out/diethelm_${method}.txt"
 done
-echo "main job: results written under $out/"
+
+echo "== 2. the paper's case: free plant, then both filters"
+"$fotune" simulate --case "$case" --out results/paper/free --free --T 100 --plot
+"$fotune" simulate --case "$case" --gains "$gains" --out results/paper --filter both --plot
+cat results/paper/comparison.md
+
+echo "== 3. stability conditions of the paper's gains (exit 1 expected: they do not hold)"
+"$fotune" check --gains "$gains" | tee results/paper/check.txt || true
+"$fotune" check --gains "$gains" --json > results/paper/check.json || true
+"$fotune" check --search --gains "$gains" --space "$space" --conditions all \
+  --out results/paper/search_all | tee results/paper/search_all.txt || true
+"$fotune" check --search --gains "$gains" --space "$space" --conditions ab,bb \
+  --out results/paper/search_ab_bb | tee results/paper/search_ab_bb.txt
+
+echo "== 4. short tunings with ab, bb as hard constraints, and the tuned closed loop"
+"$fotune" tune --case "$case" --gains "$gains" --space "$space" \
+  --objective studies/objectives/ise.json --optimizer nlopt:LN_COBYLA --conditions ab,bb \
+  --constraint-mode hard --max-evals 150 --seed 1 --out results/paper/tune_nlopt
+"$fotune" tune --case "$case" --gains "$gains" --space "$space" \
+  --objective studies/objectives/ise.json --optimizer ceres --conditions ab,bb \
+  --max-evals 150 --out results/paper/tune_ceres
+"$fotune" simulate --case "$case" --gains results/paper/tune_nlopt/best_gains.json \
+  --out results/paper/tuned_nlopt --plot
+
+echo "== 5. studies (parallel on every core, deterministic, journalled)"
+for study in robustness_mc filter_comparison sweep_observer paper_multistart; do
+  rm -rf "results/${study}"  # a fresh run each time (use --resume to continue a study instead)
+  "$fotune" study "studies/${study}.json" --out "results/${study}"
+done
+echo "main job: results written under results/"

@@ -60,15 +60,19 @@ struct LaggedConvolution::Level {
   fftw_plan forward = nullptr;
   fftw_plan backward = nullptr;
   std::vector<FftwBuffer<fftw_complex>> kernel_spectra;  // per kernel, L+1 bins, scaled by 1/2L
-  FftwBuffer<double> signal;                             // dim x 2L
-  FftwBuffer<fftw_complex> spectrum;                     // dim x (L+1)
-  FftwBuffer<fftw_complex> product;                      // dim x (L+1)
 
   ~Level() {
     std::lock_guard<std::mutex> lock(PlannerMutex());
     if (forward) fftw_destroy_plan(forward);
     if (backward) fftw_destroy_plan(backward);
   }
+};
+
+// FFT scratch shared by the levels: dim rows of 2L reals (signal) or L+1 bins, for the longest L.
+struct LaggedConvolution::Scratch {
+  FftwBuffer<double> signal;
+  FftwBuffer<fftw_complex> spectrum;
+  FftwBuffer<fftw_complex> product;
 };
 
 LaggedConvolution::LaggedConvolution(HistoryAlgorithm algorithm,
@@ -92,25 +96,32 @@ LaggedConvolution::LaggedConvolution(HistoryAlgorithm algorithm,
   if (algorithm_ == HistoryAlgorithm::kDirect) return;
 
   pending_.assign(kernels_.size(), std::vector<double>(rows * static_cast<size_t>(dim), 0.0));
+  // One set of scratch buffers, sized for the longest level, serves every level (one level runs
+  // at a time); plans are made on it, so the arrays always match the plans' alignment.
+  int longest = 0;
+  for (int length = block_; length <= num_steps; length *= 2) longest = length;
+  if (longest > 0) {
+    const size_t reals = 2 * static_cast<size_t>(longest) * dim;
+    const size_t complexes = (static_cast<size_t>(longest) + 1) * dim;
+    scratch_ = std::make_unique<Scratch>();
+    scratch_->signal = AllocReal(reals);
+    scratch_->spectrum = AllocComplex(complexes);
+    scratch_->product = AllocComplex(complexes);
+    // Touch the buffers now: the first run should not pay for page faults.
+    std::fill(scratch_->signal.get(), scratch_->signal.get() + reals, 0.0);
+    std::memset(scratch_->spectrum.get(), 0, sizeof(fftw_complex) * complexes);
+    std::memset(scratch_->product.get(), 0, sizeof(fftw_complex) * complexes);
+  }
   for (int length = block_; length <= num_steps; length *= 2) {
     auto level = std::make_unique<Level>();
     level->length = length;
     const int size = 2 * length;
     const int bins = length + 1;
-    const size_t reals = static_cast<size_t>(size) * dim;
-    const size_t complexes = static_cast<size_t>(bins) * dim;
-    level->signal = AllocReal(reals);
-    level->spectrum = AllocComplex(complexes);
-    level->product = AllocComplex(complexes);
-    // Touch the buffers now: the first run should not pay for page faults.
-    std::fill(level->signal.get(), level->signal.get() + reals, 0.0);
-    std::memset(level->spectrum.get(), 0, sizeof(fftw_complex) * complexes);
-    std::memset(level->product.get(), 0, sizeof(fftw_complex) * complexes);
     std::lock_guard<std::mutex> lock(PlannerMutex());
-    level->forward = fftw_plan_many_dft_r2c(1, &size, dim, level->signal.get(), nullptr, 1, size,
-                                            level->spectrum.get(), nullptr, 1, bins, FFTW_ESTIMATE);
-    level->backward = fftw_plan_many_dft_c2r(1, &size, dim, level->product.get(), nullptr, 1, bins,
-                                             level->signal.get(), nullptr, 1, size, FFTW_ESTIMATE);
+    level->forward = fftw_plan_many_dft_r2c(1, &size, dim, scratch_->signal.get(), nullptr, 1, size,
+                                            scratch_->spectrum.get(), nullptr, 1, bins, FFTW_ESTIMATE);
+    level->backward = fftw_plan_many_dft_c2r(1, &size, dim, scratch_->product.get(), nullptr, 1, bins,
+                                             scratch_->signal.get(), nullptr, 1, size, FFTW_ESTIMATE);
     FftwBuffer<double> lags = AllocReal(static_cast<size_t>(size));
     fftw_plan kernel_plan = fftw_plan_dft_r2c_1d(size, lags.get(), nullptr, FFTW_ESTIMATE);
     for (const auto& w : kernels_) {
@@ -157,26 +168,26 @@ void LaggedConvolution::PropagateBlock(int end) {
   const size_t rows = static_cast<size_t>(num_steps_) + 1;
   const int targets = std::min(length, num_steps_ + 1 - end);
 
-  double* signal = level.signal.get();
+  double* signal = scratch_->signal.get();
   for (int i = 0; i < dim_; ++i) {
     const double* source = values_.data() + static_cast<size_t>(i) * rows + (end - length);
     double* row = signal + static_cast<size_t>(i) * size;
     std::memcpy(row, source, sizeof(double) * length);
     std::fill(row + length, row + size, 0.0);
   }
-  fftw_execute_dft_r2c(level.forward, signal, level.spectrum.get());
+  fftw_execute_dft_r2c(level.forward, signal, scratch_->spectrum.get());
 
   for (size_t k = 0; k < kernels_.size(); ++k) {
     const fftw_complex* w = level.kernel_spectra[k].get();
     for (int i = 0; i < dim_; ++i) {
-      const fftw_complex* s = level.spectrum.get() + static_cast<size_t>(i) * bins;
-      fftw_complex* p = level.product.get() + static_cast<size_t>(i) * bins;
+      const fftw_complex* s = scratch_->spectrum.get() + static_cast<size_t>(i) * bins;
+      fftw_complex* p = scratch_->product.get() + static_cast<size_t>(i) * bins;
       for (int q = 0; q < bins; ++q) {
         p[q][0] = w[q][0] * s[q][0] - w[q][1] * s[q][1];
         p[q][1] = w[q][0] * s[q][1] + w[q][1] * s[q][0];
       }
     }
-    fftw_execute_dft_c2r(level.backward, level.product.get(), signal);
+    fftw_execute_dft_c2r(level.backward, scratch_->product.get(), signal);
     for (int i = 0; i < dim_; ++i) {
       double* out = pending_[k].data() + static_cast<size_t>(i) * rows + end;
       const double* conv = signal + static_cast<size_t>(i) * size + length;

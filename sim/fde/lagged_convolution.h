@@ -60,6 +60,7 @@ class LaggedConvolution {
 
  private:
   struct Level;
+  struct Scratch;
   void PropagateBlock(int end);
 
   HistoryAlgorithm algorithm_;
@@ -72,6 +73,7 @@ class LaggedConvolution {
   std::vector<double> values_;                // dim x (num_steps+1), component-major
   std::vector<std::vector<double>> pending_;  // per kernel, dim x (num_steps+1): far-history sums
   std::vector<std::unique_ptr<Level>> levels_;
+  std::unique_ptr<Scratch> scratch_;
 };
 
 }  // namespace fotune::fde

@@ -22,8 +22,9 @@ class UsageError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-// Writes `path` atomically: `write` fills a temporary file next to it, which is renamed over
-// `path` only when `write` returns normally, so a failure leaves nothing half-written.
+// Writes `path` atomically (studies::WriteFileAtomically: a temporary file renamed over it) with
+// what `write` produces; if `write` throws, nothing is written. A file that cannot be written is
+// a UsageError naming it.
 void WriteFileAtomically(const std::filesystem::path& path,
                          const std::function<void(std::ostream&)>& write);
 

@@ -83,7 +83,7 @@ TEST(Objective, ResidualsSquareToTheLeastSquaresCost) {
   for (double v : r) squares += v * v;
   const double cost = o.Evaluate(run, spec.solver.final_time_s).cost;
   EXPECT_NEAR(squares, cost, 1e-12 * cost);
-  EXPECT_FALSE(Objective().IsLeastSquares() == false);
+  EXPECT_TRUE(Objective().IsLeastSquares());  // the default: ISE
   EXPECT_FALSE(Objective::FromJson(nlohmann::json::parse(R"({"terms": [{"metric": "iae"}]})"))
                    .IsLeastSquares());
 }

@@ -1,0 +1,165 @@
+// Runs the built `fotune simulate` and `fotune tune` (FOTUNE_BINARY) end to end.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#ifndef FOTUNE_BINARY
+#error "FOTUNE_BINARY must name the fotune executable"
+#endif
+
+namespace fotune {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+std::string ReadFile(const fs::path& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+class CommandTest : public testing::Test {
+ protected:
+  void SetUp() override {
+    const char* dir = std::getenv("FOTUNE_SOURCE_DIR");
+    ASSERT_NE(dir, nullptr);
+    source_ = dir;
+    tmp_ = fs::temp_directory_path() /
+           ("fotune_cmd_test_" + std::to_string(getpid()) + "_" +
+            testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(tmp_);
+    fs::create_directories(tmp_);
+  }
+  void TearDown() override { fs::remove_all(tmp_); }
+
+  int Fotune(const std::string& args, std::string* err = nullptr) const {
+    const fs::path e = tmp_ / "stderr.txt";
+    const std::string command = std::string("'") + FOTUNE_BINARY + "' " + args + " >'" +
+                                (tmp_ / "stdout.txt").string() + "' 2>'" + e.string() + "'";
+    const int status = std::system(command.c_str());
+    if (err) *err = ReadFile(e);
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
+  std::string Case() const { return "--case '" + (source_ / "studies/cases/paper_chua.json").string() + "'"; }
+  std::string Gains() const { return "--gains '" + (source_ / "studies/gains/paper.json").string() + "'"; }
+
+  fs::path source_, tmp_;
+};
+
+TEST_F(CommandTest, SimulateWritesTheTraceHeaderAndMetrics) {
+  const fs::path out = tmp_ / "run";
+  ASSERT_EQ(Fotune("simulate " + Case() + " " + Gains() + " --T 2 --out '" + out.string() + "'"), 0);
+  std::ifstream trace(out / "trace.csv");
+  std::string header;
+  std::getline(trace, header);
+  EXPECT_EQ(header,
+            "t,x1,x2,x3,xh1,xh2,xh3,y_d,u,S1,S2,S3,theta1,theta2,Mh1,Mh2,Dh1,Dh2,Dh3,xi_norm1,"
+            "xi_norm2,xi_norm3");
+  int rows = 0;
+  for (std::string line; std::getline(trace, line);) ++rows;
+  EXPECT_EQ(rows, 201);  // t = 0, 0.01, ..., 2
+  const json m = json::parse(ReadFile(out / "metrics.json"));
+  for (const char* key : {"ise", "iae", "itae", "rms_s1_tail", "max_abs_s1_tail", "max_abs_u",
+                          "rms_u_tail", "max_obs_err_tail", "diverged", "diverged_at",
+                          "wall_time_s", "steps", "rhs_evals"}) {
+    EXPECT_TRUE(m.contains(key)) << key;
+  }
+  EXPECT_EQ(m["steps"].get<int>(), 2000);
+  EXPECT_FALSE(m["diverged"].get<bool>());
+  EXPECT_EQ(m["max_obs_err_tail"].size(), 3u);
+}
+
+TEST_F(CommandTest, SimulateReportsDivergenceWithExitCodeOne) {
+  json g = json::parse(ReadFile(source_ / "studies/gains/paper.json"));
+  g["r"] = {-5, 30, 60};  // A not Hurwitz
+  std::ofstream(tmp_ / "bad_gains.json") << g.dump();
+  const fs::path out = tmp_ / "run";
+  std::string err;
+  EXPECT_EQ(Fotune("simulate " + Case() + " --gains '" + (tmp_ / "bad_gains.json").string() +
+                       "' --out '" + out.string() + "'",
+                   &err),
+            1);
+  EXPECT_NE(err.find("diverged at t = "), std::string::npos) << err;
+  const json m = json::parse(ReadFile(out / "metrics.json"));
+  EXPECT_TRUE(m["diverged"].get<bool>());
+  EXPECT_GT(m["diverged_at"].get<double>(), 0.0);
+  EXPECT_TRUE(fs::exists(out / "trace.csv"));
+}
+
+TEST_F(CommandTest, BadInputExitsTwoAndWritesNothing) {
+  json g = json::parse(ReadFile(source_ / "studies/gains/paper.json"));
+  g["r"][2] = "sixty";
+  std::ofstream(tmp_ / "bad.json") << g.dump();
+  const fs::path out = tmp_ / "never";
+  std::string err;
+  EXPECT_EQ(Fotune("simulate " + Case() + " --gains '" + (tmp_ / "bad.json").string() +
+                       "' --out '" + out.string() + "'",
+                   &err),
+            2);
+  EXPECT_NE(err.find("gains.r[2]: must be a finite number"), std::string::npos) << err;
+  EXPECT_FALSE(fs::exists(out));
+  EXPECT_EQ(Fotune("simulate " + Case() + " " + Gains() + " --h 0 --out '" + out.string() + "'", &err), 2);
+  EXPECT_NE(err.find("h: 0 must be finite and > 0"), std::string::npos) << err;
+  EXPECT_FALSE(fs::exists(out));
+}
+
+TEST_F(CommandTest, TunedGainsReproduceTheirReportedCost) {
+  const fs::path out = tmp_ / "tune";
+  const std::string space = (source_ / "studies/spaces/paper_core.json").string();
+  ASSERT_EQ(Fotune("tune " + Case() + " " + Gains() + " --space '" + space +
+                   "' --optimizer nlopt:LN_COBYLA --conditions ab,bb --max-evals 25 --T 3 --out '" +
+                   out.string() + "'"),
+            0);
+  const json best = json::parse(ReadFile(out / "best_gains.json"));
+  EXPECT_EQ(best["provenance"]["verdict"], "feasible");
+  const double ise = best["provenance"]["objective"]["parts"]["ise"].get<double>();
+  // The exported file is a gain file that simulate and check accept as is.
+  const fs::path again = tmp_ / "again";
+  ASSERT_EQ(Fotune("simulate " + Case() + " --gains '" + (out / "best_gains.json").string() +
+                   "' --T 3 --out '" + again.string() + "'"),
+            0);
+  const double rerun = json::parse(ReadFile(again / "metrics.json"))["ise"].get<double>();
+  EXPECT_NEAR(rerun, ise, 1e-9 * ise);
+  EXPECT_EQ(Fotune("check --gains '" + (out / "best_gains.json").string() + "'"), 1);  // H fails
+  const json summary = json::parse(ReadFile(out / "summary.json"));
+  // The paper's gains (the start) fail bb, so the best feasible point may cost more than the start.
+  EXPECT_EQ(summary["verdict"], "feasible");
+  EXPECT_DOUBLE_EQ(summary["best_cost"].get<double>(), ise);
+  for (const auto& [name, margin] : best["provenance"]["margins"].items()) {
+    EXPECT_GT(margin.get<double>(), 0.0) << name;
+  }
+  std::ifstream history(out / "history.csv");
+  std::string header;
+  std::getline(history, header);
+  EXPECT_EQ(header.rfind("evaluation,cost,objective,feasible,failed,margin_ab1", 0), 0u) << header;
+}
+
+TEST_F(CommandTest, AllConditionsHardEndsInfeasible) {
+  const fs::path out = tmp_ / "tune_all";
+  const std::string space = (source_ / "studies/spaces/paper_core.json").string();
+  std::string err;
+  EXPECT_EQ(Fotune("tune " + Case() + " " + Gains() + " --space '" + space +
+                       "' --optimizer nlopt:LN_COBYLA --conditions all --max-evals 15 --T 1 --out '" +
+                       out.string() + "'",
+                   &err),
+            1);
+  const json summary = json::parse(ReadFile(out / "summary.json"));
+  EXPECT_EQ(summary["verdict"], "infeasible");
+  EXPECT_TRUE(summary["proved_infeasible"].get<bool>());
+  EXPECT_LT(summary["provenance"]["margins"]["H"].get<double>(), 0.0);
+  EXPECT_NE(ReadFile(tmp_ / "stdout.txt").find("INFEASIBLE"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace fotune

@@ -14,7 +14,8 @@
 //             computed is added ahead of time, in one FFT convolution (FFTW) per binary level:
 //             when the base block ending at step e finishes, with l = ctz(e / r) and L = r 2^l,
 //             the L values f_{e-L} .. f_{e-1} are convolved with lags 1 .. 2L-1 into targets
-//             e .. e+L-1. Each (source block, target block) pair is visited exactly once, at the
+//             e .. e+L-1 (one component at a time, so its buffers stay in cache). Each
+//             (source block, target block) pair is visited exactly once, at the
 //             level where their block indices first differ in binary. Cost O(N log^2 N); the
 //             result differs from kDirect by FFT rounding only (about 1e-15 relative).
 //

@@ -3,7 +3,6 @@
 //
 //   ./build/bench/closed_loop_bench
 #include <benchmark/benchmark.h>
-
 #include <malloc.h>
 
 #include <chrono>

@@ -52,9 +52,9 @@ void BM_Solve(benchmark::State& state, const char* method, const char* history) 
   }
   state.counters["steps"] = steps;
   // Seconds per step (the rate of steps, inverted).
-  state.counters["s_per_step"] = benchmark::Counter(
-      static_cast<double>(steps), benchmark::Counter::kIsIterationInvariantRate |
-                                      benchmark::Counter::kInvert);
+  state.counters["s_per_step"] =
+      benchmark::Counter(static_cast<double>(steps), benchmark::Counter::kIsIterationInvariantRate |
+                                                         benchmark::Counter::kInvert);
 }
 
 void FastRange(benchmark::internal::Benchmark* b) {

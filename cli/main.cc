@@ -2,12 +2,11 @@
 // it parses, loads and validates files, calls the libraries and writes outputs; no numerics.
 #include <malloc.h>
 
+#include <CLI/CLI.hpp>
 #include <exception>
 #include <functional>
 #include <iostream>
 #include <vector>
-
-#include <CLI/CLI.hpp>
 
 #include "cli/check_command.h"
 #include "cli/merge_command.h"
@@ -48,10 +47,12 @@ int main(int argc, char** argv) {
       if (const int code = run(); code >= 0) return code;
     }
   } catch (const UsageError& e) {
-    std::cerr << "fotune: error: " << e.what() << (std::string(e.what()).ends_with("\n") ? "" : "\n");
+    std::cerr << "fotune: error: " << e.what()
+              << (std::string(e.what()).ends_with("\n") ? "" : "\n");
     return kExitBadInput;
   } catch (const std::invalid_argument& e) {
-    std::cerr << "fotune: error: " << e.what() << (std::string(e.what()).ends_with("\n") ? "" : "\n");
+    std::cerr << "fotune: error: " << e.what()
+              << (std::string(e.what()).ends_with("\n") ? "" : "\n");
     return kExitBadInput;
   } catch (const std::exception& e) {
     std::cerr << "fotune: internal error: " << e.what() << "\n";

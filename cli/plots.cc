@@ -1,10 +1,10 @@
 #include "cli/plots.h"
 
+#include <fmt/format.h>
+
 #include <cstdlib>
 #include <fstream>
 #include <stdexcept>
-
-#include <fmt/format.h>
 
 namespace fotune::cli {
 
@@ -38,9 +38,10 @@ std::vector<std::string> PlotClosedLoop(const std::filesystem::path& dir, int n)
   const int Mh = theta + (n - 1), xi_norm = Mh + (n - 1) + n;
   std::string s = kPreamble;
   s += "file = 'trace.csv'\n";
-  s += fmt::format("set output 'fig2_states.png'\nset multiplot layout {},1 title 'States and "
-                   "observer estimates'\n",
-                   n);
+  s += fmt::format(
+      "set output 'fig2_states.png'\nset multiplot layout {},1 title 'States and "
+      "observer estimates'\n",
+      n);
   for (int i = 0; i < n; ++i) {
     s += fmt::format(
         "set ylabel 'x_{0}'\nplot file every ::1 using 1:{1} with lines lw 2 title 'x_{0}', "

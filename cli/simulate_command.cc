@@ -1,9 +1,9 @@
 #include "cli/simulate_command.h"
 
+#include <fmt/format.h>
+
 #include <filesystem>
 #include <iostream>
-
-#include <fmt/format.h>
 
 #include "cli/output.h"
 #include "cli/plots.h"
@@ -30,7 +30,8 @@ void WriteTrace(const std::filesystem::path& path, const model::SimulationResult
     }
     out << "\n";
     for (const auto& row : r.trace) {
-      for (size_t c = 0; c < row.size(); ++c) out << (c ? "," : "") << fmt::format("{:.10g}", row[c]);
+      for (size_t c = 0; c < row.size(); ++c)
+        out << (c ? "," : "") << fmt::format("{:.10g}", row[c]);
       out << "\n";
     }
   });
@@ -63,9 +64,9 @@ nlohmann::json RunOne(const SimulateArgs& args, const io::CaseSpec& spec, const 
   metrics["h"] = spec.solver.step_s;
   metrics["T"] = spec.solver.final_time_s;
   if (args.free) {
-    for (const char* key : {"ise", "iae", "itae", "itse", "control_energy", "observer_error_ise",
-                            "rms_s1_tail", "max_abs_s1_tail", "max_abs_u", "rms_u_tail",
-                            "max_obs_err_tail"}) {
+    for (const char* key :
+         {"ise", "iae", "itae", "itse", "control_energy", "observer_error_ise", "rms_s1_tail",
+          "max_abs_s1_tail", "max_abs_u", "rms_u_tail", "max_obs_err_tail"}) {
       metrics.erase(key);
     }
   }
@@ -149,7 +150,8 @@ int RunSimulate(const SimulateArgs& args) {
 
 std::function<int()> AddSimulateCommand(CLI::App& app) {
   auto args = std::make_shared<SimulateArgs>();
-  CLI::App* cmd = app.add_subcommand("simulate", "Simulate the closed loop of a case with a gain set");
+  CLI::App* cmd =
+      app.add_subcommand("simulate", "Simulate the closed loop of a case with a gain set");
   cmd->add_option("--case", args->case_file, "case file (JSON)")->required();
   cmd->add_option("--gains", args->gains_file, "gain file (JSON); not needed with --free");
   cmd->add_option("--out", args->out_dir, "output directory")->required();

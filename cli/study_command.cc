@@ -1,10 +1,10 @@
 #include "cli/study_command.h"
 
+#include <fmt/format.h>
+
 #include <filesystem>
 #include <fstream>
 #include <iostream>
-
-#include <fmt/format.h>
 
 #include "cli/output.h"
 #include "cli/plots.h"
@@ -48,7 +48,8 @@ std::vector<std::string> PlotStudy(const std::filesystem::path& out, const std::
     if (col > 0) {
       s += fmt::format(
           "set output 'cost_distribution.png'\nset title 'Distribution of {0} over the trials' "
-          "noenhanced\nset xlabel '{0}' noenhanced\nset ylabel 'trials'\nstats 'trials.csv' every ::1 using {1} nooutput\n"
+          "noenhanced\nset xlabel '{0}' noenhanced\nset ylabel 'trials'\nstats 'trials.csv' every "
+          "::1 using {1} nooutput\n"
           "bw = (STATS_max - STATS_min) / 20.0 + 1e-300\n"
           "bin(x) = bw * floor(x / bw) + bw / 2\nset boxwidth bw\nset style fill solid 0.5\n"
           "plot 'trials.csv' every ::1 using (bin(${1})):(1.0) smooth frequency with boxes "
@@ -59,7 +60,8 @@ std::vector<std::string> PlotStudy(const std::filesystem::path& out, const std::
   }
   if (kind == "montecarlo") {
     s += "set output 'envelope.png'\nset title 'y - y_d over the samples'\nset xlabel 't [s]'\n"
-         "set ylabel 'y - y_d' noenhanced\nplot 'envelope.csv' every ::1 using 1:2:6 with filledcurves "
+         "set ylabel 'y - y_d' noenhanced\nplot 'envelope.csv' every ::1 using 1:2:6 with "
+         "filledcurves "
          "fc rgb '#d0d8f0' title 'min-max', '' every ::1 using 1:3:5 with filledcurves fc rgb "
          "'#8098d0' title '5-95%', '' every ::1 using 1:4 with lines lw 2 lc rgb '#203060' "
          "title 'median'\n";
@@ -74,14 +76,15 @@ std::vector<std::string> PlotStudy(const std::filesystem::path& out, const std::
             "set xlabel '{1}' noenhanced\nset ylabel '{2}' noenhanced\nset view map\n"
             "set pm3d map corners2color c1\nunset key\n"
             "splot 'sweep_grid.csv' skip 1 using 1:2:{3} with pm3d\n",
-            name, axes[0]["coordinate"].get<std::string>(), axes[1]["coordinate"].get<std::string>(),
-            column);
+            name, axes[0]["coordinate"].get<std::string>(),
+            axes[1]["coordinate"].get<std::string>(), column);
         files.push_back(fmt::format("heatmap_{}.png", name));
       }
     } else {
       s += fmt::format(
           "set output 'sweep.png'\nset xlabel '{}' noenhanced\nset ylabel 'cost'\nset y2label "
-          "'smallest margin'\nset y2tics\nplot 'sweep_grid.csv' skip 1 using 1:2 with linespoints title "
+          "'smallest margin'\nset y2tics\nplot 'sweep_grid.csv' skip 1 using 1:2 with linespoints "
+          "title "
           "'cost', '' skip 1 using 1:3 axes x1y2 with linespoints title 'smallest margin'\n",
           axes[0]["coordinate"].get<std::string>());
       files.push_back("sweep.png");
@@ -109,10 +112,11 @@ int RunStudy(const StudyArgs& args) {
   if (const std::string p = options.Validate(); !p.empty()) throw UsageError(p);
   const studies::EngineResult r = studies::RunStudy(loaded.study, options);
   const std::filesystem::path out(options.out_dir);
-  fmt::print("study {} ({}): {} trials finished ({} run now, {} resumed, {} failed, {} missing) "
-             "in {:.1f} s on {} threads\n",
-             loaded.study.name, loaded.kind, static_cast<int>(r.trials.size()) - r.missing, r.ran,
-             r.skipped, r.failed, r.missing, r.wall_time_s, r.threads);
+  fmt::print(
+      "study {} ({}): {} trials finished ({} run now, {} resumed, {} failed, {} missing) "
+      "in {:.1f} s on {} threads\n",
+      loaded.study.name, loaded.kind, static_cast<int>(r.trials.size()) - r.missing, r.ran,
+      r.skipped, r.failed, r.missing, r.wall_time_s, r.threads);
   const nlohmann::json summary = r.summary;
   if (options.shard.count == 1 && r.missing == 0) {
     for (const auto& f : loaded.write_outputs(out, summary)) fmt::print("wrote {}\n", f);
@@ -120,9 +124,10 @@ int RunStudy(const StudyArgs& args) {
       for (const auto& f : PlotStudy(out, loaded.kind, summary)) fmt::print("wrote {}\n", f);
     }
   } else {
-    fmt::print("shard {}: merge the shards (fotune merge) and resume the merged directory to "
-               "write the study's outputs\n",
-               options.shard.ToString());
+    fmt::print(
+        "shard {}: merge the shards (fotune merge) and resume the merged directory to "
+        "write the study's outputs\n",
+        options.shard.ToString());
   }
   const nlohmann::json& result = summary.contains("result") ? summary["result"] : nlohmann::json();
   if (loaded.kind == "montecarlo" && result.contains("yield")) {
@@ -139,12 +144,14 @@ int RunStudy(const StudyArgs& args) {
       }
     }
   }
-  if (loaded.kind == "multistart" && result.contains("best_trial") && !result["best_trial"].is_null()) {
-    fmt::print("best trial {} ({}): cost {:.6g}; costs over trials: median {:.6g}, min {:.6g}, "
-               "max {:.6g}\n",
-               result["best_trial"].get<int>(), result["best"]["optimizer"].get<std::string>(),
-               result["best"]["cost"].get<double>(), result["cost"]["median"].get<double>(),
-               result["cost"]["min"].get<double>(), result["cost"]["max"].get<double>());
+  if (loaded.kind == "multistart" && result.contains("best_trial") &&
+      !result["best_trial"].is_null()) {
+    fmt::print(
+        "best trial {} ({}): cost {:.6g}; costs over trials: median {:.6g}, min {:.6g}, "
+        "max {:.6g}\n",
+        result["best_trial"].get<int>(), result["best"]["optimizer"].get<std::string>(),
+        result["best"]["cost"].get<double>(), result["cost"]["median"].get<double>(),
+        result["cost"]["min"].get<double>(), result["cost"]["max"].get<double>());
   }
   fmt::print("wrote {}/summary.json, trials.csv, trials.jsonl\n", out.string());
   return r.failed > 0 || r.missing > 0 ? kExitResultFail : kExitOk;
@@ -157,7 +164,8 @@ std::function<int()> AddStudyCommand(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand(
       "study", "Run a study file (multistart, sweep, montecarlo, compare); see docs/studies.md");
   cmd->add_option("file", args->file, "study file (JSON)")->required();
-  cmd->add_option("--threads", args->threads, "worker threads (0: all cores)")->capture_default_str();
+  cmd->add_option("--threads", args->threads, "worker threads (0: all cores)")
+      ->capture_default_str();
   cmd->add_flag("--resume", args->resume, "continue the journal in the output directory");
   cmd->add_flag("--retry-failed", args->retry_failed, "with --resume: run failed trials again");
   cmd->add_option("--shard", args->shard, "run the slice i/N (trials with index % N == i)")

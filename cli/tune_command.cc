@@ -1,9 +1,9 @@
 #include "cli/tune_command.h"
 
+#include <fmt/format.h>
+
 #include <filesystem>
 #include <iostream>
-
-#include <fmt/format.h>
 
 #include "cli/output.h"
 #include "sim/io/case_file.h"
@@ -60,8 +60,9 @@ int RunTune(const TuneArgs& args) {
                                  args.gains_file, base.order(), spec.order()));
   }
   tuning::Space space = tuning::Space::Load(args.space_file, base);
-  tuning::Objective objective =
-      args.objective_file.empty() ? tuning::Objective() : tuning::Objective::Load(args.objective_file);
+  tuning::Objective objective = args.objective_file.empty()
+                                    ? tuning::Objective()
+                                    : tuning::Objective::Load(args.objective_file);
   tuning::ConstraintOptions constraints;
   if (args.conditions != "none") {
     constraints.conditions = tuning::ParseConditionList(args.conditions, spec.order());
@@ -80,8 +81,9 @@ int RunTune(const TuneArgs& args) {
     ceres_options.threads = args.threads;
     if (const std::string p = ceres_options.Validate(); !p.empty()) throw UsageError(p);
     if (!objective.IsLeastSquares()) {
-      throw UsageError("--optimizer ceres: the objective must be a sum of squares (terms among "
-                       "ise, itse, control_energy, observer_error_ise)");
+      throw UsageError(
+          "--optimizer ceres: the objective must be a sum of squares (terms among "
+          "ise, itse, control_energy, observer_error_ise)");
     }
     settings = {{"max_evaluations", ceres_options.max_evaluations},
                 {"max_iterations", ceres_options.max_iterations},
@@ -133,31 +135,32 @@ int RunTune(const TuneArgs& args) {
   tuning::Evaluation best;
   tracker.Best(best);
   const bool constrained = !constraints.conditions.empty() || !objective.limits().empty();
-  const std::string verdict = !constrained ? "unconstrained" : best.feasible ? "feasible" : "infeasible";
+  const std::string verdict = !constrained    ? "unconstrained"
+                              : best.feasible ? "feasible"
+                                              : "infeasible";
 
   const std::filesystem::path out(args.out_dir);
   std::filesystem::create_directories(out);
-  tuning::Provenance provenance{args.case_file, args.optimizer, settings, tracker.count(), wall,
-                                args.seed, verdict};
+  tuning::Provenance provenance{args.case_file, args.optimizer, settings, tracker.count(),
+                                wall,           args.seed,      verdict};
   const nlohmann::json gains_json = tuning::BestGainsJson(problem, best, provenance);
   WriteFileAtomically(out / "best_gains.json",
                       [&](std::ostream& o) { o << gains_json.dump(2) << "\n"; });
   WriteHistory(out / "history.csv", problem, tracker.History());
-  nlohmann::json summary = {
-      {"case", spec.name},
-      {"optimizer", args.optimizer},
-      {"termination", termination},
-      {"verdict", verdict},
-      {"start_cost", start.cost},
-      {"best_cost", best.cost},
-      {"best_objective", best.objective},
-      {"improvement", start.cost > 0 ? 1.0 - best.cost / start.cost : 0.0},
-      {"evaluations", tracker.count()},
-      {"failed_evaluations", tracker.failures()},
-      {"wall_time_s", wall},
-      {"brief", brief},
-      {"report", full},
-      {"provenance", gains_json["provenance"]}};
+  nlohmann::json summary = {{"case", spec.name},
+                            {"optimizer", args.optimizer},
+                            {"termination", termination},
+                            {"verdict", verdict},
+                            {"start_cost", start.cost},
+                            {"best_cost", best.cost},
+                            {"best_objective", best.objective},
+                            {"improvement", start.cost > 0 ? 1.0 - best.cost / start.cost : 0.0},
+                            {"evaluations", tracker.count()},
+                            {"failed_evaluations", tracker.failures()},
+                            {"wall_time_s", wall},
+                            {"brief", brief},
+                            {"report", full},
+                            {"provenance", gains_json["provenance"]}};
   if (!constraints.conditions.empty()) {
     summary["proved_infeasible"] = tuning::ProvablyInfeasible(constraints.conditions, spec.order());
   }
@@ -168,12 +171,14 @@ int RunTune(const TuneArgs& args) {
              start.cost, best.cost, -100.0 * (start.cost > 0 ? 1.0 - best.cost / start.cost : 0.0),
              tracker.count(), tracker.failures());
   if (verdict == "infeasible") {
-    fmt::print("INFEASIBLE: no evaluated point satisfies every hard constraint; the written gains "
-               "are the least-violating point (margins above).\n");
+    fmt::print(
+        "INFEASIBLE: no evaluated point satisfies every hard constraint; the written gains "
+        "are the least-violating point (margins above).\n");
     if (tuning::ProvablyInfeasible(constraints.conditions, spec.order())) {
-      fmt::print("MODEL.md section 6 proves it: H > 0 together with ab_1..ab_{} > 0 is impossible "
-                 "(H < b02/n - 4(n-1) b02 < 0 for every gain set).\n",
-                 spec.order() - 1);
+      fmt::print(
+          "MODEL.md section 6 proves it: H > 0 together with ab_1..ab_{} > 0 is impossible "
+          "(H < b02/n - 4(n-1) b02 < 0 for every gain set).\n",
+          spec.order() - 1);
     }
   }
   fmt::print("wrote {}/best_gains.json, history.csv, summary.json\n", out.string());
@@ -185,7 +190,8 @@ int RunTune(const TuneArgs& args) {
 std::function<int()> AddTuneCommand(CLI::App& app) {
   auto args = std::make_shared<TuneArgs>();
   CLI::App* cmd = app.add_subcommand(
-      "tune", "Tune gains over a space with NLopt or Ceres (exit 1 when the verdict is infeasible)");
+      "tune",
+      "Tune gains over a space with NLopt or Ceres (exit 1 when the verdict is infeasible)");
   cmd->add_option("--case", args->case_file, "case file (JSON)")->required();
   cmd->add_option("--gains", args->gains_file, "base gain file (JSON)")->required();
   cmd->add_option("--space", args->space_file, "parameter space file (JSON)")->required();
@@ -193,8 +199,7 @@ std::function<int()> AddTuneCommand(CLI::App& app) {
   cmd->add_option("--optimizer", args->optimizer, "nlopt:NAME or ceres")->capture_default_str();
   cmd->add_option("--local", args->local, "local NLopt algorithm for GN_MLSL and AUGLAG")
       ->capture_default_str();
-  cmd->add_option("--conditions", args->conditions,
-                  "none, all, or a list of H, ab, bb, abK, bbK")
+  cmd->add_option("--conditions", args->conditions, "none, all, or a list of H, ab, bb, abK, bbK")
       ->capture_default_str();
   cmd->add_option("--constraint-mode", args->constraint_mode, "hard | penalty")
       ->check(CLI::IsMember({"hard", "penalty"}))

@@ -1,10 +1,10 @@
 #include "cli/verify_command.h"
 
+#include <fmt/format.h>
+
 #include <cmath>
 #include <iostream>
 #include <memory>
-
-#include <fmt/format.h>
 
 #include "cli/output.h"
 #include "sim/fde/test_problems.h"
@@ -44,11 +44,12 @@ int RunVerify(const VerifyArgs& args) {
       fde::MakeVerificationProblem(args.problem, args.alpha, args.lambda);
   const fde::Method method = fde::MethodFromName(args.method);
 
-  fmt::print("problem {}: alpha = {}{}, T = {}, method {} (history {}{})\n", problem.name,
-             args.alpha, problem.name == "relaxation" ? fmt::format(", lambda = {}", args.lambda) : "",
-             args.final_time_s, args.method, args.history,
-             method == fde::Method::kPece ? fmt::format(", {} corrector pass(es)", args.corrector_passes)
-                                          : "");
+  fmt::print(
+      "problem {}: alpha = {}{}, T = {}, method {} (history {}{})\n", problem.name, args.alpha,
+      problem.name == "relaxation" ? fmt::format(", lambda = {}", args.lambda) : "",
+      args.final_time_s, args.method, args.history,
+      method == fde::Method::kPece ? fmt::format(", {} corrector pass(es)", args.corrector_passes)
+                                   : "");
   fmt::print("theoretical order for smooth solutions: {:.3g}\n",
              fde::TheoreticalOrder(method, args.alpha, args.corrector_passes));
 
@@ -56,8 +57,9 @@ int RunVerify(const VerifyArgs& args) {
   const bool want_csv = !args.csv.empty();
   const fde::VerificationRun base = fde::RunVerification(
       problem, options,
-      want_csv ? std::function<void(double, double, double)>(
-                     [&](double t, double y, double exact) { rows.push_back({t, y, exact}); })
+      want_csv ? std::function<void(double, double, double)>([&](double t, double y, double exact) {
+        rows.push_back({t, y, exact});
+      })
                : nullptr);
   int code = base.summary.ok() ? kExitOk : kExitResultFail;
 
@@ -65,8 +67,8 @@ int RunVerify(const VerifyArgs& args) {
     fmt::print("h = {:.6g}: max-norm error {:.3e}, error at T {:.3e} ({})\n", args.step_s,
                base.max_error, base.final_error, base.summary.BriefReport());
   } else {
-    fmt::print("{:>12} {:>12} {:>8} {:>12} {:>8} {:>10}\n", "h", "max error", "order",
-               "error at T", "order", "time [s]");
+    fmt::print("{:>12} {:>12} {:>8} {:>12} {:>8} {:>10}\n", "h", "max error", "order", "error at T",
+               "order", "time [s]");
     fde::VerificationRun previous = base;
     auto print_row = [](const fde::VerificationRun& run, const fde::VerificationRun* coarse) {
       const std::string om =

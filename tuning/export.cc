@@ -1,9 +1,9 @@
 #include "tuning/export.h"
 
+#include <fmt/format.h>
+
 #include <chrono>
 #include <ctime>
-
-#include <fmt/format.h>
 
 #include "sim/io/gain_file.h"
 
@@ -30,32 +30,31 @@ nlohmann::json BestGainsJson(const TuningProblem& problem, const Evaluation& bes
   const std::time_t now = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
   char stamp[32];
   std::strftime(stamp, sizeof stamp, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
-  j["provenance"] = {
-      {"case",
-       {{"name", spec.name},
-        {"file", p.case_file},
-        {"T", spec.solver.final_time_s},
-        {"h", spec.solver.step_s},
-        {"method", spec.solver.method},
-        {"history", spec.solver.history},
-        {"filter", model::FilterKindName(problem.filter())}}},
-      {"objective",
-       {{"definition", problem.objective().ToJson()},
-        {"value", best.objective},
-        {"cost_with_penalties", best.cost},
-        {"parts", parts}}},
-      {"constraints",
-       {{"conditions", problem.constraints().conditions},
-        {"mode", ConstraintModeName(problem.constraints().mode)}}},
-      {"margins", margins},
-      {"verdict", p.verdict},
-      {"parameters", problem.space().PointToJson(best.x)},
-      {"optimizer", {{"name", p.optimizer}, {"settings", p.settings}}},
-      {"evaluations", p.evaluations},
-      {"wall_time_s", p.wall_time_s},
-      {"seed", p.seed},
-      {"fotune", {{"version", FotuneVersion()}, {"git_commit", FotuneGitCommit()}}},
-      {"created_utc", stamp}};
+  j["provenance"] = {{"case",
+                      {{"name", spec.name},
+                       {"file", p.case_file},
+                       {"T", spec.solver.final_time_s},
+                       {"h", spec.solver.step_s},
+                       {"method", spec.solver.method},
+                       {"history", spec.solver.history},
+                       {"filter", model::FilterKindName(problem.filter())}}},
+                     {"objective",
+                      {{"definition", problem.objective().ToJson()},
+                       {"value", best.objective},
+                       {"cost_with_penalties", best.cost},
+                       {"parts", parts}}},
+                     {"constraints",
+                      {{"conditions", problem.constraints().conditions},
+                       {"mode", ConstraintModeName(problem.constraints().mode)}}},
+                     {"margins", margins},
+                     {"verdict", p.verdict},
+                     {"parameters", problem.space().PointToJson(best.x)},
+                     {"optimizer", {{"name", p.optimizer}, {"settings", p.settings}}},
+                     {"evaluations", p.evaluations},
+                     {"wall_time_s", p.wall_time_s},
+                     {"seed", p.seed},
+                     {"fotune", {{"version", FotuneVersion()}, {"git_commit", FotuneGitCommit()}}},
+                     {"created_utc", stamp}};
   return j;
 }
 

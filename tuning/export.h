@@ -7,9 +7,8 @@
 //   provenance.fotune          {version, git_commit}, provenance.created_utc
 #pragma once
 
-#include <string>
-
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "tuning/problem.h"
 
@@ -21,12 +20,12 @@ const char* FotuneGitCommit();
 
 struct Provenance {
   std::string case_file;
-  std::string optimizer;          // "nlopt:LN_COBYLA" | "ceres"
-  nlohmann::json settings;        // the optimiser's options
+  std::string optimizer;    // "nlopt:LN_COBYLA" | "ceres"
+  nlohmann::json settings;  // the optimiser's options
   int evaluations = 0;
   double wall_time_s = 0.0;
   unsigned seed = 0;
-  std::string verdict;            // "feasible" | "infeasible" | "unconstrained"
+  std::string verdict;  // "feasible" | "infeasible" | "unconstrained"
 };
 
 // The gain file of `best` (a point of problem's space) with its provenance block.

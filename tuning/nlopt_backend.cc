@@ -1,21 +1,21 @@
 #include "tuning/nlopt_backend.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <stdexcept>
-
-#include <fmt/format.h>
 #include <nlopt.hpp>
+#include <stdexcept>
 
 #include "tuning/feasibility.h"
 
 namespace fotune::tuning {
 
 const std::vector<std::string>& NloptAlgorithmNames() {
-  static const std::vector<std::string> names = {"GN_ISRES",   "GN_DIRECT_L", "GN_CRS2_LM",
-                                                 "GN_MLSL",    "LN_COBYLA",   "LN_BOBYQA",
-                                                 "LN_SBPLX",   "LN_NELDERMEAD", "AUGLAG"};
+  static const std::vector<std::string> names = {"GN_ISRES", "GN_DIRECT_L",   "GN_CRS2_LM",
+                                                 "GN_MLSL",  "LN_COBYLA",     "LN_BOBYQA",
+                                                 "LN_SBPLX", "LN_NELDERMEAD", "AUGLAG"};
   return names;
 }
 
@@ -43,15 +43,24 @@ bool TakesConstraints(const std::string& name) {
 
 std::string ResultName(nlopt::result r) {
   switch (r) {
-    case nlopt::SUCCESS: return "SUCCESS";
-    case nlopt::STOPVAL_REACHED: return "STOPVAL_REACHED";
-    case nlopt::FTOL_REACHED: return "FTOL_REACHED";
-    case nlopt::XTOL_REACHED: return "XTOL_REACHED";
-    case nlopt::MAXEVAL_REACHED: return "MAXEVAL_REACHED";
-    case nlopt::MAXTIME_REACHED: return "MAXTIME_REACHED";
-    case nlopt::ROUNDOFF_LIMITED: return "ROUNDOFF_LIMITED";
-    case nlopt::FORCED_STOP: return "FORCED_STOP";
-    default: return fmt::format("FAILURE({})", static_cast<int>(r));
+    case nlopt::SUCCESS:
+      return "SUCCESS";
+    case nlopt::STOPVAL_REACHED:
+      return "STOPVAL_REACHED";
+    case nlopt::FTOL_REACHED:
+      return "FTOL_REACHED";
+    case nlopt::XTOL_REACHED:
+      return "XTOL_REACHED";
+    case nlopt::MAXEVAL_REACHED:
+      return "MAXEVAL_REACHED";
+    case nlopt::MAXTIME_REACHED:
+      return "MAXTIME_REACHED";
+    case nlopt::ROUNDOFF_LIMITED:
+      return "ROUNDOFF_LIMITED";
+    case nlopt::FORCED_STOP:
+      return "FORCED_STOP";
+    default:
+      return fmt::format("FAILURE({})", static_cast<int>(r));
   }
 }
 
@@ -69,7 +78,8 @@ std::string NloptOptions::Validate() const {
     out += fmt::format("local_algorithm: '{}' is not one of {}\n", local_algorithm,
                        fmt::join(kLocal, ", "));
   }
-  if (max_evaluations < 1) out += fmt::format("max_evaluations: {} must be >= 1\n", max_evaluations);
+  if (max_evaluations < 1)
+    out += fmt::format("max_evaluations: {} must be >= 1\n", max_evaluations);
   if (!(max_time_s >= 0)) out += fmt::format("max_time_s: {} must be >= 0\n", max_time_s);
   if (!(xtol_rel >= 0)) out += fmt::format("xtol_rel: {} must be >= 0\n", xtol_rel);
   if (!(ftol_rel >= 0)) out += fmt::format("ftol_rel: {} must be >= 0\n", ftol_rel);
@@ -108,8 +118,8 @@ NloptSummary RunNlopt(const TuningProblem& problem, std::vector<double> x0,
 }
 
 NloptSummary MinimizeWithNlopt(const EvaluationFunction& evaluate_point,
-                               const std::vector<double>& lower,
-                               const std::vector<double>& upper, int num_constraints,
+                               const std::vector<double>& lower, const std::vector<double>& upper,
+                               int num_constraints,
                                const std::vector<std::string>& constraint_names,
                                std::vector<double> x0, const NloptOptions& options,
                                Tracker& tracker) {
@@ -117,10 +127,10 @@ NloptSummary MinimizeWithNlopt(const EvaluationFunction& evaluate_point,
     throw std::invalid_argument(problems);
   }
   if (num_constraints > 0 && !TakesConstraints(options.algorithm)) {
-    throw std::invalid_argument(fmt::format(
-        "optimizer: nlopt:{} does not take hard constraints ({}); use nlopt:GN_ISRES, "
-        "nlopt:LN_COBYLA or nlopt:AUGLAG, or --constraint-mode penalty",
-        options.algorithm, fmt::join(constraint_names, ", ")));
+    throw std::invalid_argument(
+        fmt::format("optimizer: nlopt:{} does not take hard constraints ({}); use nlopt:GN_ISRES, "
+                    "nlopt:LN_COBYLA or nlopt:AUGLAG, or --constraint-mode penalty",
+                    options.algorithm, fmt::join(constraint_names, ", ")));
   }
   const auto start = std::chrono::steady_clock::now();
   const unsigned dim = static_cast<unsigned>(lower.size());

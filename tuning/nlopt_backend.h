@@ -41,7 +41,7 @@ struct NloptSummary {
   std::string result;  // NLopt's code: "MAXEVAL_REACHED", "XTOL_REACHED", ...
   int evaluations = 0;
   double wall_time_s = 0.0;
-  Evaluation best;     // the Tracker's best after the run
+  Evaluation best;  // the Tracker's best after the run
   bool feasible = false;
   std::string BriefReport() const;
   std::string FullReport() const;
@@ -55,8 +55,7 @@ NloptSummary RunNlopt(const TuningProblem& problem, std::vector<double> x0,
 // The same search on any evaluation function (cost, and constraints c_k <= 0 when
 // num_constraints > 0), for problems other than a closed loop (tests use analytic ones).
 using EvaluationFunction = std::function<Evaluation(const std::vector<double>& x)>;
-NloptSummary MinimizeWithNlopt(const EvaluationFunction& evaluate,
-                               const std::vector<double>& lower,
+NloptSummary MinimizeWithNlopt(const EvaluationFunction& evaluate, const std::vector<double>& lower,
                                const std::vector<double>& upper, int num_constraints,
                                const std::vector<std::string>& constraint_names,
                                std::vector<double> x0, const NloptOptions& options,

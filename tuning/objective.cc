@@ -1,10 +1,10 @@
 #include "tuning/objective.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
-
-#include <fmt/format.h>
 
 #include "sim/io/json_reader.h"
 
@@ -59,18 +59,19 @@ Objective Objective::FromJson(const nlohmann::json& json, const std::string& pat
     o.begin_s_ = w.Number("begin_s", 0.0);
     o.end_s_ = w.Has("end_s") ? w.Number("end_s") : -1.0;
     if (o.begin_s_ < 0) {
-      throw std::invalid_argument(fmt::format("{}: must be >= 0, got {}", w.PathOf("begin_s"), o.begin_s_));
+      throw std::invalid_argument(
+          fmt::format("{}: must be >= 0, got {}", w.PathOf("begin_s"), o.begin_s_));
     }
     if (o.end_s_ >= 0 && !(o.end_s_ > o.begin_s_)) {
-      throw std::invalid_argument(fmt::format("{}: must be > begin_s = {}, got {}", w.PathOf("end_s"),
-                                              o.begin_s_, o.end_s_));
+      throw std::invalid_argument(fmt::format("{}: must be > begin_s = {}, got {}",
+                                              w.PathOf("end_s"), o.begin_s_, o.end_s_));
     }
     w.Finish();
   }
   const nlohmann::json& terms = in.Raw("terms");
   if (!terms.is_array() || terms.empty()) {
-    throw std::invalid_argument(fmt::format("{}: must be a non-empty array of {{\"metric\", \"weight\"}}",
-                                            in.PathOf("terms")));
+    throw std::invalid_argument(fmt::format(
+        "{}: must be a non-empty array of {{\"metric\", \"weight\"}}", in.PathOf("terms")));
   }
   for (size_t k = 0; k < terms.size(); ++k) {
     const io::JsonReader t(terms[k], fmt::format("{}[{}]", in.PathOf("terms"), k));
@@ -78,7 +79,8 @@ Objective Objective::FromJson(const nlohmann::json& json, const std::string& pat
     term.metric = t.Choice("metric", ObjectiveMetricNames(), "");
     term.weight = t.Number("weight", 1.0);
     if (!(term.weight >= 0.0)) {
-      throw std::invalid_argument(fmt::format("{}: must be >= 0, got {}", t.PathOf("weight"), term.weight));
+      throw std::invalid_argument(
+          fmt::format("{}: must be >= 0, got {}", t.PathOf("weight"), term.weight));
     }
     t.Finish();
     o.terms_.push_back(term);

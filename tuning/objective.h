@@ -17,11 +17,10 @@
 // divergence_penalty * (2 - t_fail / T): finite, larger the earlier it fails.
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <string>
 #include <utility>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "sim/model/simulation.h"
 
@@ -42,7 +41,7 @@ struct ObjectiveLimit {
 };
 
 struct ObjectiveValue {
-  double cost = 0.0;  // finite always
+  double cost = 0.0;                                  // finite always
   std::vector<std::pair<std::string, double>> parts;  // metric -> value (unweighted), term order
   std::vector<std::pair<std::string, double>> limit_margins;  // (bound - value) / bound
   bool failed = false;

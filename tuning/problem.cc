@@ -1,11 +1,11 @@
 #include "tuning/problem.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
-
-#include <fmt/format.h>
 
 #include "tuning/conditions.h"
 #include "tuning/feasibility.h"
@@ -31,8 +31,8 @@ TuningProblem::TuningProblem(io::CaseSpec spec, Space space, Objective objective
       constraints_(std::move(constraints)),
       filter_(filter) {
   if (space_.order() != spec_.order()) {
-    throw std::invalid_argument(fmt::format("space: its base gain set has n = {}, the case has n = {}",
-                                            space_.order(), spec_.order()));
+    throw std::invalid_argument(fmt::format(
+        "space: its base gain set has n = {}, the case has n = {}", space_.order(), spec_.order()));
   }
   if (!(constraints_.penalty_weight > 0)) {
     throw std::invalid_argument("penalty_weight: must be > 0");

@@ -1,6 +1,7 @@
 #include "sim/fde/lagged_convolution.h"
 
 #include <fftw3.h>
+#include <fmt/format.h>
 
 #include <algorithm>
 #include <bit>
@@ -8,8 +9,6 @@
 #include <cstring>
 #include <mutex>
 #include <stdexcept>
-
-#include <fmt/format.h>
 
 namespace fotune::fde {
 
@@ -39,7 +38,6 @@ FftwBuffer<fftw_complex> AllocComplex(size_t n) {
 #define FOTUNE_BASE_BLOCK 64
 #endif
 constexpr int kBaseBlock = FOTUNE_BASE_BLOCK;
-
 
 }  // namespace
 
@@ -119,10 +117,10 @@ LaggedConvolution::LaggedConvolution(HistoryAlgorithm algorithm,
     const int size = 2 * length;
     const int bins = length + 1;
     std::lock_guard<std::mutex> lock(PlannerMutex());
-    level->forward = fftw_plan_dft_r2c_1d(size, scratch_->signal.get(), scratch_->spectrum.get(),
-                                          FFTW_ESTIMATE);
-    level->backward = fftw_plan_dft_c2r_1d(size, scratch_->product.get(), scratch_->signal.get(),
-                                           FFTW_ESTIMATE);
+    level->forward =
+        fftw_plan_dft_r2c_1d(size, scratch_->signal.get(), scratch_->spectrum.get(), FFTW_ESTIMATE);
+    level->backward =
+        fftw_plan_dft_c2r_1d(size, scratch_->product.get(), scratch_->signal.get(), FFTW_ESTIMATE);
     FftwBuffer<double> lags = AllocReal(static_cast<size_t>(size));
     fftw_plan kernel_plan = fftw_plan_dft_r2c_1d(size, lags.get(), nullptr, FFTW_ESTIMATE);
     for (const auto& w : kernels_) {

@@ -1,10 +1,10 @@
 #include "sim/fde/solver.h"
 
+#include <fmt/format.h>
+
 #include <chrono>
 #include <cmath>
 #include <stdexcept>
-
-#include <fmt/format.h>
 
 #include "sim/fde/weights.h"
 
@@ -115,8 +115,8 @@ std::string SolveSummary::FullReport() const {
       "rhs evaluations:      {}\n"
       "jacobian evaluations: {}\n"
       "wall time:            {:.6f} s\n",
-      SolveStatusName(status), message.empty() ? "-" : message, steps, last_time_s,
-      rhs_evaluations, jacobian_evaluations, wall_time_s);
+      SolveStatusName(status), message.empty() ? "-" : message, steps, last_time_s, rhs_evaluations,
+      jacobian_evaluations, wall_time_s);
 }
 
 FdeSolver::FdeSolver(const FdeOptions& options, int dim) : options_(options), dim_(dim) {

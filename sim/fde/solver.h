@@ -30,12 +30,11 @@
 // runs of the same size: this is what tuning does. One solver per thread.
 #pragma once
 
+#include <Eigen/Dense>
 #include <functional>
 #include <memory>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
 
 #include "sim/fde/lagged_convolution.h"
 
@@ -50,15 +49,15 @@ const char* MethodName(Method method);
 double TheoreticalOrder(Method method, double alpha, int corrector_passes);
 
 struct FdeOptions {
-  double alpha = 1.0;              // fractional order a, in (0, 1]
-  double final_time_s = 1.0;       // T > 0
-  double step_s = 1e-3;            // h > 0; N = round(T / h) steps (T is then N h)
-  std::string method = "pece";     // see above
-  std::string history = "fast";    // "fast" | "direct"
-  int corrector_passes = 1;        // pece only, >= 1
-  double newton_tolerance = 1e-12; // pi2-implicit: stop when |dX|_inf <= tol (1 + |X|_inf)
-  int newton_max_iterations = 20;  // pi2-implicit, >= 1
-  double divergence_bound = 1e8;   // a state with |X_i| > bound (or non-finite) ends the run
+  double alpha = 1.0;               // fractional order a, in (0, 1]
+  double final_time_s = 1.0;        // T > 0
+  double step_s = 1e-3;             // h > 0; N = round(T / h) steps (T is then N h)
+  std::string method = "pece";      // see above
+  std::string history = "fast";     // "fast" | "direct"
+  int corrector_passes = 1;         // pece only, >= 1
+  double newton_tolerance = 1e-12;  // pi2-implicit: stop when |dX|_inf <= tol (1 + |X|_inf)
+  int newton_max_iterations = 20;   // pi2-implicit, >= 1
+  double divergence_bound = 1e8;    // a state with |X_i| > bound (or non-finite) ends the run
 
   // Every problem, one per line, naming the field and the allowed range; empty when valid.
   std::string Validate() const;
@@ -114,8 +113,8 @@ class FdeSolver {
   Method method_;
   int dim_;
   int num_steps_;
-  std::vector<double> start_correction_;  // at_n - a_n: the f_0 term of the trapezoidal rule
-  double a0_ = 0.0;                       // trapezoidal a_0
+  std::vector<double> start_correction_;        // at_n - a_n: the f_0 term of the trapezoidal rule
+  double a0_ = 0.0;                             // trapezoidal a_0
   std::unique_ptr<LaggedConvolution> history_;  // kernels: rectangle lags and/or trapezoid lags
   int rectangle_kernel_ = -1;
   int trapezoid_kernel_ = -1;

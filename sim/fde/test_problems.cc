@@ -1,18 +1,18 @@
 #include "sim/fde/test_problems.h"
 
+#include <fmt/format.h>
+
 #include <cmath>
 #include <stdexcept>
-
-#include <fmt/format.h>
 
 #include "sim/fde/mittag_leffler.h"
 
 namespace fotune::fde {
 
-VerificationProblem MakeVerificationProblem(const std::string& name, double alpha,
-                                            double lambda) {
+VerificationProblem MakeVerificationProblem(const std::string& name, double alpha, double lambda) {
   if (!(alpha > 0.0 && alpha <= 1.0)) {
-    throw std::invalid_argument(fmt::format("alpha: {} is outside the allowed range (0, 1]", alpha));
+    throw std::invalid_argument(
+        fmt::format("alpha: {} is outside the allowed range (0, 1]", alpha));
   }
   VerificationProblem p;
   p.name = name;
@@ -62,13 +62,13 @@ VerificationRun RunVerification(const VerificationProblem& problem, const FdeOpt
   VerificationRun run;
   run.step_s = options.step_s;
   double last_error = 0.0;
-  run.summary = solver.Solve(problem.system, problem.x0,
-                             [&](int, double t, const Eigen::VectorXd& x) {
-                               const double exact = problem.exact(t);
-                               last_error = std::abs(x[0] - exact);
-                               run.max_error = std::max(run.max_error, last_error);
-                               if (trace) trace(t, x[0], exact);
-                             });
+  run.summary =
+      solver.Solve(problem.system, problem.x0, [&](int, double t, const Eigen::VectorXd& x) {
+        const double exact = problem.exact(t);
+        last_error = std::abs(x[0] - exact);
+        run.max_error = std::max(run.max_error, last_error);
+        if (trace) trace(t, x[0], exact);
+      });
   run.final_error = last_error;
   return run;
 }

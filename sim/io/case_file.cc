@@ -1,9 +1,9 @@
 #include "sim/io/case_file.h"
 
+#include <fmt/format.h>
+
 #include <filesystem>
 #include <stdexcept>
-
-#include <fmt/format.h>
 
 #include "sim/io/json_reader.h"
 
@@ -53,7 +53,8 @@ CaseSpec CaseSpecFromJson(const nlohmann::json& json, const std::string& name,
   }
   std::vector<model::DisturbanceTerm> disturbances;
   for (size_t i = 0; i < dj.size(); ++i) {
-    disturbances.push_back(ReadDisturbance(dj[i], fmt::format("{}[{}]", in.PathOf("disturbances"), i)));
+    disturbances.push_back(
+        ReadDisturbance(dj[i], fmt::format("{}[{}]", in.PathOf("disturbances"), i)));
   }
 
   const JsonReader plant(in.Raw("plant"), in.PathOf("plant"));
@@ -70,8 +71,8 @@ CaseSpec CaseSpecFromJson(const nlohmann::json& json, const std::string& name,
     }
     const nlohmann::json& fj = plant.Raw("f");
     if (!fj.is_array() || fj.size() != static_cast<size_t>(n)) {
-      throw std::invalid_argument(fmt::format("{}: must be an array of {} expressions (n = {})",
-                                              plant.PathOf("f"), n, n));
+      throw std::invalid_argument(
+          fmt::format("{}: must be an array of {} expressions (n = {})", plant.PathOf("f"), n, n));
     }
     std::vector<std::string> f;
     for (size_t i = 0; i < fj.size(); ++i) {
@@ -114,11 +115,17 @@ CaseSpec CaseSpecFromJson(const nlohmann::json& json, const std::string& name,
   }
   in.Finish();
   if (const std::string problems = solver.Validate(); !problems.empty()) {
-    throw std::invalid_argument(fmt::format("{} (case.horizon_s is T, case.step_s is h)", problems));
+    throw std::invalid_argument(
+        fmt::format("{} (case.horizon_s is T, case.step_s is h)", problems));
   }
 
-  CaseSpec spec{case_name, description, std::move(built), alpha,
-                Eigen::Map<const Eigen::VectorXd>(x0.data(), n), reference, solver};
+  CaseSpec spec{case_name,
+                description,
+                std::move(built),
+                alpha,
+                Eigen::Map<const Eigen::VectorXd>(x0.data(), n),
+                reference,
+                solver};
   return spec;
 }
 

@@ -20,10 +20,9 @@
 // number").
 #pragma once
 
-#include <string>
-
 #include <Eigen/Dense>
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "sim/fde/solver.h"
 #include "sim/model/plant.h"

@@ -1,8 +1,8 @@
 #include "sim/io/gain_file.h"
 
-#include <stdexcept>
-
 #include <fmt/format.h>
+
+#include <stdexcept>
 
 #include "sim/io/json_reader.h"
 
@@ -13,7 +13,9 @@ model::GainSet GainSetFromJson(const nlohmann::json& json, const std::string& pa
   model::GainSet g;
   g.c = in.PositiveNumbers("c");
   const int n = static_cast<int>(g.c.size());
-  if (n < 2) throw std::invalid_argument(fmt::format("{}.c: has {} entries, the order n must be >= 2", path, n));
+  if (n < 2)
+    throw std::invalid_argument(
+        fmt::format("{}.c: has {} entries, the order n must be >= 2", path, n));
   g.a = in.PositiveNumbers("a", n);
   g.r = in.Numbers("r", n);
   g.zeta = in.PositiveNumbers("zeta", n - 1);
@@ -58,7 +60,8 @@ model::GainSet GainSetFromJson(const nlohmann::json& json, const std::string& pa
     if (fuzzy.Has("centres")) g.fuzzy.centres = fuzzy.Numbers("centres");
     if (fuzzy.Has("width")) g.fuzzy.width = fuzzy.Positive("width");
     if (g.fuzzy.centres.empty()) {
-      throw std::invalid_argument(fmt::format("{}: must have at least one rule", fuzzy.PathOf("centres")));
+      throw std::invalid_argument(
+          fmt::format("{}: must have at least one rule", fuzzy.PathOf("centres")));
     }
     fuzzy.Finish();
   }

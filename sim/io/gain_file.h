@@ -17,9 +17,8 @@
 // finite number".
 #pragma once
 
-#include <string>
-
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "sim/model/gains.h"
 

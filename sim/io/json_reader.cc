@@ -1,10 +1,10 @@
 #include "sim/io/json_reader.h"
 
+#include <fmt/format.h>
+
 #include <cmath>
 #include <fstream>
 #include <stdexcept>
-
-#include <fmt/format.h>
 
 namespace fotune::io {
 
@@ -60,9 +60,7 @@ const nlohmann::json& JsonReader::Raw(const std::string& key) const {
 
 void JsonReader::Ignore(const std::string& key) const { read_.insert(key); }
 
-double JsonReader::Number(const std::string& key) const {
-  return NumberAt(Raw(key), PathOf(key));
-}
+double JsonReader::Number(const std::string& key) const { return NumberAt(Raw(key), PathOf(key)); }
 
 double JsonReader::Number(const std::string& key, double fallback) const {
   read_.insert(key);
@@ -71,7 +69,8 @@ double JsonReader::Number(const std::string& key, double fallback) const {
 
 double JsonReader::Positive(const std::string& key) const {
   const double x = Number(key);
-  if (!(x > 0.0)) throw std::invalid_argument(fmt::format("{}: must be > 0, got {}", PathOf(key), x));
+  if (!(x > 0.0))
+    throw std::invalid_argument(fmt::format("{}: must be > 0, got {}", PathOf(key), x));
   return x;
 }
 
@@ -80,8 +79,8 @@ int JsonReader::Integer(const std::string& key, int fallback, int min, int max) 
   if (!Has(key)) return fallback;
   const nlohmann::json& v = value_.at(key);
   if (!v.is_number_integer()) {
-    throw std::invalid_argument(
-        fmt::format("{}: must be an integer in [{}, {}], got {}", PathOf(key), min, max, Describe(v)));
+    throw std::invalid_argument(fmt::format("{}: must be an integer in [{}, {}], got {}",
+                                            PathOf(key), min, max, Describe(v)));
   }
   const long long x = v.get<long long>();
   if (x < min || x > max) {
@@ -94,7 +93,8 @@ int JsonReader::Integer(const std::string& key, int fallback, int min, int max) 
 std::string JsonReader::String(const std::string& key) const {
   const nlohmann::json& v = Raw(key);
   if (!v.is_string()) {
-    throw std::invalid_argument(fmt::format("{}: must be a string, got {}", PathOf(key), Describe(v)));
+    throw std::invalid_argument(
+        fmt::format("{}: must be a string, got {}", PathOf(key), Describe(v)));
   }
   return v.get<std::string>();
 }
@@ -110,8 +110,8 @@ std::string JsonReader::Choice(const std::string& key, const std::vector<std::st
   for (const auto& v : valid) {
     if (v == s) return s;
   }
-  throw std::invalid_argument(fmt::format("{}: unknown value '{}' (valid: {})", PathOf(key), s,
-                                          fmt::join(valid, ", ")));
+  throw std::invalid_argument(
+      fmt::format("{}: unknown value '{}' (valid: {})", PathOf(key), s, fmt::join(valid, ", ")));
 }
 
 bool JsonReader::Boolean(const std::string& key, bool fallback) const {
@@ -119,7 +119,8 @@ bool JsonReader::Boolean(const std::string& key, bool fallback) const {
   if (!Has(key)) return fallback;
   const nlohmann::json& v = value_.at(key);
   if (!v.is_boolean()) {
-    throw std::invalid_argument(fmt::format("{}: must be true or false, got {}", PathOf(key), Describe(v)));
+    throw std::invalid_argument(
+        fmt::format("{}: must be true or false, got {}", PathOf(key), Describe(v)));
   }
   return v.get<bool>();
 }
@@ -127,7 +128,8 @@ bool JsonReader::Boolean(const std::string& key, bool fallback) const {
 std::vector<double> JsonReader::Numbers(const std::string& key, int size) const {
   const nlohmann::json& v = Raw(key);
   if (!v.is_array()) {
-    throw std::invalid_argument(fmt::format("{}: must be an array of numbers, got {}", PathOf(key), Describe(v)));
+    throw std::invalid_argument(
+        fmt::format("{}: must be an array of numbers, got {}", PathOf(key), Describe(v)));
   }
   if (size >= 0 && v.size() != static_cast<size_t>(size)) {
     throw std::invalid_argument(
@@ -145,7 +147,8 @@ std::vector<double> JsonReader::PositiveNumbers(const std::string& key, int size
   std::vector<double> out = Numbers(key, size);
   for (size_t i = 0; i < out.size(); ++i) {
     if (!(out[i] > 0.0)) {
-      throw std::invalid_argument(fmt::format("{}[{}]: must be > 0, got {}", PathOf(key), i, out[i]));
+      throw std::invalid_argument(
+          fmt::format("{}[{}]: must be > 0, got {}", PathOf(key), i, out[i]));
     }
   }
   return out;
@@ -154,8 +157,8 @@ std::vector<double> JsonReader::PositiveNumbers(const std::string& key, int size
 void JsonReader::Finish() const {
   for (auto it = value_.begin(); it != value_.end(); ++it) {
     if (!read_.count(it.key())) {
-      throw std::invalid_argument(fmt::format("{}: unknown key (allowed: {})", PathOf(it.key()),
-                                              fmt::join(read_, ", ")));
+      throw std::invalid_argument(
+          fmt::format("{}: unknown key (allowed: {})", PathOf(it.key()), fmt::join(read_, ", ")));
     }
   }
 }

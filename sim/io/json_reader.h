@@ -9,12 +9,11 @@
 // All errors are std::invalid_argument. A reader is cheap; nested objects get their own reader.
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <set>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 namespace fotune::io {
 

@@ -1,9 +1,9 @@
 #include "sim/model/closed_loop.h"
 
+#include <fmt/format.h>
+
 #include <cmath>
 #include <stdexcept>
-
-#include <fmt/format.h>
 
 namespace fotune::model {
 
@@ -41,7 +41,8 @@ ClosedLoop::ClosedLoop(Plant plant, GainSet gains, Reference reference, double a
     throw std::invalid_argument(problems);
   }
   if (!(alpha > 0.0 && alpha <= 1.0)) {
-    throw std::invalid_argument(fmt::format("alpha: {} is outside the allowed range (0, 1]", alpha));
+    throw std::invalid_argument(
+        fmt::format("alpha: {} is outside the allowed range (0, 1]", alpha));
   }
   const auto& g = gains_;
   tau1_gain_ = 1.0 / (2.0 * g.b1[0]) + (g.b4[0] + g.b15 + g.b16 * (1.0 + g.a[0])) / 2.0;
@@ -135,7 +136,7 @@ void ClosedLoop::Compute(double t, const double* X, double* dX, Signals* out) co
       }
     }
     for (int i = 0; i < n - 1; ++i) {
-      dX[L.theta + i] = dtheta_[i];                                         // (20)/(25)
+      dX[L.theta + i] = dtheta_[i];                                        // (20)/(25)
       dX[L.Mh + i] = g.zeta1[i] * std::abs(vt_[i]) - g.zetab1[i] * Mh[i];  // (21)
     }
   }

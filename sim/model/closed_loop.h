@@ -22,9 +22,8 @@
 // another thread.
 #pragma once
 
-#include <vector>
-
 #include <Eigen/Dense>
+#include <vector>
 
 #include "sim/fde/solver.h"
 #include "sim/model/gains.h"

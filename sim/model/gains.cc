@@ -1,8 +1,8 @@
 #include "sim/model/gains.h"
 
-#include <cmath>
-
 #include <fmt/format.h>
+
+#include <cmath>
 
 namespace fotune::model {
 

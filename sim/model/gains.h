@@ -5,17 +5,16 @@
 // zetab1 (one filter per virtual control). Use Validate() before use.
 #pragma once
 
+#include <Eigen/Dense>
 #include <string>
 #include <vector>
-
-#include <Eigen/Dense>
 
 namespace fotune::model {
 
 // Gaussian memberships mu_l(z) = exp(-(z - centres[l])^2 / width) (MODEL.md section 3.1).
 struct FuzzyOptions {
   std::vector<double> centres = {-2.0, -1.0, 0.0, 1.0, 2.0};  // R = 5 rules
-  double width = 4.0;                                          // w > 0
+  double width = 4.0;                                         // w > 0
 };
 
 struct GainSet {

@@ -1,10 +1,10 @@
 #include "sim/model/plant.h"
 
-#include <cmath>
-#include <stdexcept>
-
 #include <fmt/format.h>
 #include <muParser.h>
+
+#include <cmath>
+#include <stdexcept>
 
 namespace fotune::model {
 
@@ -26,8 +26,8 @@ Plant Plant::ChuaHartley(std::vector<DisturbanceTerm> disturbances,
     throw std::invalid_argument("case.plant.parameters: must have 4 entries (p0..p3)");
   }
   if (disturbances.size() != 3) {
-    throw std::invalid_argument(fmt::format(
-        "case.disturbances: has {} entries, must have 3 (n = 3)", disturbances.size()));
+    throw std::invalid_argument(
+        fmt::format("case.disturbances: has {} entries, must have 3 (n = 3)", disturbances.size()));
   }
   p.disturbances_ = std::move(disturbances);
   p.Compile("case");
@@ -39,8 +39,8 @@ Plant Plant::FromExpressions(std::vector<std::string> f, std::vector<Disturbance
   Plant p;
   p.order_ = static_cast<int>(f.size());
   if (p.order_ < 2) {
-    throw std::invalid_argument(fmt::format("{}.f: has {} entries, the order n must be >= 2",
-                                            path, f.size()));
+    throw std::invalid_argument(
+        fmt::format("{}.f: has {} entries, the order n must be >= 2", path, f.size()));
   }
   if (disturbances.size() != f.size()) {
     throw std::invalid_argument(fmt::format("case.disturbances: has {} entries, must have {} (n)",
@@ -75,9 +75,9 @@ void Plant::Compile(const std::string& path) {
               "{}: uses unknown variable '{}' (variables: x1..x{})", where, name, i + 1));
         }
         if (index > static_cast<int>(i) + 1) {
-          throw std::invalid_argument(fmt::format(
-              "{}: uses {}, but f_{} may depend on x1..x{} only (strict feedback)", where, name,
-              i + 1, i + 1));
+          throw std::invalid_argument(
+              fmt::format("{}: uses {}, but f_{} may depend on x1..x{} only (strict feedback)",
+                          where, name, i + 1, i + 1));
         }
       }
       parser.Eval();
@@ -97,9 +97,10 @@ void Plant::Compile(const std::string& path) {
       e->d[i].SetExpr(term.expression);
       e->d[i].Eval();
     } catch (const mu::Parser::exception_type& ex) {
-      throw std::invalid_argument(fmt::format("case.disturbances[{}]: cannot parse '{}': {} "
-                                              "(variable: t)",
-                                              i, term.expression, ex.GetMsg()));
+      throw std::invalid_argument(
+          fmt::format("case.disturbances[{}]: cannot parse '{}': {} "
+                      "(variable: t)",
+                      i, term.expression, ex.GetMsg()));
     }
   }
   compiled_ = std::move(e);

@@ -9,15 +9,16 @@ enum class ReferenceDerivative {
 };
 
 struct Reference {
-  double amplitude = 1.0;       // A
-  double frequency_rad_s = 2.0; // w > 0
-  double phase_rad = 0.0;       // p
+  double amplitude = 1.0;        // A
+  double frequency_rad_s = 2.0;  // w > 0
+  double phase_rad = 0.0;        // p
   double offset = 0.0;
   ReferenceDerivative derivative = ReferenceDerivative::kWeyl;
 
   double Value(double t) const;
   // D^alpha y_d(t), 0 < alpha <= 1. The Caputo form uses
-  //   D^a cos(w t) = -w^2 t^(2-a) E_{2,3-a}(-w^2 t^2),  D^a sin(w t) = w t^(1-a) E_{2,2-a}(-w^2 t^2).
+  //   D^a cos(w t) = -w^2 t^(2-a) E_{2,3-a}(-w^2 t^2),  D^a sin(w t) = w t^(1-a) E_{2,2-a}(-w^2
+  //   t^2).
   double FractionalDerivative(double t, double alpha) const;
 };
 

@@ -1,9 +1,9 @@
 #include "sim/model/simulation.h"
 
+#include <fmt/format.h>
+
 #include <cmath>
 #include <stdexcept>
-
-#include <fmt/format.h>
 
 namespace fotune::model {
 
@@ -96,8 +96,8 @@ int SampleStride(const fde::FdeOptions& solver_options, const SimulationOptions&
   const double ratio = options.sample_dt_s / solver_options.step_s;
   const long stride = std::lround(ratio);
   if (stride < 1) {
-    throw std::invalid_argument(fmt::format("sample_dt: {} must be >= h = {}", options.sample_dt_s,
-                                            solver_options.step_s));
+    throw std::invalid_argument(
+        fmt::format("sample_dt: {} must be >= h = {}", options.sample_dt_s, solver_options.step_s));
   }
   return static_cast<int>(stride);
 }
@@ -131,7 +131,8 @@ SimulationResult Simulate(const ClosedLoop& loop, const Eigen::VectorXd& x0,
            a.newton_max_iterations == b.newton_max_iterations &&
            a.divergence_bound == b.divergence_bound;
   };
-  if (solver == nullptr || solver->dim() != loop.dim() || !same(solver->options(), solver_options)) {
+  if (solver == nullptr || solver->dim() != loop.dim() ||
+      !same(solver->options(), solver_options)) {
     own = std::make_unique<fde::FdeSolver>(solver_options, loop.dim());
     solver = own.get();
   }
@@ -184,12 +185,13 @@ SimulationResult SimulateFree(const Plant& plant, const Eigen::VectorXd& x0,
   SimulationResult r;
   r.trace_columns = {"t"};
   for (int i = 1; i <= n; ++i) r.trace_columns.push_back(fmt::format("x{}", i));
-  r.solve = solver.Solve(FreePlantSystem(plant), x0, [&](int step, double t, const Eigen::VectorXd& x) {
-    if (!options.record_trace || step % stride != 0) return;
-    std::vector<double> row = {t};
-    for (int i = 0; i < n; ++i) row.push_back(x[i]);
-    r.trace.push_back(std::move(row));
-  });
+  r.solve =
+      solver.Solve(FreePlantSystem(plant), x0, [&](int step, double t, const Eigen::VectorXd& x) {
+        if (!options.record_trace || step % stride != 0) return;
+        std::vector<double> row = {t};
+        for (int i = 0; i < n; ++i) row.push_back(x[i]);
+        r.trace.push_back(std::move(row));
+      });
   Finish(r, solver_options.final_time_s);
   return r;
 }

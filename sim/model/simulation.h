@@ -2,10 +2,9 @@
 // objectives need, an optional sampled trace, and the metrics of the run.
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "sim/fde/solver.h"
 #include "sim/model/closed_loop.h"
@@ -21,8 +20,8 @@ struct GridSeries {
 struct Metrics {
   // Over [0, t_end] (trapezoidal rule on the solver grid); t_end = T unless the run diverged.
   double ise = 0, iae = 0, itae = 0, itse = 0;  // of S_1 = y - y_d
-  double control_energy = 0;                      // integral of u^2
-  double observer_error_ise = 0;                  // integral of sum_i (x_i - xh_i)^2
+  double control_energy = 0;                    // integral of u^2
+  double observer_error_ise = 0;                // integral of sum_i (x_i - xh_i)^2
   double max_abs_u = 0;
   // Over the tail [T/2, T].
   double rms_s1_tail = 0, max_abs_s1_tail = 0, rms_u_tail = 0;

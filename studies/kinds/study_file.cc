@@ -1,12 +1,12 @@
 #include "studies/kinds/study_file.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <random>
 #include <stdexcept>
-
-#include <fmt/format.h>
 
 #include "sim/io/case_file.h"
 #include "sim/io/gain_file.h"
@@ -63,7 +63,8 @@ Uncertainty ReadUncertainty(const io::JsonReader& parent) {
   const io::JsonReader r(parent.Raw("uncertainty"), parent.PathOf("uncertainty"));
   auto nonneg = [&](const char* key) {
     const double v = r.Number(key, 0.0);
-    if (v < 0) throw std::invalid_argument(fmt::format("{}: must be >= 0, got {}", r.PathOf(key), v));
+    if (v < 0)
+      throw std::invalid_argument(fmt::format("{}: must be >= 0, got {}", r.PathOf(key), v));
     return v;
   };
   u.plant_pct = nonneg("plant_parameters_pct");
@@ -74,8 +75,9 @@ Uncertainty ReadUncertainty(const io::JsonReader& parent) {
   if (r.Has("alpha")) {
     const std::vector<double> a = r.Numbers("alpha", 2);
     if (!(a[0] > 0 && a[0] <= a[1] && a[1] <= 1)) {
-      throw std::invalid_argument(fmt::format(
-          "{}: must be [lo, hi] with 0 < lo <= hi <= 1, got [{}, {}]", r.PathOf("alpha"), a[0], a[1]));
+      throw std::invalid_argument(
+          fmt::format("{}: must be [lo, hi] with 0 < lo <= hi <= 1, got [{}, {}]",
+                      r.PathOf("alpha"), a[0], a[1]));
     }
     u.has_alpha = true;
     u.alpha_lo = a[0];
@@ -86,9 +88,16 @@ Uncertainty ReadUncertainty(const io::JsonReader& parent) {
 }
 
 // The scalar metrics a pass spec may bound.
-const std::vector<std::string> kPassMetrics = {
-    "ise", "iae", "itae", "itse", "control_energy", "observer_error_ise",
-    "rms_s1_tail", "max_abs_s1_tail", "max_abs_u", "rms_u_tail"};
+const std::vector<std::string> kPassMetrics = {"ise",
+                                               "iae",
+                                               "itae",
+                                               "itse",
+                                               "control_energy",
+                                               "observer_error_ise",
+                                               "rms_s1_tail",
+                                               "max_abs_s1_tail",
+                                               "max_abs_u",
+                                               "rms_u_tail"};
 
 std::vector<std::pair<std::string, double>> ReadPass(const io::JsonReader& parent) {
   std::vector<std::pair<std::string, double>> pass;
@@ -128,7 +137,8 @@ io::CaseSpec Perturb(const io::CaseSpec& base, const Uncertainty& u, uint64_t se
   }
   json dj = json::array();
   for (const auto& term : d) {
-    dj.push_back({{"amplitude", term.amplitude}, {"frequency_rad_s", term.frequency_rad_s},
+    dj.push_back({{"amplitude", term.amplitude},
+                  {"frequency_rad_s", term.frequency_rad_s},
                   {"phase_rad", term.phase_rad}});
   }
   desc["disturbances"] = dj;
@@ -199,7 +209,8 @@ json SampleSummary(const std::vector<const json*>& samples, double envelope_dt) 
   for (const json* s : samples) {
     if ((*s)["pass"].get<bool>()) ++passed;
     for (const auto& m : {"ise", "iae", "max_abs_s1_tail", "rms_s1_tail", "max_abs_u"}) {
-      if (!(*s)["metrics"]["diverged"].get<bool>()) values[m].push_back((*s)["metrics"][m].get<double>());
+      if (!(*s)["metrics"]["diverged"].get<bool>())
+        values[m].push_back((*s)["metrics"][m].get<double>());
     }
     s1.push_back((*s)["s1"].get<std::vector<double>>());
   }
@@ -233,7 +244,8 @@ json SampleSummary(const std::vector<const json*>& samples, double envelope_dt) 
 void WriteEnvelope(const fs::path& path, const json& summary) {
   std::string csv = "t,min,q05,median,q95,max\n";
   for (const auto& row : summary["envelope"]) {
-    for (size_t c = 0; c < row.size(); ++c) csv += fmt::format("{}{:.10g}", c ? "," : "", row[c].get<double>());
+    for (size_t c = 0; c < row.size(); ++c)
+      csv += fmt::format("{}{:.10g}", c ? "," : "", row[c].get<double>());
     csv += "\n";
   }
   WriteFileAtomically(path, csv);
@@ -267,7 +279,8 @@ LoadedStudy Multistart(const Common& c, const io::JsonReader& in) {
   if (m.Has("optimizers")) {
     const json& o = m.Raw("optimizers");
     if (!o.is_array() || o.empty()) {
-      throw std::invalid_argument(fmt::format("{}: must be a non-empty array", m.PathOf("optimizers")));
+      throw std::invalid_argument(
+          fmt::format("{}: must be a non-empty array", m.PathOf("optimizers")));
     }
     optimizers.clear();
     for (size_t k = 0; k < o.size(); ++k) {
@@ -279,7 +292,8 @@ LoadedStudy Multistart(const Common& c, const io::JsonReader& in) {
         probe.algorithm = name.starts_with("nlopt:") ? name.substr(6) : "?";
         if (!probe.Validate().empty()) {
           throw std::invalid_argument(fmt::format("{}: '{}' must be ceres or nlopt:NAME ({})", path,
-                                                  name, fmt::join(tuning::NloptAlgorithmNames(), ", ")));
+                                                  name,
+                                                  fmt::join(tuning::NloptAlgorithmNames(), ", ")));
         }
       }
       optimizers.push_back(name);
@@ -288,12 +302,15 @@ LoadedStudy Multistart(const Common& c, const io::JsonReader& in) {
   const int max_evals = m.Integer("max_evals", 100, 1, 10000000);
   tuning::ConstraintOptions constraints;
   const std::string conditions = m.String("conditions", "none");
-  if (conditions != "none") constraints.conditions = tuning::ParseConditionList(conditions, c.spec().order());
-  constraints.mode = tuning::ConstraintModeFromName(m.Choice("constraint_mode", {"hard", "penalty"}, "hard"));
+  if (conditions != "none")
+    constraints.conditions = tuning::ParseConditionList(conditions, c.spec().order());
+  constraints.mode =
+      tuning::ConstraintModeFromName(m.Choice("constraint_mode", {"hard", "penalty"}, "hard"));
   m.Finish();
   for (const auto& o : optimizers) {
     if (o == "ceres" && !c.objective.IsLeastSquares()) {
-      throw std::invalid_argument("study.multistart.optimizers: ceres needs a least-squares objective");
+      throw std::invalid_argument(
+          "study.multistart.optimizers: ceres needs a least-squares objective");
     }
   }
 
@@ -368,8 +385,12 @@ LoadedStudy Multistart(const Common& c, const io::JsonReader& in) {
     tuning::TuningProblem::Workspace ws;
     const tuning::Evaluation best =
         problem->Evaluate(result["best"]["x"].get<std::vector<double>>(), ws);
-    tuning::Provenance p{case_file, "multistart: " + result["best"]["optimizer"].get<std::string>(),
-                         json::object(), result["best"]["evaluations"].get<int>(), 0.0, 0,
+    tuning::Provenance p{case_file,
+                         "multistart: " + result["best"]["optimizer"].get<std::string>(),
+                         json::object(),
+                         result["best"]["evaluations"].get<int>(),
+                         0.0,
+                         0,
                          best.feasible ? "feasible" : "infeasible"};
     const json gains = tuning::BestGainsJson(*problem, best, p);
     WriteFileAtomically(out / "best_gains.json", gains.dump(2) + "\n");
@@ -397,8 +418,9 @@ LoadedStudy Sweep(const Common& c, const io::JsonReader& in) {
     if (it == coords.end()) {
       std::vector<std::string> labels;
       for (const auto& k : coords) labels.push_back(k.label);
-      throw std::invalid_argument(fmt::format("{}: '{}' is not a coordinate of the space (valid: {})",
-                                              ax.PathOf("coordinate"), label, fmt::join(labels, ", ")));
+      throw std::invalid_argument(
+          fmt::format("{}: '{}' is not a coordinate of the space (valid: {})",
+                      ax.PathOf("coordinate"), label, fmt::join(labels, ", ")));
     }
     index.push_back(static_cast<int>(it - coords.begin()));
     points.push_back(ax.Integer("points", 9, 2, 1000));
@@ -423,7 +445,8 @@ LoadedStudy Sweep(const Common& c, const io::JsonReader& in) {
       rest /= points[a];
       const size_t i = static_cast<size_t>(index[a]);
       x[i] = lo[i] + (hi[i] - lo[i]) * k / (points[a] - 1);
-      at[problem->space().coordinates()[i].label] = problem->space().coordinates()[i].FromOptimizer(x[i]);
+      at[problem->space().coordinates()[i].label] =
+          problem->space().coordinates()[i].FromOptimizer(x[i]);
     }
     tuning::TuningProblem::Workspace ws;
     const tuning::Evaluation e = problem->Evaluate(x, ws);
@@ -437,20 +460,23 @@ LoadedStudy Sweep(const Common& c, const io::JsonReader& in) {
                 {"margins", MarginsJson(e.margins)},
                 {"raw_margins", raw}};
   };
-  s.study.summarize = [index, points, problem](const std::vector<std::optional<TrialRecord>>& trials) {
+  s.study.summarize = [index, points,
+                       problem](const std::vector<std::optional<TrialRecord>>& trials) {
     json axes = json::array();
     for (size_t a = 0; a < index.size(); ++a) {
-      axes.push_back({{"coordinate", problem->space().coordinates()[static_cast<size_t>(index[a])].label},
-                      {"points", points[a]}});
+      axes.push_back(
+          {{"coordinate", problem->space().coordinates()[static_cast<size_t>(index[a])].label},
+           {"points", points[a]}});
     }
     std::vector<double> costs;
     for (const auto& t : trials) {
-      if (t && t->ok && !t->result["failed"].get<bool>()) costs.push_back(t->result["cost"].get<double>());
+      if (t && t->ok && !t->result["failed"].get<bool>())
+        costs.push_back(t->result["cost"].get<double>());
     }
     return json{{"axes", axes}, {"cost", Spread(costs)}};
   };
   s.write_outputs = [index, problem, problem_points0 = points[0]](const fs::path& out,
-                                                                 const json& summary) {
+                                                                  const json& summary) {
     (void)summary;
     std::vector<std::string> files;
     // sweep_grid.csv: the grid's coordinates, cost and smallest margin, by trial index.
@@ -471,8 +497,11 @@ LoadedStudy Sweep(const Common& c, const io::JsonReader& in) {
       if (!j.contains("trial") || !j.value("ok", false)) continue;
       const json& r = j["result"];
       std::string row;
-      for (int i : index) row += fmt::format("{:.10g},", r["coordinates"][coords[static_cast<size_t>(i)].label].get<double>());
-      row += fmt::format("{:.10g},{:.10g}\n", r["cost"].get<double>(), r["smallest_margin"].get<double>());
+      for (int i : index)
+        row += fmt::format("{:.10g},",
+                           r["coordinates"][coords[static_cast<size_t>(i)].label].get<double>());
+      row += fmt::format("{:.10g},{:.10g}\n", r["cost"].get<double>(),
+                         r["smallest_margin"].get<double>());
       rows[j["trial"].get<int>()] = row;
     }
     // Axis 0 varies fastest; a blank line after each of its runs lets gnuplot draw a surface.
@@ -537,7 +566,9 @@ LoadedStudy Compare(const Common& c, const io::JsonReader& in, const fs::path& f
   }
   for (size_t k = 0; k < vj.size(); ++k) {
     const io::JsonReader v(vj[k], fmt::format("{}[{}]", m.PathOf("variants"), k));
-    Variant var{v.String("name"), c.gains, model::FilterKindFromName(v.Choice("filter", {"nonlinear", "linear"}, "nonlinear"))};
+    Variant var{
+        v.String("name"), c.gains,
+        model::FilterKindFromName(v.Choice("filter", {"nonlinear", "linear"}, "nonlinear"))};
     if (v.Has("gains")) var.gains = io::LoadGainFile(Resolve(folder, v.String("gains")));
     if (var.gains.order() != c.spec().order()) {
       throw std::invalid_argument(v.PathOf("gains") + ": gain set order differs from the case");
@@ -610,8 +641,10 @@ LoadedStudy LoadStudy(const std::string& file) {
       throw std::invalid_argument(fmt::format("study.gains: n = {} differs from the case's n = {}",
                                               c.gains.order(), c.spec().order()));
     }
-    if (in.Has("space")) c.space = tuning::Space::Load(Resolve(folder, in.String("space")), c.gains);
-    if (in.Has("objective")) c.objective = tuning::Objective::Load(Resolve(folder, in.String("objective")));
+    if (in.Has("space"))
+      c.space = tuning::Space::Load(Resolve(folder, in.String("space")), c.gains);
+    if (in.Has("objective"))
+      c.objective = tuning::Objective::Load(Resolve(folder, in.String("objective")));
     c.filter = model::FilterKindFromName(in.Choice("filter", {"nonlinear", "linear"}, "nonlinear"));
     LoadedStudy s;
     if (c.kind == "multistart") s = Multistart(c, in);

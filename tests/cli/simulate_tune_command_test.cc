@@ -7,10 +7,9 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
-
-#include <nlohmann/json.hpp>
 
 #ifndef FOTUNE_BINARY
 #error "FOTUNE_BINARY must name the fotune executable"
@@ -35,9 +34,9 @@ class CommandTest : public testing::Test {
     const char* dir = std::getenv("FOTUNE_SOURCE_DIR");
     ASSERT_NE(dir, nullptr);
     source_ = dir;
-    tmp_ = fs::temp_directory_path() /
-           ("fotune_cmd_test_" + std::to_string(getpid()) + "_" +
-            testing::UnitTest::GetInstance()->current_test_info()->name());
+    tmp_ =
+        fs::temp_directory_path() / ("fotune_cmd_test_" + std::to_string(getpid()) + "_" +
+                                     testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::remove_all(tmp_);
     fs::create_directories(tmp_);
   }
@@ -51,15 +50,20 @@ class CommandTest : public testing::Test {
     if (err) *err = ReadFile(e);
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   }
-  std::string Case() const { return "--case '" + (source_ / "studies/cases/paper_chua.json").string() + "'"; }
-  std::string Gains() const { return "--gains '" + (source_ / "studies/gains/paper.json").string() + "'"; }
+  std::string Case() const {
+    return "--case '" + (source_ / "studies/cases/paper_chua.json").string() + "'";
+  }
+  std::string Gains() const {
+    return "--gains '" + (source_ / "studies/gains/paper.json").string() + "'";
+  }
 
   fs::path source_, tmp_;
 };
 
 TEST_F(CommandTest, SimulateWritesTheTraceHeaderAndMetrics) {
   const fs::path out = tmp_ / "run";
-  ASSERT_EQ(Fotune("simulate " + Case() + " " + Gains() + " --T 2 --out '" + out.string() + "'"), 0);
+  ASSERT_EQ(Fotune("simulate " + Case() + " " + Gains() + " --T 2 --out '" + out.string() + "'"),
+            0);
   std::ifstream trace(out / "trace.csv");
   std::string header;
   std::getline(trace, header);
@@ -70,9 +74,9 @@ TEST_F(CommandTest, SimulateWritesTheTraceHeaderAndMetrics) {
   for (std::string line; std::getline(trace, line);) ++rows;
   EXPECT_EQ(rows, 201);  // t = 0, 0.01, ..., 2
   const json m = json::parse(ReadFile(out / "metrics.json"));
-  for (const char* key : {"ise", "iae", "itae", "rms_s1_tail", "max_abs_s1_tail", "max_abs_u",
-                          "rms_u_tail", "max_obs_err_tail", "diverged", "diverged_at",
-                          "wall_time_s", "steps", "rhs_evals"}) {
+  for (const char* key :
+       {"ise", "iae", "itae", "rms_s1_tail", "max_abs_s1_tail", "max_abs_u", "rms_u_tail",
+        "max_obs_err_tail", "diverged", "diverged_at", "wall_time_s", "steps", "rhs_evals"}) {
     EXPECT_TRUE(m.contains(key)) << key;
   }
   EXPECT_EQ(m["steps"].get<int>(), 2000);
@@ -109,7 +113,9 @@ TEST_F(CommandTest, BadInputExitsTwoAndWritesNothing) {
             2);
   EXPECT_NE(err.find("gains.r[2]: must be a finite number"), std::string::npos) << err;
   EXPECT_FALSE(fs::exists(out));
-  EXPECT_EQ(Fotune("simulate " + Case() + " " + Gains() + " --h 0 --out '" + out.string() + "'", &err), 2);
+  EXPECT_EQ(
+      Fotune("simulate " + Case() + " " + Gains() + " --h 0 --out '" + out.string() + "'", &err),
+      2);
   EXPECT_NE(err.find("h: 0 must be finite and > 0"), std::string::npos) << err;
   EXPECT_FALSE(fs::exists(out));
 }
@@ -149,11 +155,12 @@ TEST_F(CommandTest, AllConditionsHardEndsInfeasible) {
   const fs::path out = tmp_ / "tune_all";
   const std::string space = (source_ / "studies/spaces/paper_core.json").string();
   std::string err;
-  EXPECT_EQ(Fotune("tune " + Case() + " " + Gains() + " --space '" + space +
-                       "' --optimizer nlopt:LN_COBYLA --conditions all --max-evals 15 --T 1 --out '" +
-                       out.string() + "'",
-                   &err),
-            1);
+  EXPECT_EQ(
+      Fotune("tune " + Case() + " " + Gains() + " --space '" + space +
+                 "' --optimizer nlopt:LN_COBYLA --conditions all --max-evals 15 --T 1 --out '" +
+                 out.string() + "'",
+             &err),
+      1);
   const json summary = json::parse(ReadFile(out / "summary.json"));
   EXPECT_EQ(summary["verdict"], "infeasible");
   EXPECT_TRUE(summary["proved_infeasible"].get<bool>());

@@ -15,8 +15,12 @@ std::string Source(const std::string& relative) {
   return std::string(root ? root : ".") + "/" + relative;
 }
 
-nlohmann::json PaperCaseJson() { return ReadJsonFile(Source("studies/cases/paper_chua.json"), "case"); }
-nlohmann::json PaperGainsJson() { return ReadJsonFile(Source("studies/gains/paper.json"), "gains"); }
+nlohmann::json PaperCaseJson() {
+  return ReadJsonFile(Source("studies/cases/paper_chua.json"), "case");
+}
+nlohmann::json PaperGainsJson() {
+  return ReadJsonFile(Source("studies/gains/paper.json"), "gains");
+}
 
 void ExpectCaseError(const nlohmann::json& j, const std::string& fragment) {
   try {
@@ -68,7 +72,8 @@ TEST(CaseFile, BadFilesNameTheirJsonPath) {
   ExpectCaseError(j, "case.reference.frequency: unknown key");
   j = PaperCaseJson();
   j["solver"]["method"] = "rk4";
-  ExpectCaseError(j, "case.solver.method: unknown value 'rk4' (valid: pi1-explicit, pece, pi2-implicit)");
+  ExpectCaseError(
+      j, "case.solver.method: unknown value 'rk4' (valid: pi1-explicit, pece, pi2-implicit)");
   j = PaperCaseJson();
   j["disturbances"][2].erase("amplitude");
   ExpectCaseError(j, "case.disturbances[2].amplitude: is required");

@@ -1,3 +1,5 @@
+#include "sim/model/closed_loop.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -5,7 +7,6 @@
 #include <string>
 #include <vector>
 
-#include "sim/model/closed_loop.h"
 #include "sim/model/simulation.h"
 
 namespace fotune::model {
@@ -154,8 +155,7 @@ TEST(ClosedLoop, RhsMatchesModelTermByTerm) {
         const double t = 0.37 * trial;
         const Eigen::VectorXd X = RandomState(loop.dim(), rng, trial < 25 ? 2.0 : 6.0);
         loop.Rhs(t, X, dX);
-        const Eigen::VectorXd expected =
-            ReferenceRhs(c.plant, c.gains, ref, 0.9, nonlinear, t, X);
+        const Eigen::VectorXd expected = ReferenceRhs(c.plant, c.gains, ref, 0.9, nonlinear, t, X);
         for (int k = 0; k < loop.dim(); ++k) {
           EXPECT_NEAR(dX[k], expected[k], 1e-12 * (1.0 + std::abs(expected[k])))
               << c.name << (nonlinear ? " nonlinear" : " linear") << " component " << k;
@@ -230,9 +230,9 @@ TEST(ClosedLoop, ExpressionPlantReproducesBuiltInChuaHartley) {
   o.step_s = 1e-3;
   SimulationOptions so;
   so.sample_dt_s = 0.01;
-  const auto a = Simulate(ClosedLoop(builtin, PaperGains(), Reference{}, 0.98,
-                                     FilterKind::kNonlinear),
-                          Eigen::Vector3d(0.8, -2, 1), o, so);
+  const auto a =
+      Simulate(ClosedLoop(builtin, PaperGains(), Reference{}, 0.98, FilterKind::kNonlinear),
+               Eigen::Vector3d(0.8, -2, 1), o, so);
   const auto b = Simulate(ClosedLoop(expr, PaperGains(), Reference{}, 0.98, FilterKind::kNonlinear),
                           Eigen::Vector3d(0.8, -2, 1), o, so);
   ASSERT_EQ(a.trace.size(), b.trace.size());

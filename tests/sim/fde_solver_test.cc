@@ -36,8 +36,8 @@ class ConvergenceOrder : public testing::TestWithParam<OrderCase> {};
 TEST_P(ConvergenceOrder, MatchesTheoryAcrossAlpha) {
   const OrderCase& c = GetParam();
   for (double alpha : kAlphas) {
-    SCOPED_TRACE(testing::Message() << c.problem << " " << c.method << " passes " << c.passes
-                                    << " alpha " << alpha);
+    SCOPED_TRACE(testing::Message()
+                 << c.problem << " " << c.method << " passes " << c.passes << " alpha " << alpha);
     const VerificationProblem problem = MakeVerificationProblem(c.problem, alpha, 1.0);
     FdeOptions options;
     options.alpha = alpha;
@@ -61,12 +61,11 @@ INSTANTIATE_TEST_SUITE_P(
     Solvers, ConvergenceOrder,
     testing::Values(OrderCase{"diethelm", "pi1-explicit", 1}, OrderCase{"diethelm", "pece", 1},
                     OrderCase{"diethelm", "pece", 2}, OrderCase{"diethelm", "pi2-implicit", 1},
-                    OrderCase{"relaxation", "pi1-explicit", 1},
-                    OrderCase{"relaxation", "pece", 1},
+                    OrderCase{"relaxation", "pi1-explicit", 1}, OrderCase{"relaxation", "pece", 1},
                     OrderCase{"relaxation", "pi2-implicit", 1}),
     [](const testing::TestParamInfo<OrderCase>& info) {
-      std::string name = info.param.problem + "_" + info.param.method + "_" +
-                         std::to_string(info.param.passes);
+      std::string name =
+          info.param.problem + "_" + info.param.method + "_" + std::to_string(info.param.passes);
       for (char& ch : name) {
         if (ch == '-') ch = '_';
       }
@@ -198,11 +197,11 @@ TEST(Observer, SeesEveryGridPointOnce) {
   FdeSolver solver(options, 3);
   std::vector<int> indices;
   std::vector<double> times;
-  const SolveSummary s = solver.Solve(NonlinearSystem(), NonlinearX0(),
-                                      [&](int n, double t, const Eigen::VectorXd&) {
-                                        indices.push_back(n);
-                                        times.push_back(t);
-                                      });
+  const SolveSummary s =
+      solver.Solve(NonlinearSystem(), NonlinearX0(), [&](int n, double t, const Eigen::VectorXd&) {
+        indices.push_back(n);
+        times.push_back(t);
+      });
   ASSERT_EQ(indices.size(), 101u);
   for (int n = 0; n <= 100; ++n) {
     EXPECT_EQ(indices[n], n);
@@ -254,10 +253,12 @@ TEST(Status, FiniteDifferenceJacobianMatchesAnalytic) {
   FdeSystem without_jacobian = p.system;
   without_jacobian.jacobian = nullptr;
   double a = 0, b = 0;
-  FdeSolver(options, 1).Solve(p.system, p.x0,
-                              [&](int, double, const Eigen::VectorXd& x) { a = x[0]; });
-  FdeSolver(options, 1).Solve(without_jacobian, p.x0,
-                              [&](int, double, const Eigen::VectorXd& x) { b = x[0]; });
+  FdeSolver(options, 1).Solve(p.system, p.x0, [&](int, double, const Eigen::VectorXd& x) {
+    a = x[0];
+  });
+  FdeSolver(options, 1).Solve(without_jacobian, p.x0, [&](int, double, const Eigen::VectorXd& x) {
+    b = x[0];
+  });
   EXPECT_NEAR(a, b, 1e-11);
 }
 

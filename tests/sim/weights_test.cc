@@ -52,8 +52,8 @@ TEST(Weights, NaiveDoubleFormulaWouldLoseDigits) {
   // Documents why the series forms exist: the naive second difference at k = 4e4 in double.
   const double alpha = 0.5, p = 1.5;
   const int k = 40000;
-  const double naive = (std::pow(k + 1.0, p) - 2 * std::pow(k, p) + std::pow(k - 1.0, p)) /
-                       std::tgamma(p + 1);
+  const double naive =
+      (std::pow(k + 1.0, p) - 2 * std::pow(k, p) + std::pow(k - 1.0, p)) / std::tgamma(p + 1);
   const double reference = NaiveTrapezoid(alpha, k);
   EXPECT_GT(std::abs(naive - reference), 1e-9 * reference);
   EXPECT_NEAR(TrapezoidalWeights(alpha, k + 1)[k], reference, 1e-14 * reference);
@@ -85,8 +85,7 @@ TEST(Weights, IntegrateConstantsExactly) {
       const double exact = std::pow(n, alpha) / std::tgamma(alpha + 1);
       if (n % 97 == 0 || n < 10) {
         EXPECT_NEAR(static_cast<double>(sum_b), exact, 1e-13 * exact) << alpha << " " << n;
-        EXPECT_NEAR(static_cast<double>(sum_a) + at[n], exact, 1e-13 * exact)
-            << alpha << " " << n;
+        EXPECT_NEAR(static_cast<double>(sum_a) + at[n], exact, 1e-13 * exact) << alpha << " " << n;
       }
     }
   }

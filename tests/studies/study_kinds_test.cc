@@ -22,9 +22,9 @@ std::string Source(const std::string& relative) {
 class StudyFiles : public testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("fotune_kinds_" + std::to_string(::getpid()) + "_" +
-            testing::UnitTest::GetInstance()->current_test_info()->name());
+    dir_ =
+        fs::temp_directory_path() / ("fotune_kinds_" + std::to_string(::getpid()) + "_" +
+                                     testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
@@ -105,10 +105,11 @@ TEST_F(StudyFiles, MonteCarloIsBitwiseEqualAtOneAndTwoThreads) {
 }
 
 TEST_F(StudyFiles, SweepCoversTheGridWithEveryMargin) {
-  const std::string f = Write("sweep.json", {{"kind", "sweep"},
-                                             {"horizon_s", 1.0},
-                                             {"space", Source("studies/spaces/paper_core.json")},
-                                             {"sweep", {{"axes", {{{"coordinate", "c[0]"}, {"points", 3}}}}}}});
+  const std::string f =
+      Write("sweep.json", {{"kind", "sweep"},
+                           {"horizon_s", 1.0},
+                           {"space", Source("studies/spaces/paper_core.json")},
+                           {"sweep", {{"axes", {{{"coordinate", "c[0]"}, {"points", 3}}}}}}});
   const EngineResult r = Run(f, 2, "sweep");
   ASSERT_EQ(r.trials.size(), 3u);
   const double c0 = r.trials[0]->result["coordinates"]["c[0]"].get<double>();
@@ -120,18 +121,20 @@ TEST_F(StudyFiles, SweepCoversTheGridWithEveryMargin) {
 
 TEST_F(StudyFiles, MultistartTunesFromSeededStarts) {
   const std::string f =
-      Write("ms.json", {{"kind", "multistart"},
-                        {"horizon_s", 1.0},
-                        {"space", Source("studies/spaces/paper_core.json")},
-                        {"multistart",
-                         {{"starts", 2}, {"optimizers", {"nlopt:LN_COBYLA", "ceres"}}, {"max_evals", 12}}}});
+      Write("ms.json",
+            {{"kind", "multistart"},
+             {"horizon_s", 1.0},
+             {"space", Source("studies/spaces/paper_core.json")},
+             {"multistart",
+              {{"starts", 2}, {"optimizers", {"nlopt:LN_COBYLA", "ceres"}}, {"max_evals", 12}}}});
   const EngineResult r = Run(f, 2, "ms");
   ASSERT_TRUE(r.trials[0] && r.trials[0]->ok) << (r.trials[0] ? r.trials[0]->error : "missing");
   ASSERT_TRUE(r.trials[1] && r.trials[1]->ok) << (r.trials[1] ? r.trials[1]->error : "missing");
   EXPECT_EQ(r.trials[0]->result["optimizer"], "nlopt:LN_COBYLA");
   EXPECT_EQ(r.trials[1]->result["optimizer"], "ceres");
   for (int k = 0; k < 2; ++k) {
-    EXPECT_LE(r.trials[k]->result["cost"].get<double>(), r.trials[k]->result["start_cost"].get<double>());
+    EXPECT_LE(r.trials[k]->result["cost"].get<double>(),
+              r.trials[k]->result["start_cost"].get<double>());
   }
   EXPECT_FALSE(r.summary["result"]["best_trial"].is_null());
 }

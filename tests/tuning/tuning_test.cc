@@ -56,10 +56,10 @@ TEST(Objective, PartsAddUpToTheCost) {
                      1e-4 * run.metrics.control_energy + 0.01 * run.metrics.max_abs_u;
   EXPECT_NEAR(v.cost, sum, 1e-14 * sum);
   // A window: ISE over [1, 2] is the full ISE minus ISE over [0, 1].
-  const Objective late = Objective::FromJson(nlohmann::json::parse(
-      R"({"window": {"begin_s": 1}, "terms": [{"metric": "ise"}]})"));
-  const Objective early = Objective::FromJson(nlohmann::json::parse(
-      R"({"window": {"end_s": 1}, "terms": [{"metric": "ise"}]})"));
+  const Objective late = Objective::FromJson(
+      nlohmann::json::parse(R"({"window": {"begin_s": 1}, "terms": [{"metric": "ise"}]})"));
+  const Objective early = Objective::FromJson(
+      nlohmann::json::parse(R"({"window": {"end_s": 1}, "terms": [{"metric": "ise"}]})"));
   EXPECT_NEAR(late.Evaluate(run, 2.0).cost + early.Evaluate(run, 2.0).cost, run.metrics.ise,
               1e-12 * run.metrics.ise);
 }
@@ -76,8 +76,8 @@ TEST(Objective, ResidualsSquareToTheLeastSquaresCost) {
   model::SimulationOptions so;
   so.record_trace = false;
   const auto run = model::Simulate(loop, spec.x0, spec.solver, so);
-  std::vector<double> r(static_cast<size_t>(o.ResidualCount(spec.solver.NumSteps(),
-                                                            spec.solver.step_s, 3)));
+  std::vector<double> r(
+      static_cast<size_t>(o.ResidualCount(spec.solver.NumSteps(), spec.solver.step_s, 3)));
   ASSERT_TRUE(o.Residuals(run, spec.solver.step_s, r.data()));
   double squares = 0;
   for (double v : r) squares += v * v;
@@ -98,10 +98,13 @@ TEST(Objective, BadFilesNameTheirJsonPath) {
     }
   };
   expect(R"({"terms": [{"metric": "ise2"}]})", "objective.terms[0].metric: unknown value 'ise2'");
-  expect(R"({"terms": [{"metric": "ise", "weight": -1}]})", "objective.terms[0].weight: must be >= 0");
+  expect(R"({"terms": [{"metric": "ise", "weight": -1}]})",
+         "objective.terms[0].weight: must be >= 0");
   expect(R"({"terms": []})", "objective.terms: must be a non-empty array");
-  expect(R"({"terms": [{"metric": "ise"}], "limits": {"max_u": 3}})", "objective.limits.max_u: unknown key");
-  expect(R"({"terms": [{"metric": "ise"}], "limits": {"max_abs_u": 0}})", "objective.limits.max_abs_u: must be > 0");
+  expect(R"({"terms": [{"metric": "ise"}], "limits": {"max_u": 3}})",
+         "objective.limits.max_u: unknown key");
+  expect(R"({"terms": [{"metric": "ise"}], "limits": {"max_abs_u": 0}})",
+         "objective.limits.max_abs_u: must be > 0");
   expect(R"({"terms": [{"metric": "ise"}], "window": {"begin_s": 2, "end_s": 1}})",
          "objective.window.end_s: must be > begin_s");
   expect(R"({"terms": [{"metric": "ise"}], "weights": 1})", "objective.weights: unknown key");

@@ -177,6 +177,7 @@ SolveSummary FdeSolver::Solve(const FdeSystem& system, const Eigen::VectorXd& x0
   Eigen::VectorXd residual(dim_), fd(dim_);
   Eigen::MatrixXd jac(dim_, dim_), newton(dim_, dim_);
   Eigen::PartialPivLU<Eigen::MatrixXd> lu(dim_);
+  bool have_factorisation = false;
 
   rhs(0.0, x0, f0);
   ++summary.rhs_evaluations;
@@ -222,36 +223,46 @@ SolveSummary FdeSolver::Solve(const FdeSystem& system, const Eigen::VectorXd& x0
         break;
       }
       case Method::kPi2Implicit: {
-        // Newton on G(X) = X - base - h^a a_0 F(t, X), from the previous state.
+        // Newton on G(X) = X - base - h^a a_0 F(t, X), from the previous state. With
+        // reuse_jacobian the factorised I - h^a a_0 J is kept across iterations and steps and
+        // made anew only when the iteration contracts slowly (simplified Newton).
         bool converged = false;
+        double previous_step = INFINITY, ratio = 0.0;  // contraction of the last iteration
         for (int it = 0; it < options_.newton_max_iterations; ++it) {
           rhs(t, x, f);
           ++summary.rhs_evaluations;
           residual = x - base - (ha * a0_) * f;
-          if (use_fd_jacobian) {
-            for (int j = 0; j < dim_; ++j) {
-              trial = x;
-              const double delta = 1.4901161193847656e-08 * std::max(1.0, std::abs(x[j]));
-              trial[j] += delta;
-              rhs(t, trial, fd);
-              jac.col(j) = (fd - f) / delta;
+          // Refresh when there is none, when not reusing, or when the iteration contracts by
+          // less than 4x.
+          if (!have_factorisation || !options_.reuse_jacobian || (it >= 2 && ratio > 0.25)) {
+            if (use_fd_jacobian) {
+              for (int j = 0; j < dim_; ++j) {
+                trial = x;
+                const double delta = 1.4901161193847656e-08 * std::max(1.0, std::abs(x[j]));
+                trial[j] += delta;
+                rhs(t, trial, fd);
+                jac.col(j) = (fd - f) / delta;
+              }
+              summary.rhs_evaluations += dim_;
+            } else {
+              system.jacobian(t, x, jac);
             }
-            summary.rhs_evaluations += dim_;
-          } else {
-            system.jacobian(t, x, jac);
+            ++summary.jacobian_evaluations;
+            newton = -(ha * a0_) * jac;
+            newton.diagonal().array() += 1.0;
+            lu.compute(newton);
+            have_factorisation = true;
           }
-          ++summary.jacobian_evaluations;
-          newton = -(ha * a0_) * jac;
-          newton.diagonal().array() += 1.0;
-          lu.compute(newton);
           trial = lu.solve(residual);
           x -= trial;
           if (!trial.allFinite() || !x.allFinite()) break;
-          if (trial.lpNorm<Eigen::Infinity>() <=
-              options_.newton_tolerance * (1.0 + x.lpNorm<Eigen::Infinity>())) {
+          const double step = trial.lpNorm<Eigen::Infinity>();
+          if (step <= options_.newton_tolerance * (1.0 + x.lpNorm<Eigen::Infinity>())) {
             converged = true;
             break;
           }
+          ratio = std::isfinite(previous_step) ? step / previous_step : 0.0;
+          previous_step = step;
         }
         if (!converged) {
           summary.last_time_s = (n - 1) * h;

@@ -11,9 +11,10 @@
 //                    times, then a final evaluation (P(EC)^m E; Diethelm-Ford-Freed ABM, Garrappa's
 //                    PI12). Order min(2, 1 + m a). At a = 1, m = 1: Heun's method.
 //  - "pi2-implicit": product trapezoidal rule, solved at each step by Newton's method with the
-//                    given Jacobian or forward differences. Order 2, A-stable for a = 1 (the
-//                    trapezoidal rule); for stiff systems. A step whose Newton iteration does not
-//                    converge ends the run with status kSolverFailed.
+//                    given Jacobian or forward differences (simplified Newton: the factorised
+//                    iteration matrix is reused until convergence slows). Order 2, A-stable for
+//                    a = 1 (the trapezoidal rule); for stiff systems. A step whose Newton
+//                    iteration does not converge ends the run with status kSolverFailed.
 // Orders are those of smooth solutions; when X behaves like t^a at 0 the global max-norm error is
 // O(h^a) near 0 while the error at a fixed t > 0 keeps the order above (Diethelm, Ford, Freed
 // 2004; Garrappa 2018).
@@ -57,6 +58,8 @@ struct FdeOptions {
   int corrector_passes = 1;         // pece only, >= 1
   double newton_tolerance = 1e-12;  // pi2-implicit: stop when |dX|_inf <= tol (1 + |X|_inf)
   int newton_max_iterations = 20;   // pi2-implicit, >= 1
+  bool reuse_jacobian = true;       // pi2-implicit: keep I - h^a a_0 J across iterations and
+                                    // steps; made anew when an iteration contracts < 4x
   double divergence_bound = 1e8;    // a state with |X_i| > bound (or non-finite) ends the run
 
   // Every problem, one per line, naming the field and the allowed range; empty when valid.

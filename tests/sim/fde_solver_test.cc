@@ -244,6 +244,38 @@ TEST(Status, NewtonFailureEndsTheRunWithAStatus) {
   EXPECT_LT(summary.steps, 20);
 }
 
+TEST(Newton, SimplifiedNewtonReusesTheFactorisationAndAgreesWithFullNewton) {
+  // Linear problem: the iteration matrix never changes, so one factorisation serves every step.
+  const VerificationProblem relax = MakeVerificationProblem("relaxation", 0.6, 2.0);
+  FdeOptions options;
+  options.alpha = 0.6;
+  options.method = "pi2-implicit";
+  options.step_s = 1.0 / 400;
+  const SolveSummary reused = FdeSolver(options, 1).Solve(relax.system, relax.x0);
+  EXPECT_EQ(reused.jacobian_evaluations, 1);
+  options.reuse_jacobian = false;
+  const SolveSummary full = FdeSolver(options, 1).Solve(relax.system, relax.x0);
+  EXPECT_GE(full.jacobian_evaluations, 400);
+  // Nonlinear problem: both iterations converge to the same trajectory.
+  const VerificationProblem p = MakeVerificationProblem("diethelm", 0.7);
+  options.alpha = 0.7;
+  std::vector<double> a, b;
+  for (bool reuse : {true, false}) {
+    options.reuse_jacobian = reuse;
+    auto& out = reuse ? a : b;
+    const SolveSummary s =
+        FdeSolver(options, 1).Solve(p.system, p.x0, [&](int, double, const Eigen::VectorXd& x) {
+          out.push_back(x[0]);
+        });
+    ASSERT_TRUE(s.ok()) << s.BriefReport();
+    if (reuse) {
+      EXPECT_LT(s.jacobian_evaluations, 400);  // fewer than one per step
+    }
+  }
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t k = 0; k < a.size(); ++k) EXPECT_NEAR(a[k], b[k], 1e-11) << k;
+}
+
 TEST(Status, FiniteDifferenceJacobianMatchesAnalytic) {
   const VerificationProblem p = MakeVerificationProblem("diethelm", 0.7);
   FdeOptions options;

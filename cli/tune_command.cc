@@ -106,6 +106,13 @@ int RunTune(const TuneArgs& args) {
   }
   const tuning::TuningProblem problem(spec, space, objective, constraints,
                                       model::FilterKindFromName(args.filter));
+  if (!use_ceres && problem.num_hard_constraints() > 0 &&
+      !tuning::NloptTakesConstraints(nlopt_options.algorithm)) {
+    throw UsageError(
+        fmt::format("--optimizer: nlopt:{} does not take hard constraints; use nlopt:GN_ISRES, "
+                    "nlopt:LN_COBYLA or nlopt:AUGLAG, or --constraint-mode penalty",
+                    nlopt_options.algorithm));
+  }
 
   // The start: the base gains' point of the space, clamped into its bounds.
   std::vector<double> x0 = space.Clamp(space.FromGains(base));

@@ -37,10 +37,6 @@ nlopt::algorithm AlgorithmFromName(const std::string& name) {
                                           name, fmt::join(NloptAlgorithmNames(), ", ")));
 }
 
-bool TakesConstraints(const std::string& name) {
-  return name == "GN_ISRES" || name == "LN_COBYLA" || name == "AUGLAG";
-}
-
 std::string ResultName(nlopt::result r) {
   switch (r) {
     case nlopt::SUCCESS:
@@ -65,6 +61,10 @@ std::string ResultName(nlopt::result r) {
 }
 
 }  // namespace
+
+bool NloptTakesConstraints(const std::string& algorithm) {
+  return algorithm == "GN_ISRES" || algorithm == "LN_COBYLA" || algorithm == "AUGLAG";
+}
 
 std::string NloptOptions::Validate() const {
   std::string out;
@@ -126,7 +126,7 @@ NloptSummary MinimizeWithNlopt(const EvaluationFunction& evaluate_point,
   if (const std::string problems = options.Validate(); !problems.empty()) {
     throw std::invalid_argument(problems);
   }
-  if (num_constraints > 0 && !TakesConstraints(options.algorithm)) {
+  if (num_constraints > 0 && !NloptTakesConstraints(options.algorithm)) {
     throw std::invalid_argument(
         fmt::format("optimizer: nlopt:{} does not take hard constraints ({}); use nlopt:GN_ISRES, "
                     "nlopt:LN_COBYLA or nlopt:AUGLAG, or --constraint-mode penalty",

@@ -35,6 +35,8 @@ struct NloptOptions {
 };
 
 const std::vector<std::string>& NloptAlgorithmNames();
+// Whether the algorithm takes inequality constraints (GN_ISRES, LN_COBYLA, AUGLAG).
+bool NloptTakesConstraints(const std::string& algorithm);
 
 struct NloptSummary {
   std::string algorithm;

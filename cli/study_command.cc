@@ -119,7 +119,7 @@ int RunStudy(const StudyArgs& args) {
       r.skipped, r.failed, r.missing, r.wall_time_s, r.threads);
   const nlohmann::json summary = r.summary;
   if (options.shard.count == 1 && r.missing == 0) {
-    for (const auto& f : loaded.write_outputs(out, summary)) fmt::print("wrote {}\n", f);
+    for (const auto& f : loaded.write_outputs(out, summary, r.trials)) fmt::print("wrote {}\n", f);
     if (args.plot) {
       for (const auto& f : PlotStudy(out, loaded.kind, summary)) fmt::print("wrote {}\n", f);
     }

@@ -131,17 +131,6 @@ double ConstraintThunk(const std::vector<double>& x, std::vector<double>& grad, 
 
 double Inert(const std::vector<double>&, std::vector<double>&, void*) { return 0.0; }
 
-nlopt::algorithm AlgorithmFromName(const std::string& name) {
-  const nlopt_algorithm a = nlopt_algorithm_from_string(name.c_str());
-  if (static_cast<int>(a) < 0) throw std::invalid_argument("unknown NLopt algorithm " + name);
-  return static_cast<nlopt::algorithm>(a);
-}
-
-std::string ResultName(nlopt::result r) {
-  const char* s = nlopt_result_to_string(static_cast<nlopt_result>(r));
-  return s ? s : fmt::format("{}", static_cast<int>(r));
-}
-
 nlohmann::json Num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); }
 
 std::string Fmt(double v) { return std::isnan(v) ? std::string("n/a") : fmt::format("{:.6g}", v); }
@@ -173,6 +162,17 @@ const NormalisedMargin* WorstChosen(const FeasibilityResult& r) {
 }
 
 }  // namespace
+
+nlopt::algorithm NloptAlgorithmFromName(const std::string& name) {
+  const nlopt_algorithm a = nlopt_algorithm_from_string(name.c_str());
+  if (static_cast<int>(a) < 0) throw std::invalid_argument("unknown NLopt algorithm " + name);
+  return static_cast<nlopt::algorithm>(a);
+}
+
+std::string NloptResultName(nlopt::result r) {
+  const char* s = nlopt_result_to_string(static_cast<nlopt_result>(r));
+  return s ? s : fmt::format("{}", static_cast<int>(r));
+}
 
 GuardedResult OptimizeGuarded(nlopt::opt& opt, const ScalarFunction& objective, bool maximize,
                               std::vector<double> x0,
@@ -409,18 +409,18 @@ FeasibilityResult SearchFeasibility(const Space& space, const FeasibilityOptions
     result.base_objective = FeasibilityScore(CheckConditions(base), base, conditions);
   }
 
-  nlopt::opt global(AlgorithmFromName(options.global_algorithm), dim);
+  nlopt::opt global(NloptAlgorithmFromName(options.global_algorithm), dim);
   global.set_lower_bounds(lower);
   global.set_upper_bounds(upper);
   global.set_maxeval(global_budget);
   nlopt::srand(options.seed);
   GuardedResult best = OptimizeGuarded(global, objective, true, x0);
-  result.global = {options.global_algorithm, best.evaluations, ResultName(best.result),
+  result.global = {options.global_algorithm, best.evaluations, NloptResultName(best.result),
                    score_at(best.x)};
   result.local = {"none", 0, "", result.global.best};
 
   if (polish && local_budget > 0) {
-    nlopt::opt local(AlgorithmFromName(options.local_algorithm), dim);
+    nlopt::opt local(NloptAlgorithmFromName(options.local_algorithm), dim);
     local.set_lower_bounds(lower);
     local.set_upper_bounds(upper);
     local.set_maxeval(local_budget);
@@ -431,7 +431,7 @@ FeasibilityResult SearchFeasibility(const Space& space, const FeasibilityOptions
     nlopt::srand(options.seed);
     const GuardedResult polished = OptimizeGuarded(local, objective, true, space.Clamp(best.x));
     if (polished.value > best.value) best = polished;
-    result.local = {options.local_algorithm, polished.evaluations, ResultName(polished.result),
+    result.local = {options.local_algorithm, polished.evaluations, NloptResultName(polished.result),
                     score_at(best.x)};
   }
 

@@ -65,6 +65,11 @@ struct GuardedResult {
 // optimize() returns. nlopt::roundoff_limited and a forced stop without an exception end the run
 // normally (see `result`); other NLopt errors propagate. Sets opt's objective and constraints
 // (any earlier ones are removed); bounds, stopping criteria and the seed are the caller's.
+// NLopt's algorithm for its name ("LN_COBYLA", "G_MLSL_LDS", ...); throws std::invalid_argument
+// for an unknown name. And NLopt's name of a result code ("MAXEVAL_REACHED", ...).
+nlopt::algorithm NloptAlgorithmFromName(const std::string& name);
+std::string NloptResultName(nlopt::result r);
+
 GuardedResult OptimizeGuarded(nlopt::opt& opt, const ScalarFunction& objective, bool maximize,
                               std::vector<double> x0,
                               const std::vector<ScalarFunction>& constraints = {},

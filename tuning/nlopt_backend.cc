@@ -23,41 +23,10 @@ namespace {
 
 const std::vector<std::string> kLocal = {"LN_COBYLA", "LN_BOBYQA", "LN_SBPLX", "LN_NELDERMEAD"};
 
+// fotune's names are NLopt's, except GN_MLSL: multi-level single linkage with low-discrepancy
+// starts.
 nlopt::algorithm AlgorithmFromName(const std::string& name) {
-  if (name == "GN_ISRES") return nlopt::GN_ISRES;
-  if (name == "GN_DIRECT_L") return nlopt::GN_DIRECT_L;
-  if (name == "GN_CRS2_LM") return nlopt::GN_CRS2_LM;
-  if (name == "GN_MLSL") return nlopt::G_MLSL_LDS;
-  if (name == "LN_COBYLA") return nlopt::LN_COBYLA;
-  if (name == "LN_BOBYQA") return nlopt::LN_BOBYQA;
-  if (name == "LN_SBPLX") return nlopt::LN_SBPLX;
-  if (name == "LN_NELDERMEAD") return nlopt::LN_NELDERMEAD;
-  if (name == "AUGLAG") return nlopt::AUGLAG;
-  throw std::invalid_argument(fmt::format("optimizer: unknown NLopt algorithm '{}' (valid: {})",
-                                          name, fmt::join(NloptAlgorithmNames(), ", ")));
-}
-
-std::string ResultName(nlopt::result r) {
-  switch (r) {
-    case nlopt::SUCCESS:
-      return "SUCCESS";
-    case nlopt::STOPVAL_REACHED:
-      return "STOPVAL_REACHED";
-    case nlopt::FTOL_REACHED:
-      return "FTOL_REACHED";
-    case nlopt::XTOL_REACHED:
-      return "XTOL_REACHED";
-    case nlopt::MAXEVAL_REACHED:
-      return "MAXEVAL_REACHED";
-    case nlopt::MAXTIME_REACHED:
-      return "MAXTIME_REACHED";
-    case nlopt::ROUNDOFF_LIMITED:
-      return "ROUNDOFF_LIMITED";
-    case nlopt::FORCED_STOP:
-      return "FORCED_STOP";
-    default:
-      return fmt::format("FAILURE({})", static_cast<int>(r));
-  }
+  return NloptAlgorithmFromName(name == "GN_MLSL" ? "G_MLSL_LDS" : name);
 }
 
 }  // namespace
@@ -178,7 +147,7 @@ NloptSummary MinimizeWithNlopt(const EvaluationFunction& evaluate_point,
 
   NloptSummary s;
   s.algorithm = options.algorithm;
-  s.result = ResultName(r.result);
+  s.result = NloptResultName(r.result);
   s.evaluations = tracker.count() - before;
   s.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   tracker.Best(s.best);

@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <fstream>
 #include <random>
 #include <stdexcept>
 
@@ -378,7 +377,8 @@ LoadedStudy Multistart(const Common& c, const io::JsonReader& in) {
     if (best >= 0) out["best"] = trials[static_cast<size_t>(best)]->result;
     return out;
   };
-  s.write_outputs = [problem, case_file = c.case_file](const fs::path& out, const json& summary) {
+  s.write_outputs = [problem, case_file = c.case_file](const fs::path& out, const json& summary,
+                                                       const TrialRecords&) {
     std::vector<std::string> files;
     const json& result = summary["result"];
     if (!result.contains("best") || result["best"].is_null()) return files;
@@ -475,46 +475,29 @@ LoadedStudy Sweep(const Common& c, const io::JsonReader& in) {
     }
     return json{{"axes", axes}, {"cost", Spread(costs)}};
   };
-  s.write_outputs = [index, problem, problem_points0 = points[0]](const fs::path& out,
-                                                                  const json& summary) {
-    (void)summary;
-    std::vector<std::string> files;
+  s.write_outputs = [index, problem, problem_points0 = points[0]](const fs::path& out, const json&,
+                                                                  const TrialRecords& trials) {
     // sweep_grid.csv: the grid's coordinates, cost and smallest margin, by trial index.
-    std::ifstream in(out / "trials.jsonl");
-    std::string csv;
     const auto& coords = problem->space().coordinates();
+    std::string csv;
     for (int i : index) csv += coords[static_cast<size_t>(i)].label + ",";
     csv += "cost,smallest_margin\n";
-    std::string line;
-    std::map<int, std::string> rows;
-    while (std::getline(in, line)) {
-      json j;
-      try {
-        j = json::parse(line);
-      } catch (...) {
-        continue;
-      }
-      if (!j.contains("trial") || !j.value("ok", false)) continue;
-      const json& r = j["result"];
-      std::string row;
-      for (int i : index)
-        row += fmt::format("{:.10g},",
-                           r["coordinates"][coords[static_cast<size_t>(i)].label].get<double>());
-      row += fmt::format("{:.10g},{:.10g}\n", r["cost"].get<double>(),
-                         r["smallest_margin"].get<double>());
-      rows[j["trial"].get<int>()] = row;
-    }
     // Axis 0 varies fastest; a blank line after each of its runs lets gnuplot draw a surface.
     const int run = index.size() == 2 ? problem_points0 : 0;
-    int written = 0;
-    for (const auto& [trial, row] : rows) {
-      (void)trial;
-      csv += row;
-      if (run > 0 && ++written % run == 0) csv += "\n";
+    for (size_t trial = 0; trial < trials.size(); ++trial) {
+      if (trials[trial] && trials[trial]->ok) {
+        const json& r = trials[trial]->result;
+        for (int i : index) {
+          csv += fmt::format("{:.10g},",
+                             r["coordinates"][coords[static_cast<size_t>(i)].label].get<double>());
+        }
+        csv += fmt::format("{:.10g},{:.10g}\n", r["cost"].get<double>(),
+                           r["smallest_margin"].get<double>());
+      }
+      if (run > 0 && (trial + 1) % static_cast<size_t>(run) == 0) csv += "\n";
     }
     WriteFileAtomically(out / "sweep_grid.csv", csv);
-    files.push_back((out / "sweep_grid.csv").string());
-    return files;
+    return std::vector<std::string>{(out / "sweep_grid.csv").string()};
   };
   return s;
 }
@@ -541,7 +524,7 @@ LoadedStudy MonteCarlo(const Common& c, const io::JsonReader& in) {
   s.study.summarize = [envelope_dt](const std::vector<std::optional<TrialRecord>>& trials) {
     return SampleSummary(OkResults(trials), envelope_dt);
   };
-  s.write_outputs = [](const fs::path& out, const json& summary) {
+  s.write_outputs = [](const fs::path& out, const json& summary, const TrialRecords&) {
     WriteEnvelope(out / "envelope.csv", summary["result"]);
     return std::vector<std::string>{(out / "envelope.csv").string()};
   };
@@ -599,7 +582,7 @@ LoadedStudy Compare(const Common& c, const io::JsonReader& in, const fs::path& f
     }
     return out;
   };
-  s.write_outputs = [names](const fs::path& out, const json& summary) {
+  s.write_outputs = [names](const fs::path& out, const json& summary, const TrialRecords&) {
     std::vector<std::string> files;
     for (const auto& name : names) {
       const fs::path p = out / fmt::format("envelope_{}.csv", name);

@@ -36,6 +36,7 @@
 
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -43,15 +44,18 @@
 
 namespace fotune::studies {
 
+// The finished trials of a run, by index (EngineResult::trials).
+using TrialRecords = std::vector<std::optional<TrialRecord>>;
+
 // A loaded study: the engine's Study plus what the CLI needs to write the kind's outputs.
 struct LoadedStudy {
   Study study;
   std::string kind;
   std::filesystem::path folder;  // of the study file (relative paths resolve from here)
-  // Kind-specific files written after the run: best gains, grids, envelopes, figures' data.
-  // Returns the list of files written.
+  // Kind-specific files written after the run from its summary and trials: best gains, grids,
+  // envelopes, figures' data. Returns the list of files written.
   std::function<std::vector<std::string>(const std::filesystem::path& out_dir,
-                                         const nlohmann::json& summary)>
+                                         const nlohmann::json& summary, const TrialRecords& trials)>
       write_outputs;
 };
 

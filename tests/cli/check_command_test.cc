@@ -1,79 +1,29 @@
 // Runs the built `fotune check` (FOTUNE_BINARY) on the shipped gain and space files.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <cstdio>
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <sstream>
 #include <string>
 
 #include "sim/io/gain_file.h"
+#include "tests/cli/fotune_runner.h"
 #include "tuning/conditions.h"
-
-#ifndef FOTUNE_BINARY
-#error "FOTUNE_BINARY must name the fotune executable"
-#endif
 
 namespace fotune {
 namespace {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
+using testing_cli::Outcome;
+using testing_cli::Quote;
+using testing_cli::ReadFile;
 
-struct Outcome {
-  int code = -1;
-  std::string out, err;
-};
-
-std::string ReadFile(const fs::path& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-class CheckCommandTest : public ::testing::Test {
+class CheckCommandTest : public testing_cli::FotuneTest {
  protected:
-  void SetUp() override {
-    const char* dir = std::getenv("FOTUNE_SOURCE_DIR");
-    ASSERT_NE(dir, nullptr) << "FOTUNE_SOURCE_DIR is not set";
-    source_ = dir;
-    tmp_ = fs::temp_directory_path() /
-           ("fotune_check_test_" + std::to_string(getpid()) + "_" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(tmp_);
-    fs::create_directories(tmp_);
-  }
-  void TearDown() override { fs::remove_all(tmp_); }
-
-  // Runs `fotune <args>`; stdout and stderr captured through files.
-  Outcome Fotune(const std::string& args) const {
-    const fs::path out = tmp_ / "stdout.txt", err = tmp_ / "stderr.txt";
-    const std::string command = std::string("'") + FOTUNE_BINARY + "' " + args + " >'" +
-                                out.string() + "' 2>'" + err.string() + "'";
-    const int status = std::system(command.c_str());
-    Outcome r;
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    r.out = ReadFile(out);
-    r.err = ReadFile(err);
-    return r;
-  }
-
-  // A path quoted for the shell (appended piecewise: GCC 12 warns falsely on "'" + string).
-  static std::string Quote(const fs::path& path) {
-    std::string s(1, '\'');
-    s.append(path.string());
-    s.push_back('\'');
-    return s;
-  }
   std::string Paper() const { return Quote(source_ / "studies/gains/paper.json"); }
   std::string Core() const { return Quote(source_ / "studies/spaces/paper_core.json"); }
-
-  fs::path source_, tmp_;
 };
 
 TEST_F(CheckCommandTest, PaperGainsFailWithExitCode1) {

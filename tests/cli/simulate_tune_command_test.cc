@@ -1,54 +1,28 @@
 // Runs the built `fotune simulate` and `fotune tune` (FOTUNE_BINARY) end to end.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <cmath>
-#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <sstream>
 #include <string>
 
-#ifndef FOTUNE_BINARY
-#error "FOTUNE_BINARY must name the fotune executable"
-#endif
+#include "tests/cli/fotune_runner.h"
 
 namespace fotune {
 namespace {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
+using testing_cli::ReadFile;
 
-std::string ReadFile(const fs::path& path) {
-  std::ifstream in(path);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-
-class CommandTest : public testing::Test {
+class CommandTest : public testing_cli::FotuneTest {
  protected:
-  void SetUp() override {
-    const char* dir = std::getenv("FOTUNE_SOURCE_DIR");
-    ASSERT_NE(dir, nullptr);
-    source_ = dir;
-    tmp_ =
-        fs::temp_directory_path() / ("fotune_cmd_test_" + std::to_string(getpid()) + "_" +
-                                     testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(tmp_);
-    fs::create_directories(tmp_);
-  }
-  void TearDown() override { fs::remove_all(tmp_); }
-
+  // The exit code; stderr into *err when given.
   int Fotune(const std::string& args, std::string* err = nullptr) const {
-    const fs::path e = tmp_ / "stderr.txt";
-    const std::string command = std::string("'") + FOTUNE_BINARY + "' " + args + " >'" +
-                                (tmp_ / "stdout.txt").string() + "' 2>'" + e.string() + "'";
-    const int status = std::system(command.c_str());
-    if (err) *err = ReadFile(e);
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    const testing_cli::Outcome r = FotuneTest::Fotune(args);
+    if (err) *err = r.err;
+    return r.code;
   }
   std::string Case() const {
     return "--case '" + (source_ / "studies/cases/paper_chua.json").string() + "'";
@@ -56,8 +30,6 @@ class CommandTest : public testing::Test {
   std::string Gains() const {
     return "--gains '" + (source_ / "studies/gains/paper.json").string() + "'";
   }
-
-  fs::path source_, tmp_;
 };
 
 TEST_F(CommandTest, SimulateWritesTheTraceHeaderAndMetrics) {

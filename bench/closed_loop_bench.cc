@@ -65,6 +65,7 @@ void BM_PaperCase(benchmark::State& state, const char* history) {
 }
 
 BENCHMARK_CAPTURE(BM_PaperCase, fast, "fast")->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK_CAPTURE(BM_PaperCase, soe, "soe")->Unit(benchmark::kMillisecond)->MinTime(2.0);
 BENCHMARK_CAPTURE(BM_PaperCase, direct, "direct")->Unit(benchmark::kMillisecond)->Iterations(1);
 
 }  // namespace

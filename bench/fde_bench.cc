@@ -67,10 +67,13 @@ void DirectRange(benchmark::internal::Benchmark* b) {
 }
 
 BENCHMARK_CAPTURE(BM_Solve, pi1_fast, "pi1-explicit", "fast")->Apply(FastRange);
+BENCHMARK_CAPTURE(BM_Solve, pi1_soe, "pi1-explicit", "soe")->Apply(FastRange);
 BENCHMARK_CAPTURE(BM_Solve, pi1_direct, "pi1-explicit", "direct")->Apply(DirectRange);
 BENCHMARK_CAPTURE(BM_Solve, pece_fast, "pece", "fast")->Apply(FastRange);
+BENCHMARK_CAPTURE(BM_Solve, pece_soe, "pece", "soe")->Apply(FastRange);
 BENCHMARK_CAPTURE(BM_Solve, pece_direct, "pece", "direct")->Apply(DirectRange);
 BENCHMARK_CAPTURE(BM_Solve, pi2_fast, "pi2-implicit", "fast")->Apply(FastRange);
+BENCHMARK_CAPTURE(BM_Solve, pi2_soe, "pi2-implicit", "soe")->Apply(FastRange);
 BENCHMARK_CAPTURE(BM_Solve, pi2_direct, "pi2-implicit", "direct")->Apply(DirectRange);
 
 }  // namespace

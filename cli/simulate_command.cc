@@ -163,7 +163,7 @@ std::function<int()> AddSimulateCommand(CLI::App& app) {
   args->T = cmd->add_option("--T", args->final_time_s, "horizon [s] (overrides the case)");
   args->h = cmd->add_option("--h", args->step_s, "step [s] (overrides the case)");
   cmd->add_option("--method", args->method, "pi1-explicit | pece | pi2-implicit (overrides)");
-  cmd->add_option("--history", args->history, "fast | direct (overrides the case)");
+  cmd->add_option("--history", args->history, "soe | fast | direct (overrides the case)");
   cmd->add_option("--sample-dt", args->sample_dt_s, "trace sampling [s], a multiple of h")
       ->capture_default_str();
   cmd->add_flag("--plot", args->plot, "render the paper's figures as PNG with gnuplot");

@@ -20,7 +20,7 @@ struct VerifyArgs {
   double final_time_s = 1.0;
   double step_s = 1.0 / 256;
   std::string method = "pece";
-  std::string history = "fast";
+  std::string history = "soe";
   int corrector_passes = 1;
   int refine = 0;
   std::string csv;
@@ -118,7 +118,7 @@ std::function<int()> AddVerifyCommand(CLI::App& app) {
   cmd->add_option("--h", args->step_s, "step [s], > 0")->capture_default_str();
   cmd->add_option("--method", args->method, "pi1-explicit | pece | pi2-implicit")
       ->capture_default_str();
-  cmd->add_option("--history", args->history, "fast | direct")->capture_default_str();
+  cmd->add_option("--history", args->history, "soe | fast | direct")->capture_default_str();
   cmd->add_option("--passes", args->corrector_passes, "pece corrector passes, >= 1")
       ->capture_default_str();
   cmd->add_option("--refine", args->refine, "number of halvings of h for the order table [0, 12]")

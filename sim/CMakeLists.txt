@@ -1,6 +1,7 @@
 # fotune_sim: Caputo FDE solvers (fde/) and the closed-loop model (model/).
 add_library(fotune_sim
   fde/weights.cc
+  fde/exponential_sum.cc
   fde/lagged_convolution.cc
   fde/solver.cc
   fde/mittag_leffler.cc

@@ -5,10 +5,13 @@
 
 #include <algorithm>
 #include <bit>
+#include <cmath>
 #include <complex>
 #include <cstring>
 #include <mutex>
 #include <stdexcept>
+
+#include "sim/fde/exponential_sum.h"
 
 namespace fotune::fde {
 
@@ -39,17 +42,72 @@ FftwBuffer<fftw_complex> AllocComplex(size_t n) {
 #endif
 constexpr int kBaseBlock = FOTUNE_BASE_BLOCK;
 
+// The per-step loops of kSumOfExponentials, over components (contiguous). Built twice, for AVX2
+// and for the baseline ISA, chosen at load time. Each component sees the same multiplies and
+// adds in the same order in both builds (no FMA is enabled, no reassociation), so the results
+// are bitwise identical on every x86-64 machine.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define FOTUNE_VECTOR_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define FOTUNE_VECTOR_CLONES
+#endif
+
+FOTUNE_VECTOR_CLONES
+void UpdateModesTwoKernels(int modes, int dim, const double* decay, const double* inflow_weight,
+                           const double* gamma0, const double* gamma1,
+                           const double* __restrict inflow, double* __restrict e,
+                           double* __restrict far0, double* __restrict far1) {
+  for (int i = 0; i < modes; ++i, e += dim) {
+    const double d = decay[i], g = inflow_weight[i], w0 = gamma0[i], w1 = gamma1[i];
+    for (int c = 0; c < dim; ++c) {
+      const double v = d * e[c] + g * inflow[c];
+      e[c] = v;
+      far0[c] += w0 * v;
+      far1[c] += w1 * v;
+    }
+  }
+}
+
+// As above for one kernel; `advance` false leaves the modes as they are (later kernels).
+FOTUNE_VECTOR_CLONES
+void UpdateModesOneKernel(int modes, int dim, const double* decay, const double* inflow_weight,
+                          const double* gamma, const double* __restrict inflow, bool advance,
+                          double* __restrict e, double* __restrict far) {
+  for (int i = 0; i < modes; ++i, e += dim) {
+    const double d = decay[i], g = inflow_weight[i], w = gamma[i];
+    if (advance) {
+      for (int c = 0; c < dim; ++c) e[c] = d * e[c] + g * inflow[c];
+    }
+    for (int c = 0; c < dim; ++c) far[c] += w * e[c];
+  }
+}
+
+// out += w * f.
+FOTUNE_VECTOR_CLONES
+void AddScaled(int dim, double w, const double* __restrict f, double* __restrict out) {
+  for (int c = 0; c < dim; ++c) out[c] += w * f[c];
+}
+
 }  // namespace
 
 HistoryAlgorithm HistoryAlgorithmFromName(const std::string& name) {
   if (name == "direct") return HistoryAlgorithm::kDirect;
   if (name == "fast") return HistoryAlgorithm::kFast;
+  if (name == "soe") return HistoryAlgorithm::kSumOfExponentials;
   throw std::invalid_argument(
-      fmt::format("history: unknown algorithm '{}' (valid: fast, direct)", name));
+      fmt::format("history: unknown algorithm '{}' (valid: fast, direct, soe)", name));
 }
 
 const char* HistoryAlgorithmName(HistoryAlgorithm algorithm) {
-  return algorithm == HistoryAlgorithm::kDirect ? "direct" : "fast";
+  switch (algorithm) {
+    case HistoryAlgorithm::kDirect:
+      return "direct";
+    case HistoryAlgorithm::kFast:
+      return "fast";
+    case HistoryAlgorithm::kSumOfExponentials:
+      return "soe";
+  }
+  return "?";
 }
 
 // One binary level: convolution of L sources with lags 1..2L-1 by FFTs of size 2L, on
@@ -76,7 +134,7 @@ struct LaggedConvolution::Scratch {
 
 LaggedConvolution::LaggedConvolution(HistoryAlgorithm algorithm,
                                      std::vector<std::vector<double>> kernels, int num_steps,
-                                     int dim)
+                                     int dim, const KernelOrigin* origin)
     : algorithm_(algorithm),
       kernels_(std::move(kernels)),
       num_steps_(num_steps),
@@ -88,6 +146,10 @@ LaggedConvolution::LaggedConvolution(HistoryAlgorithm algorithm,
     if (w.size() < static_cast<size_t>(num_steps) + 1) {
       throw std::invalid_argument("LaggedConvolution: a kernel is shorter than num_steps + 1");
     }
+  }
+  if (algorithm_ == HistoryAlgorithm::kSumOfExponentials) {
+    InitExponentialModes(origin);
+    return;
   }
   const size_t rows = static_cast<size_t>(num_steps) + 1;
   values_.assign(rows * static_cast<size_t>(dim), 0.0);
@@ -140,20 +202,87 @@ LaggedConvolution::LaggedConvolution(HistoryAlgorithm algorithm,
   }
 }
 
+// Far weight of lag m >= kSoeNearLags: int phi(s - m) sum_i c_i e^(-lambda_i s) ds
+// = sum_i c_i Phi(lambda_i) e^(-lambda_i m) with Phi(x) = int phi(u) e^(-x u) du:
+// (e^x - 1) / x for the box on [-1, 0], (sinh(x/2) / (x/2))^2 for the hat on [-1, 1].
+void LaggedConvolution::InitExponentialModes(const KernelOrigin* origin) {
+  if (origin == nullptr || origin->bases.size() != kernels_.size()) {
+    throw std::invalid_argument(
+        "LaggedConvolution: history 'soe' needs the kernels' origin (alpha and one basis per "
+        "kernel)");
+  }
+  const size_t dim = static_cast<size_t>(dim_);
+  recent_.assign(kSoeNearLags * dim, 0.0);
+  far_.assign(kernels_.size() * dim, 0.0);
+  mode_weights_.assign(kernels_.size(), {});
+  if (num_steps_ < kSoeNearLags) return;  // every lag is near
+  // Lag m uses g on [m - 1, m + 1]; m runs from kSoeNearLags to num_steps.
+  const ExponentialSum sum =
+      CaputoKernelExponentialSum(origin->alpha, kSoeNearLags - 1.0, num_steps_ + 1.0);
+  for (int i = 0; i < sum.size(); ++i) {
+    const double x = sum.rates[static_cast<size_t>(i)];
+    const double c = sum.weights[static_cast<size_t>(i)];
+    mode_decay_.push_back(std::exp(-x));
+    mode_inflow_.push_back(std::exp(-x * kSoeNearLags));
+    for (size_t k = 0; k < kernels_.size(); ++k) {
+      double phi = 1.0;
+      if (origin->bases[k] == KernelBasis::kBox) {
+        phi = x > 0.0 ? std::expm1(x) / x : 1.0;
+      } else {
+        const double sinhc = x > 0.0 ? std::sinh(0.5 * x) / (0.5 * x) : 1.0;
+        phi = sinhc * sinhc;
+      }
+      mode_weights_[k].push_back(c * phi);
+    }
+  }
+  modes_.assign(mode_decay_.size() * dim, 0.0);
+}
+
 LaggedConvolution::~LaggedConvolution() = default;
 
 void LaggedConvolution::Reset() {
   pushed_ = 0;
   for (auto& p : pending_) std::fill(p.begin(), p.end(), 0.0);
+  std::fill(modes_.begin(), modes_.end(), 0.0);
+  std::fill(far_.begin(), far_.end(), 0.0);
 }
 
 void LaggedConvolution::Push(const double* f) {
   if (pushed_ > num_steps_) throw std::logic_error("LaggedConvolution: pushed past num_steps");
+  if (algorithm_ == HistoryAlgorithm::kSumOfExponentials) {
+    const size_t dim = static_cast<size_t>(dim_);
+    std::memcpy(recent_.data() + static_cast<size_t>(pushed_ % kSoeNearLags) * dim, f,
+                sizeof(double) * dim);
+    ++pushed_;
+    if (pushed_ >= kSoeNearLags && !modes_.empty()) UpdateExponentialModes();
+    return;
+  }
   const size_t rows = static_cast<size_t>(num_steps_) + 1;
   for (int i = 0; i < dim_; ++i) values_[static_cast<size_t>(i) * rows + pushed_] = f[i];
   ++pushed_;
   if (algorithm_ == HistoryAlgorithm::kFast && pushed_ % block_ == 0 && pushed_ <= num_steps_) {
     PropagateBlock(pushed_);
+  }
+}
+
+// E_i(n) = e^-lambda_i E_i(n-1) + e^(-lambda_i 16) f_{n-16} for n = pushed, and in the same
+// sweep the far sums sum_i gamma^k_i E_i(n) of every kernel. f_{n-16} is in slot n mod 16 of
+// the ring of recent values (f_{n-1} was just written to slot (n-1) mod 16).
+void LaggedConvolution::UpdateExponentialModes() {
+  const size_t dim = static_cast<size_t>(dim_);
+  const double* inflow = recent_.data() + static_cast<size_t>(pushed_ % kSoeNearLags) * dim;
+  std::fill(far_.begin(), far_.end(), 0.0);
+  const int modes = num_modes();
+  if (kernels_.size() == 2) {
+    UpdateModesTwoKernels(modes, dim_, mode_decay_.data(), mode_inflow_.data(),
+                          mode_weights_[0].data(), mode_weights_[1].data(), inflow, modes_.data(),
+                          far_.data(), far_.data() + dim);
+  } else {
+    for (size_t k = 0; k < kernels_.size(); ++k) {
+      UpdateModesOneKernel(modes, dim_, mode_decay_.data(), mode_inflow_.data(),
+                           mode_weights_[k].data(), inflow, k == 0, modes_.data(),
+                           far_.data() + k * dim);
+    }
   }
 }
 
@@ -192,6 +321,18 @@ void LaggedConvolution::PropagateBlock(int end) {
 
 void LaggedConvolution::History(int k, double* out) const {
   const int n = pushed_;
+  if (algorithm_ == HistoryAlgorithm::kSumOfExponentials) {
+    // Far sums (zero before lag 16 is reached), then the near lags 1 .. min(15, n) in order.
+    const size_t dim = static_cast<size_t>(dim_);
+    std::memcpy(out, far_.data() + static_cast<size_t>(k) * dim, sizeof(double) * dim);
+    const std::vector<double>& w = kernels_[static_cast<size_t>(k)];
+    const int near = std::min(kSoeNearLags - 1, n);
+    for (int m = 1; m <= near; ++m) {
+      AddScaled(dim_, w[static_cast<size_t>(m)],
+                recent_.data() + static_cast<size_t>((n - m) % kSoeNearLags) * dim, out);
+    }
+    return;
+  }
   const size_t rows = static_cast<size_t>(num_steps_) + 1;
   // reversed[q] = w_{N-q}, so w_{n-j} = reversed[N-n+j]: both operands run forward in j.
   const double* w = reversed_[static_cast<size_t>(k)].data() + (num_steps_ - n);

@@ -127,12 +127,14 @@ FdeSolver::FdeSolver(const FdeOptions& options, int dim) : options_(options), di
   num_steps_ = options.NumSteps();
   const int count = num_steps_ + 1;
   std::vector<std::vector<double>> kernels;
+  KernelOrigin origin{options.alpha, {}};
   if (method_ != Method::kPi2Implicit) {
     const std::vector<double> b = RectangleWeights(options.alpha, count);
     std::vector<double> lagged(static_cast<size_t>(count), 0.0);
     for (int m = 1; m < count; ++m) lagged[static_cast<size_t>(m)] = b[static_cast<size_t>(m - 1)];
     rectangle_kernel_ = static_cast<int>(kernels.size());
     kernels.push_back(std::move(lagged));
+    origin.bases.push_back(KernelBasis::kBox);
   }
   if (method_ != Method::kPi1Explicit) {
     std::vector<double> a = TrapezoidalWeights(options.alpha, count);
@@ -142,9 +144,10 @@ FdeSolver::FdeSolver(const FdeOptions& options, int dim) : options_(options), di
     for (size_t m = 0; m < start_correction_.size(); ++m) start_correction_[m] = at[m] - a[m];
     trapezoid_kernel_ = static_cast<int>(kernels.size());
     kernels.push_back(std::move(a));
+    origin.bases.push_back(KernelBasis::kHat);
   }
   history_ = std::make_unique<LaggedConvolution>(HistoryAlgorithmFromName(options.history),
-                                                 std::move(kernels), num_steps_, dim);
+                                                 std::move(kernels), num_steps_, dim, &origin);
 }
 
 FdeSolver::~FdeSolver() = default;

@@ -19,8 +19,10 @@
 // O(h^a) near 0 while the error at a fixed t > 0 keeps the order above (Diethelm, Ford, Freed
 // 2004; Garrappa 2018).
 //
-// The memory term uses the history algorithm chosen by name in FdeOptions::history ("fast" or
-// "direct", see lagged_convolution.h). Both give the same numbers up to FFT rounding.
+// The memory term uses the history algorithm chosen by name in FdeOptions::history (see
+// lagged_convolution.h): "soe" (default; sum of exponentials, O(N), far weights within 3e-12
+// relative), "fast" (nested FFT blocks, O(N log^2 N), exact up to FFT rounding) or "direct"
+// (the O(N^2) reference sum).
 //
 // Usage:
 //   FdeOptions options;  options.alpha = 0.9; options.final_time_s = 10; options.step_s = 1e-3;
@@ -54,7 +56,7 @@ struct FdeOptions {
   double final_time_s = 1.0;        // T > 0
   double step_s = 1e-3;             // h > 0; N = round(T / h) steps (T is then N h)
   std::string method = "pece";      // see above
-  std::string history = "fast";     // "fast" | "direct"
+  std::string history = "soe";      // "soe" | "fast" | "direct" (lagged_convolution.h)
   int corrector_passes = 1;         // pece only, >= 1
   double newton_tolerance = 1e-12;  // pi2-implicit: stop when |dX|_inf <= tol (1 + |X|_inf)
   int newton_max_iterations = 20;   // pi2-implicit, >= 1

@@ -108,7 +108,7 @@ CaseSpec CaseSpecFromJson(const nlohmann::json& json, const std::string& name,
   if (in.Has("solver")) {
     const JsonReader s(in.Raw("solver"), in.PathOf("solver"));
     solver.method = s.Choice("method", {"pi1-explicit", "pece", "pi2-implicit"}, "pece");
-    solver.history = s.Choice("history", {"fast", "direct"}, "fast");
+    solver.history = s.Choice("history", {"soe", "fast", "direct"}, "soe");
     solver.corrector_passes = s.Integer("corrector_passes", 1, 1, 100);
     solver.divergence_bound = s.Number("divergence_bound", 1e6);
     s.Finish();

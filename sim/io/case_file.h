@@ -13,7 +13,7 @@
 //     "reference": {"amplitude": 1, "frequency_rad_s": 2, "phase_rad": 0, "offset": 0,
 //                   "derivative": "weyl" | "caputo"},     y_d = A cos(w t + p) + offset
 //     "horizon_s": 20, "step_s": 0.001,
-//     "solver": {"method": "pece", "history": "fast", "corrector_passes": 1,
+//     "solver": {"method": "pece", "history": "soe", "corrector_passes": 1,
 //                "divergence_bound": 1e6}                 optional, these defaults
 //   }
 // Unknown keys are errors; every error names its JSON path ("case.x0[1]: must be a finite

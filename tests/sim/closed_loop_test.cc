@@ -300,6 +300,28 @@ TEST(Simulation, FastHistoryTraceEqualsDirect) {
   EXPECT_NEAR(fast.metrics.ise, direct.metrics.ise, 1e-11 * direct.metrics.ise);
 }
 
+TEST(Simulation, SoeHistoryTraceAgreesWithDirect) {
+  // The far weights are within 3e-12 relative of the exact ones; on the trace that stays inside
+  // the 1e-10 relative tolerance of an approximate kernel.
+  const ClosedLoop loop(Plant::ChuaHartley(PaperDisturbances()), PaperGains(), Reference{}, 0.98,
+                        FilterKind::kNonlinear);
+  SimulationOptions so;
+  so.sample_dt_s = 0.01;
+  const auto soe = Simulate(loop, Eigen::Vector3d(0.8, -2, 1), PaperSolver(4.0, 1e-3, "soe"), so);
+  const auto direct =
+      Simulate(loop, Eigen::Vector3d(0.8, -2, 1), PaperSolver(4.0, 1e-3, "direct"), so);
+  ASSERT_EQ(soe.trace.size(), direct.trace.size());
+  for (size_t c = 1; c < soe.trace_columns.size(); ++c) {
+    double worst = 0, scale = 0;
+    for (size_t k = 0; k < soe.trace.size(); ++k) {
+      worst = std::max(worst, std::abs(soe.trace[k][c] - direct.trace[k][c]));
+      scale = std::max(scale, std::abs(direct.trace[k][c]));
+    }
+    EXPECT_LE(worst, 1e-10 * std::max(scale, 1e-3)) << soe.trace_columns[c];
+  }
+  EXPECT_NEAR(soe.metrics.ise, direct.metrics.ise, 1e-10 * direct.metrics.ise);
+}
+
 TEST(Simulation, OutputConvergesAtTheSolverOrder) {
   // y = S_1 + y_d on h, h/2, h/4, h/8: the max over the common grid of successive differences
   // shrinks like h^p, p = min(2, 1 + a) = 1.98 for pece at a = 0.98.

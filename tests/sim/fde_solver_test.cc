@@ -96,26 +96,42 @@ std::vector<Eigen::VectorXd> Trajectory(const FdeOptions& options, const FdeSyst
   return out;
 }
 
+// max |x_history - x_direct| / max |x_direct| over the whole trajectory.
+double RelativeDifferenceFromDirect(const char* method, double alpha, const char* history) {
+  FdeOptions options;
+  options.alpha = alpha;
+  options.method = method;
+  options.final_time_s = 20.0;
+  options.step_s = 20.0 / 3001;  // N = 3001: not a multiple of any block length
+  options.history = "direct";
+  const auto direct = Trajectory(options, NonlinearSystem(), NonlinearX0());
+  options.history = history;
+  const auto other = Trajectory(options, NonlinearSystem(), NonlinearX0());
+  EXPECT_EQ(direct.size(), other.size());
+  double scale = 0, diff = 0;
+  for (size_t n = 0; n < std::min(direct.size(), other.size()); ++n) {
+    scale = std::max(scale, direct[n].lpNorm<Eigen::Infinity>());
+    diff = std::max(diff, (direct[n] - other[n]).lpNorm<Eigen::Infinity>());
+  }
+  return diff / scale;
+}
+
 TEST(FastHistory, EqualsDirectSum) {
   for (const char* method : {"pi1-explicit", "pece", "pi2-implicit"}) {
     for (double alpha : {0.3, 0.75, 1.0}) {
       SCOPED_TRACE(testing::Message() << method << " alpha " << alpha);
-      FdeOptions options;
-      options.alpha = alpha;
-      options.method = method;
-      options.final_time_s = 20.0;
-      options.step_s = 20.0 / 3001;  // N = 3001: not a multiple of any block length
-      options.history = "direct";
-      const auto direct = Trajectory(options, NonlinearSystem(), NonlinearX0());
-      options.history = "fast";
-      const auto fast = Trajectory(options, NonlinearSystem(), NonlinearX0());
-      ASSERT_EQ(direct.size(), fast.size());
-      double scale = 0, diff = 0;
-      for (size_t n = 0; n < direct.size(); ++n) {
-        scale = std::max(scale, direct[n].lpNorm<Eigen::Infinity>());
-        diff = std::max(diff, (direct[n] - fast[n]).lpNorm<Eigen::Infinity>());
-      }
-      EXPECT_LE(diff, 1e-12 * scale);
+      EXPECT_LE(RelativeDifferenceFromDirect(method, alpha, "fast"), 1e-12);
+    }
+  }
+}
+
+// The sum-of-exponentials history changes every far weight by at most 3e-12 relative; the
+// issue's tolerance for an approximate kernel is 1e-10 on the solution.
+TEST(SoeHistory, AgreesWithDirectSumWithinTheKernelTolerance) {
+  for (const char* method : {"pi1-explicit", "pece", "pi2-implicit"}) {
+    for (double alpha : {0.3, 0.75, 0.98, 1.0}) {
+      SCOPED_TRACE(testing::Message() << method << " alpha " << alpha);
+      EXPECT_LE(RelativeDifferenceFromDirect(method, alpha, "soe"), 1e-10);
     }
   }
 }
@@ -171,7 +187,7 @@ std::vector<Eigen::VectorXd> Classical(const std::string& method, double h, int 
 
 TEST(AlphaOne, ReducesToClassicalRules) {
   for (const char* method : {"pi1-explicit", "pece", "pi2-implicit"}) {
-    for (const char* history : {"direct", "fast"}) {
+    for (const char* history : {"direct", "fast", "soe"}) {
       SCOPED_TRACE(testing::Message() << method << " " << history);
       FdeOptions options;
       options.alpha = 1.0;
@@ -322,7 +338,7 @@ TEST(BadInput, OptionsNameTheFieldAndRange) {
   ExpectInvalid(o, "method: unknown solver 'rk4' (valid: pi1-explicit, pece, pi2-implicit)");
   o = FdeOptions{};
   o.history = "fftw";
-  ExpectInvalid(o, "history: unknown algorithm 'fftw' (valid: fast, direct)");
+  ExpectInvalid(o, "history: unknown algorithm 'fftw' (valid: fast, direct, soe)");
   o = FdeOptions{};
   o.corrector_passes = 0;
   ExpectInvalid(o, "corrector_passes: 0 must be >= 1");

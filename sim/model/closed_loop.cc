@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 
 namespace fotune::model {
@@ -141,26 +142,38 @@ void ClosedLoop::Compute(double t, const double* X, double* dX, Signals* out) co
     }
   }
 
-  if (out != nullptr) {
-    out->t = t;
-    out->y_d = y_d;
-    out->dy_d = dy_d;
-    out->u = u;
-    out->ey = ey;
-    out->S = S_;
-    out->tau = tau_;
-    out->vt = vt_;
-    out->dtheta = dtheta_;
-    out->Dh = Dh_;
-    out->fh = fh_;
-    out->d.resize(static_cast<size_t>(n));
-    plant_.Disturbances(t, out->d.data());
-    out->xi_norm.resize(static_cast<size_t>(n));
-    for (int i = 0; i < n; ++i) {
-      double s = 0.0;
-      for (int l = 0; l < R; ++l) s += xi[i * R + l] * xi[i * R + l];
-      out->xi_norm[static_cast<size_t>(i)] = std::sqrt(s);
-    }
+  // Remember the point and its scalars: the scratch vectors now hold its signals.
+  last_.valid = true;
+  last_.t = t;
+  last_.X.assign(X, X + L.dim);
+  last_.y_d = y_d;
+  last_.dy_d = dy_d;
+  last_.u = u;
+  last_.ey = ey;
+  if (out != nullptr) FillSignals(t, X, out);
+}
+
+void ClosedLoop::FillSignals(double t, const double* X, Signals* out) const {
+  const int n = layout_.n, R = layout_.rules;
+  const double* xi = X + layout_.xi;
+  out->t = t;
+  out->y_d = last_.y_d;
+  out->dy_d = last_.dy_d;
+  out->u = last_.u;
+  out->ey = last_.ey;
+  out->S = S_;
+  out->tau = tau_;
+  out->vt = vt_;
+  out->dtheta = dtheta_;
+  out->Dh = Dh_;
+  out->fh = fh_;
+  out->d.resize(static_cast<size_t>(n));
+  plant_.Disturbances(t, out->d.data());
+  out->xi_norm.resize(static_cast<size_t>(n));
+  for (int i = 0; i < n; ++i) {
+    double s = 0.0;
+    for (int l = 0; l < R; ++l) s += xi[i * R + l] * xi[i * R + l];
+    out->xi_norm[static_cast<size_t>(i)] = std::sqrt(s);
   }
 }
 
@@ -191,6 +204,13 @@ void ClosedLoop::Rhs(double t, const Eigen::VectorXd& X, Eigen::VectorXd& dX) co
 }
 
 void ClosedLoop::Evaluate(double t, const Eigen::VectorXd& X, Signals& signals) const {
+  // The solvers' last rhs call of a step is at the accepted state, which the observer then asks
+  // about: reuse that evaluation when (t, X) is bit for bit the same point.
+  if (last_.valid && last_.t == t && static_cast<Eigen::Index>(last_.X.size()) == X.size() &&
+      std::memcmp(last_.X.data(), X.data(), sizeof(double) * last_.X.size()) == 0) {
+    FillSignals(t, X.data(), &signals);
+    return;
+  }
   Compute(t, X.data(), nullptr, &signals);
 }
 

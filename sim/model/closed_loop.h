@@ -81,6 +81,8 @@ class ClosedLoop {
 
  private:
   void Compute(double t, const double* X, double* dX, Signals* out) const;
+  // `out` from the scratch of the last Compute, which must have been at (t, X).
+  void FillSignals(double t, const double* X, Signals* out) const;
 
   Plant plant_;
   GainSet gains_;
@@ -93,6 +95,13 @@ class ClosedLoop {
   mutable Eigen::MatrixXd psi_;       // n x R, row i = psi_{i+1}
   mutable std::vector<double> logw_;  // R
   mutable std::vector<double> f_, d_, fh_, Dh_, S_, tau_, vt_, dtheta_;
+  // The point of the last Compute and its scalar signals (Evaluate reuses them).
+  struct LastPoint {
+    bool valid = false;
+    double t = 0.0, y_d = 0.0, dy_d = 0.0, u = 0.0, ey = 0.0;
+    std::vector<double> X;
+  };
+  mutable LastPoint last_;
 };
 
 // The plant alone with u = d = 0 (the paper's Figure 1): D^a x_i = x_{i+1} + f_i, D^a x_n = f_n.

@@ -165,6 +165,41 @@ TEST(ClosedLoop, RhsMatchesModelTermByTerm) {
   }
 }
 
+// Evaluate reuses the last rhs evaluation when asked about the same point; the signals must be
+// those of a fresh evaluation, bit for bit, and a different point must not hit.
+TEST(ClosedLoop, EvaluateAfterRhsAtTheSamePointEqualsAFreshEvaluation) {
+  const ClosedLoop loop(Plant::ChuaHartley(PaperDisturbances()), PaperGains(), Reference{}, 0.98,
+                        FilterKind::kNonlinear);
+  Eigen::VectorXd X = loop.InitialState(Eigen::Vector3d(0.8, -2, 1));
+  for (int i = 0; i < X.size(); ++i) X[i] += 0.01 * std::sin(1.0 + i);
+  Eigen::VectorXd Y = X;
+  Y[5] += 1e-3;
+  auto same = [](const Signals& a, const Signals& b) {
+    return a.t == b.t && a.y_d == b.y_d && a.dy_d == b.dy_d && a.u == b.u && a.ey == b.ey &&
+           a.S == b.S && a.tau == b.tau && a.vt == b.vt && a.dtheta == b.dtheta && a.Dh == b.Dh &&
+           a.fh == b.fh && a.d == b.d && a.xi_norm == b.xi_norm;
+  };
+  Signals fresh_x, fresh_y;
+  ClosedLoop(loop).Evaluate(0.7, X, fresh_x);
+  ClosedLoop(loop).Evaluate(0.7, Y, fresh_y);
+  ASSERT_FALSE(same(fresh_x, fresh_y));
+
+  const ClosedLoop cached(loop);
+  Eigen::VectorXd dX(X.size());
+  Signals s;
+  cached.Rhs(0.7, X, dX);
+  cached.Evaluate(0.7, X, s);  // same point: reused
+  EXPECT_TRUE(same(s, fresh_x));
+  cached.Rhs(0.7, X, dX);
+  cached.Evaluate(0.7, Y, s);  // other state
+  EXPECT_TRUE(same(s, fresh_y));
+  cached.Rhs(0.7, Y, dX);
+  cached.Evaluate(0.8, Y, s);  // other time
+  Signals later;
+  ClosedLoop(loop).Evaluate(0.8, Y, later);
+  EXPECT_TRUE(same(s, later));
+}
+
 TEST(ClosedLoop, DisturbanceEstimateIsFractionalIntegralOfOutputError) {
   // (11) and (28) give D^a Dh_i = D^a phi_i + a_i D^a xh_i = a_i r_i (y - xh_1) exactly.
   std::mt19937 rng(11);

@@ -45,8 +45,10 @@ constexpr int kBaseBlock = FOTUNE_BASE_BLOCK;
 // The per-step loops of kSumOfExponentials, over components (contiguous). Built twice, for AVX2
 // and for the baseline ISA, chosen at load time. Each component sees the same multiplies and
 // adds in the same order in both builds (no FMA is enabled, no reassociation), so the results
-// are bitwise identical on every x86-64 machine.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+// are bitwise identical on every x86-64 machine (checked on the paper's case: the same trace
+// bits with -DFOTUNE_NO_VECTOR_CLONES, which builds the baseline only).
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && \
+    !defined(FOTUNE_NO_VECTOR_CLONES)
 #define FOTUNE_VECTOR_CLONES __attribute__((target_clones("avx2", "default")))
 #else
 #define FOTUNE_VECTOR_CLONES

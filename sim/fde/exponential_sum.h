@@ -14,7 +14,7 @@
 //    range, are many (their weights decay only like e^((1-a) u)) and are replaced by the
 //    kLowGaussNodes-point Gauss rule of their own discrete measure (Stieltjes' procedure),
 //    exact for polynomials of degree 9 in the rate.
-// The result has 35-45 terms for min_lag = 15 and max_lag = 1e3 .. 1.3e5 (one more term per
+// The result has 29-44 terms for min_lag = 15 and max_lag = 1e3 .. 1.3e5 (one more term per
 // factor e^0.33 of max_lag / min_lag). The relative error, max |sum / g - 1| on the range, is
 // at most kRelativeErrorBound for every 0 < a < 1 (measured on dense grids by the tests; it is
 // largest, 2.2e-12, for a -> 0). At a = 1 the kernel is the constant 1: one term, rate 0,

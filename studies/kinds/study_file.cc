@@ -42,7 +42,12 @@ struct Common {
   std::optional<tuning::Space> space;
   tuning::Objective objective;
   model::FilterKind filter = model::FilterKind::kNonlinear;
+  // The JSON of every file the study reads, by the JSON path that names it ("study.case"): part
+  // of the fingerprint, so that editing a referenced file cannot mix old and new trials.
+  mutable json inputs = json::object();
   const io::CaseSpec& spec() const { return *case_spec; }
+  // Resolves `file` against `folder` and records its JSON under `key`.
+  std::string Input(const fs::path& folder, const std::string& file, const std::string& key) const;
 };
 
 struct Uncertainty {
@@ -54,6 +59,13 @@ struct Uncertainty {
 std::string Resolve(const fs::path& folder, const std::string& file) {
   const fs::path p(file);
   return (p.is_absolute() ? p : folder / p).lexically_normal().string();
+}
+
+std::string Common::Input(const fs::path& folder, const std::string& file,
+                          const std::string& key) const {
+  const std::string path = Resolve(folder, file);
+  inputs[key] = io::ReadJsonFile(path, key + ": file");
+  return path;
 }
 
 Uncertainty ReadUncertainty(const io::JsonReader& parent) {
@@ -552,7 +564,9 @@ LoadedStudy Compare(const Common& c, const io::JsonReader& in, const fs::path& f
     Variant var{
         v.String("name"), c.gains,
         model::FilterKindFromName(v.Choice("filter", {"nonlinear", "linear"}, "nonlinear"))};
-    if (v.Has("gains")) var.gains = io::LoadGainFile(Resolve(folder, v.String("gains")));
+    if (v.Has("gains")) {
+      var.gains = io::LoadGainFile(c.Input(folder, v.String("gains"), v.PathOf("gains")));
+    }
     if (var.gains.order() != c.spec().order()) {
       throw std::invalid_argument(v.PathOf("gains") + ": gain set order differs from the case");
     }
@@ -610,7 +624,7 @@ LoadedStudy LoadStudy(const std::string& file) {
     }
     c.seed = static_cast<uint64_t>(seed);
     in.String("description", "");
-    c.case_file = Resolve(folder, in.String("case"));
+    c.case_file = c.Input(folder, in.String("case"), in.PathOf("case"));
     c.case_spec = io::LoadCaseFile(c.case_file);
     if (in.Has("horizon_s")) {
       c.case_spec->solver.final_time_s = in.Positive("horizon_s");
@@ -618,16 +632,20 @@ LoadedStudy LoadStudy(const std::string& file) {
         throw std::invalid_argument("study.horizon_s: " + p);
       }
     }
-    c.gains_file = Resolve(folder, in.String("gains"));
+    c.gains_file = c.Input(folder, in.String("gains"), in.PathOf("gains"));
     c.gains = io::LoadGainFile(c.gains_file);
     if (c.gains.order() != c.spec().order()) {
       throw std::invalid_argument(fmt::format("study.gains: n = {} differs from the case's n = {}",
                                               c.gains.order(), c.spec().order()));
     }
-    if (in.Has("space"))
-      c.space = tuning::Space::Load(Resolve(folder, in.String("space")), c.gains);
-    if (in.Has("objective"))
-      c.objective = tuning::Objective::Load(Resolve(folder, in.String("objective")));
+    if (in.Has("space")) {
+      c.space =
+          tuning::Space::Load(c.Input(folder, in.String("space"), in.PathOf("space")), c.gains);
+    }
+    if (in.Has("objective")) {
+      c.objective =
+          tuning::Objective::Load(c.Input(folder, in.String("objective"), in.PathOf("objective")));
+    }
     c.filter = model::FilterKindFromName(in.Choice("filter", {"nonlinear", "linear"}, "nonlinear"));
     LoadedStudy s;
     if (c.kind == "multistart") s = Multistart(c, in);
@@ -639,7 +657,7 @@ LoadedStudy LoadStudy(const std::string& file) {
     s.folder = folder;
     s.study.name = c.name;
     s.study.seed = c.seed;
-    s.study.definition = j;
+    s.study.definition = {{"study", j}, {"inputs", c.inputs}};
     return s;
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(fmt::format("study file '{}': {}", file, e.what()));

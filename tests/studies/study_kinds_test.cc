@@ -104,6 +104,39 @@ TEST_F(StudyFiles, MonteCarloIsBitwiseEqualAtOneAndTwoThreads) {
   EXPECT_NE(a.trials[0]->result["sample"]["alpha"], a.trials[1]->result["sample"]["alpha"]);
 }
 
+// The fingerprint covers the files a study refers to: an edited case file (here a new x0) is a
+// new study, and --resume into the old directory is refused; an unchanged copy keeps it.
+TEST_F(StudyFiles, EditingAReferencedFileChangesTheFingerprint) {
+  nlohmann::json case_json;
+  std::ifstream(Source("studies/cases/paper_chua.json")) >> case_json;
+  const fs::path case_file = dir_ / "case.json";
+  std::ofstream(case_file) << case_json.dump(2);
+  nlohmann::json study = MonteCarlo({{"max_abs_u", 1e9}});
+  study["case"] = case_file.string();
+  const std::string f = Write("mc.json", study);
+  const std::string before = LoadStudy(f).study.definition.dump();
+  const EngineResult first = Run(f, 2, "out");
+
+  std::ofstream(case_file) << case_json.dump();  // same JSON, other formatting
+  EXPECT_EQ(LoadStudy(f).study.definition.dump(), before);
+
+  case_json["x0"][0] = 0.7;
+  std::ofstream(case_file) << case_json.dump(2);
+  const LoadedStudy edited = LoadStudy(f);
+  EXPECT_NE(edited.study.definition.dump(), before);
+  EngineOptions o;
+  o.out_dir = (dir_ / "out").string();
+  o.resume = true;
+  o.quiet = true;
+  o.sync = false;
+  try {
+    RunStudy(edited.study, o);
+    ADD_FAILURE() << "resume with an edited case file was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find(first.header.fingerprint), std::string::npos) << e.what();
+  }
+}
+
 TEST_F(StudyFiles, SweepCoversTheGridWithEveryMargin) {
   const std::string f =
       Write("sweep.json", {{"kind", "sweep"},
@@ -168,7 +201,7 @@ TEST_F(StudyFiles, MalformedStudiesAreRejectedWithTheirJsonPath) {
           {"multistart", {{"optimizers", {"nlopt:FOO"}}}}},
          "study.multistart.optimizers[0]: 'nlopt:FOO' must be ceres or nlopt:NAME");
   expect({{"kind", "montecarlo"}, {"case", "missing.json"}, {"montecarlo", {{"samples", 2}}}},
-         "case file");
+         "study.case: file");
 }
 
 }  // namespace

@@ -17,11 +17,16 @@ target_link_libraries(fotune_tuning
   PUBLIC fotune_sim Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json NLopt::nlopt_cxx
          Ceres::ceres TBB::tbb)
 
-# Version and the commit the build was configured from, for the provenance of tuned gain files.
-execute_process(COMMAND git rev-parse --short=12 HEAD WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
-                OUTPUT_VARIABLE FOTUNE_GIT_COMMIT OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-if(NOT FOTUNE_GIT_COMMIT)
-  set(FOTUNE_GIT_COMMIT "unknown")
-endif()
+# Version, and the commit the binaries were built from (stamped at every build, not at configure
+# time), for the provenance of tuned gain files.
+set(FOTUNE_GIT_COMMIT_SOURCE ${CMAKE_CURRENT_BINARY_DIR}/git_commit.cc)
+add_custom_target(fotune_git_commit
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DOUTPUT=${FOTUNE_GIT_COMMIT_SOURCE}
+          -P ${PROJECT_SOURCE_DIR}/cmake/WriteGitCommit.cmake
+  BYPRODUCTS ${FOTUNE_GIT_COMMIT_SOURCE}
+  COMMENT "Stamping the git commit"
+  VERBATIM)
+target_sources(fotune_tuning PRIVATE ${FOTUNE_GIT_COMMIT_SOURCE})
+add_dependencies(fotune_tuning fotune_git_commit)
 set_source_files_properties(export.cc PROPERTIES COMPILE_DEFINITIONS
-  "FOTUNE_VERSION=\"${PROJECT_VERSION}\";FOTUNE_GIT_COMMIT=\"${FOTUNE_GIT_COMMIT}\"")
+  "FOTUNE_VERSION=\"${PROJECT_VERSION}\"")

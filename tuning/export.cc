@@ -10,14 +10,12 @@
 #ifndef FOTUNE_VERSION
 #define FOTUNE_VERSION "0.1.0"
 #endif
-#ifndef FOTUNE_GIT_COMMIT
-#define FOTUNE_GIT_COMMIT "unknown"
-#endif
-
 namespace fotune::tuning {
 
+extern const char* const kGitCommit;  // git_commit.cc, generated at build time
+
 const char* FotuneVersion() { return FOTUNE_VERSION; }
-const char* FotuneGitCommit() { return FOTUNE_GIT_COMMIT; }
+const char* FotuneGitCommit() { return kGitCommit; }
 
 nlohmann::json BestGainsJson(const TuningProblem& problem, const Evaluation& best,
                              const Provenance& p) {

@@ -14,7 +14,8 @@
 
 namespace fotune::tuning {
 
-// "0.1.0" and the git commit the binary was configured from ("unknown" outside a checkout).
+// "0.1.0" and the git commit the binary was built from, stamped at every build: 12 hex digits,
+// "-dirty" appended when tracked files differed from it, "unknown" outside a checkout.
 const char* FotuneVersion();
 const char* FotuneGitCommit();
 

@@ -1,6 +1,6 @@
-// Timing of the FDE solvers, fast against direct history, on a 28-dimensional linear system
-// D^a X = A X (A tridiagonal, stable), alpha = 0.98, for N = 2^10 .. 2^17 steps.
-// The direct O(N^2) history is timed up to 2^15 only (2^17 would take minutes per run).
+// Timing of the FDE solvers with the soe, fast and direct histories, on a 28-dimensional linear
+// system D^a X = A X (A tridiagonal, stable), alpha = 0.98, for N = 2^10 .. 2^17 steps. The direct
+// O(N^2) history is timed up to 2^15 only (2^17 would take minutes per run).
 //
 //   ./build/bench/fde_bench --benchmark_counters_tabular=true
 #include <benchmark/benchmark.h>

@@ -20,7 +20,9 @@ struct VerifyArgs {
   double final_time_s = 1.0;
   double step_s = 1.0 / 256;
   std::string method = "pece";
-  std::string history = "soe";
+  // Exact histories by default: refinement tables reach errors of 1e-10 and below, where the
+  // 3e-12 weight error of "soe" starts to show in the last digits of the orders.
+  std::string history = "fast";
   int corrector_passes = 1;
   int refine = 0;
   std::string csv;
@@ -118,7 +120,9 @@ std::function<int()> AddVerifyCommand(CLI::App& app) {
   cmd->add_option("--h", args->step_s, "step [s], > 0")->capture_default_str();
   cmd->add_option("--method", args->method, "pi1-explicit | pece | pi2-implicit")
       ->capture_default_str();
-  cmd->add_option("--history", args->history, "soe | fast | direct")->capture_default_str();
+  cmd->add_option("--history", args->history,
+                  "fast | direct | soe (fast: exact up to FFT rounding)")
+      ->capture_default_str();
   cmd->add_option("--passes", args->corrector_passes, "pece corrector passes, >= 1")
       ->capture_default_str();
   cmd->add_option("--refine", args->refine, "number of halvings of h for the order table [0, 12]")

@@ -42,7 +42,8 @@ ExponentialSum CaputoKernelExponentialSum(double alpha, double min_lag, double m
     return sum;
   }
   const double beta = 1.0 - alpha;
-  const double prefactor = std::sin(std::numbers::pi * alpha) / std::numbers::pi;
+  // sin(pi a) = sin(pi (1 - a)), and 1 - a is exact for a >= 1/2: no loss of digits as a -> 1.
+  const double prefactor = std::sin(std::numbers::pi * beta) / std::numbers::pi;
   const double low_rate = 1.0 / max_lag;
   const double uc = std::log(low_rate);
 
@@ -69,7 +70,7 @@ ExponentialSum CaputoKernelExponentialSum(double alpha, double min_lag, double m
   t.back() = 0.0L;
   w.back() = prefactor * kLogStep *
              std::exp(static_cast<long double>(beta) * (uc - (atoms + 1) * kLogStep)) /
-             (1.0L - std::exp(-static_cast<long double>(beta) * kLogStep));
+             -std::expm1(-static_cast<long double>(beta) * kLogStep);
 
   const size_t m = t.size();
   std::vector<long double> previous(m, 0.0L), current(m, 1.0L), next(m);

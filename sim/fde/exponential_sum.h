@@ -8,7 +8,7 @@
 // in three parts (Beylkin and Monzon 2010; McLean 2018; Jiang, Zhang, Zhang and Zhang 2017):
 //  - the trapezoidal rule in u with step kLogStep = 0.33 on the nodes u_c + j kLogStep. In u the
 //    integrand is a shift of one fixed function (by log s), so the rule's relative error is the
-//    same for every s: about 2 |Gamma(1 - a + 2 pi i / kLogStep)| / Gamma(1 - a) <= 2e-12;
+//    same for every s: about 2 |Gamma(1 - a + 2 pi i / kLogStep)| / Gamma(1 - a) <= 2.3e-12;
 //  - nodes with rate e^u > kUpperCut / min_lag are dropped: exp(-35) is below the rounding of g;
 //  - nodes below u_c = log(1 / max_lag), where exp(-rate s) is nearly polynomial on the whole
 //    range, are many (their weights decay only like e^((1-a) u)) and are replaced by the
@@ -16,9 +16,10 @@
 //    exact for polynomials of degree 9 in the rate.
 // The result has 29-44 terms for min_lag = 15 and max_lag = 1e3 .. 1.3e5 (one more term per
 // factor e^0.33 of max_lag / min_lag). The relative error, max |sum / g - 1| on the range, is
-// at most kRelativeErrorBound for every 0 < a < 1 (measured on dense grids by the tests; it is
-// largest, 2.2e-12, for a -> 0). At a = 1 the kernel is the constant 1: one term, rate 0,
-// exact.
+// at most kRelativeErrorBound for every 0 < a < 1 (measured on dense grids by the tests, for a
+// from 0.001 to 1 - 1e-12; it is largest, 2.2e-12, for a -> 0; sin(pi a) is formed as
+// sin(pi (1 - a)) so that no digits are lost as a -> 1). At a = 1 the kernel is the constant 1: one
+// term, rate 0, exact.
 #pragma once
 
 #include <vector>

@@ -238,6 +238,23 @@ void LaggedConvolution::InitExponentialModes(const KernelOrigin* origin) {
     }
   }
   modes_.assign(mode_decay_.size() * dim, 0.0);
+  // The near weights are the caller's, the far ones are rebuilt from `origin`: they must describe
+  // the same kernel. Compare at the first and the last far lag.
+  for (size_t k = 0; k < kernels_.size(); ++k) {
+    for (const int m : {kSoeNearLags, num_steps_}) {
+      double rebuilt = 0.0;
+      for (size_t i = 0; i < mode_decay_.size(); ++i) {
+        rebuilt += mode_weights_[k][i] * std::exp(-sum.rates[i] * m);
+      }
+      const double given = kernels_[k][static_cast<size_t>(m)];
+      if (!(std::abs(rebuilt - given) <= 1e-9 * std::abs(given))) {
+        throw std::invalid_argument(fmt::format(
+            "LaggedConvolution: kernel {} has w_{} = {:.17g}, but alpha = {} and its basis give "
+            "{:.17g}: the origin does not describe the kernels",
+            k, m, given, origin->alpha, rebuilt));
+      }
+    }
+  }
 }
 
 LaggedConvolution::~LaggedConvolution() = default;

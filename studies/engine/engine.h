@@ -62,7 +62,8 @@ uint64_t TrialSeed(uint64_t study_seed, int index);
 // What is computed: all of it but `name` and the functions enters the fingerprint.
 struct Study {
   std::string name = "study";  // for progress lines and summary.json
-  nlohmann::json definition;   // the study file as read (or any JSON that defines the trials)
+  nlohmann::json definition;   // what defines the trials: for a study file, the file and the
+                               // JSON of every file it refers to (study_file.h)
   uint64_t seed = 1;
   int trial_count = 0;
   TrialFunction run;

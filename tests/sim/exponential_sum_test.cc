@@ -37,7 +37,9 @@ struct Range {
 };
 
 TEST(CaputoKernelExponentialSum, RelativeErrorWithinTheStatedBound) {
-  for (double alpha : {0.01, 0.1, 0.3, 0.5, 0.75, 0.9, 0.98, 0.999, 1.0}) {
+  // Near 1, sin(pi a) must not lose digits (it is formed as sin(pi (1 - a))).
+  for (double alpha : {0.001, 0.01, 0.1, 0.3, 0.5, 0.75, 0.9, 0.98, 0.999, 0.99999, 0.999999,
+                       1 - 1e-9, 1 - 1e-12, 1.0}) {
     for (const Range r :
          {Range{15, 1025}, Range{15, 20001}, Range{15, 131073}, Range{1, 50}, Range{0.5, 4e5}}) {
       SCOPED_TRACE(testing::Message()
@@ -123,6 +125,39 @@ TEST(SoeHistory, MatchesTheDirectSumWithinTheKernelBound) {
   for (double alpha : {0.2, 0.6, 0.98, 1.0}) ExpectSoeMatchesDirect(alpha, 2500, 3);
 }
 
+// One impulse f = 1 at step j0: C_n = w_{n-j0}, so every weight the history uses is seen alone.
+// Near lags (< 16) must be exact; far lags within the kernel bound, relative to the weight.
+TEST(SoeHistory, EveryWeightSeenThroughAnImpulse) {
+  for (double alpha : {0.001, 0.3, 0.7, 0.98, 0.999999, 1.0}) {
+    for (int steps : {15, 16, 17, 3000}) {
+      SCOPED_TRACE(testing::Message() << "alpha " << alpha << " N " << steps);
+      std::vector<std::vector<double>> kernels = {BoxKernel(alpha, steps),
+                                                  TrapezoidalWeights(alpha, steps + 1)};
+      const KernelOrigin origin{alpha, {KernelBasis::kBox, KernelBasis::kHat}};
+      for (int j0 : {0, 5}) {
+        LaggedConvolution soe(HistoryAlgorithm::kSumOfExponentials, kernels, steps, 1, &origin);
+        double near = 0.0, far = 0.0;
+        for (int n = 1; n <= steps; ++n) {
+          const double f = n - 1 == j0 ? 1.0 : 0.0;
+          soe.Push(&f);
+          if (n <= j0) continue;
+          for (int k = 0; k < 2; ++k) {
+            double c = 0.0;
+            soe.History(k, &c);
+            const double w = kernels[static_cast<size_t>(k)][static_cast<size_t>(n - j0)];
+            const double error = std::abs(c - w) / w;
+            (n - j0 < kSoeNearLags ? near : far) =
+                std::max(n - j0 < kSoeNearLags ? near : far, error);
+          }
+        }
+        EXPECT_EQ(near, 0.0);
+        // The bound on g plus a few roundings of the mode recursion over up to 3000 steps.
+        EXPECT_LE(far, ExponentialSum::kRelativeErrorBound + 1e-13);
+      }
+    }
+  }
+}
+
 TEST(SoeHistory, ShortRunsAroundTheNearWindow) {
   // Fewer steps than, exactly, and just over the near lags: no modes, the first mode step.
   for (int steps : {1, kSoeNearLags - 1, kSoeNearLags, kSoeNearLags + 1, 40}) {
@@ -157,6 +192,17 @@ TEST(SoeHistory, NeedsTheKernelsOrigin) {
   const KernelOrigin two{0.4, {KernelBasis::kHat, KernelBasis::kBox}};
   EXPECT_THROW(LaggedConvolution(HistoryAlgorithm::kSumOfExponentials, kernels, 100, 1, &two),
                std::invalid_argument);
+  // An origin that does not describe the kernels: another alpha, or the other basis.
+  const KernelOrigin other_alpha{0.5, {KernelBasis::kHat}};
+  EXPECT_THROW(
+      LaggedConvolution(HistoryAlgorithm::kSumOfExponentials, kernels, 100, 1, &other_alpha),
+      std::invalid_argument);
+  const KernelOrigin other_basis{0.4, {KernelBasis::kBox}};
+  EXPECT_THROW(
+      LaggedConvolution(HistoryAlgorithm::kSumOfExponentials, kernels, 100, 1, &other_basis),
+      std::invalid_argument);
+  const KernelOrigin right{0.4, {KernelBasis::kHat}};
+  EXPECT_NO_THROW(LaggedConvolution(HistoryAlgorithm::kSumOfExponentials, kernels, 100, 1, &right));
 }
 
 }  // namespace

@@ -315,47 +315,34 @@ fde::FdeOptions PaperSolver(double T, double h, const std::string& history = "fa
   return o;
 }
 
-TEST(Simulation, FastHistoryTraceEqualsDirect) {
+// The paper's case over 4 s with `history` against `direct`: every trace column within
+// `relative` of its largest value (at least 1e-3), and the ISE likewise.
+void ExpectTraceAgreesWithDirect(const std::string& history, double relative) {
   const ClosedLoop loop(Plant::ChuaHartley(PaperDisturbances()), PaperGains(), Reference{}, 0.98,
                         FilterKind::kNonlinear);
   SimulationOptions so;
   so.sample_dt_s = 0.01;
-  const auto fast = Simulate(loop, Eigen::Vector3d(0.8, -2, 1), PaperSolver(4.0, 1e-3, "fast"), so);
+  const auto other =
+      Simulate(loop, Eigen::Vector3d(0.8, -2, 1), PaperSolver(4.0, 1e-3, history), so);
   const auto direct =
       Simulate(loop, Eigen::Vector3d(0.8, -2, 1), PaperSolver(4.0, 1e-3, "direct"), so);
-  ASSERT_EQ(fast.trace.size(), direct.trace.size());
-  for (size_t c = 1; c < fast.trace_columns.size(); ++c) {
+  ASSERT_EQ(other.trace.size(), direct.trace.size());
+  for (size_t c = 1; c < other.trace_columns.size(); ++c) {
     double worst = 0, scale = 0;
-    for (size_t k = 0; k < fast.trace.size(); ++k) {
-      worst = std::max(worst, std::abs(fast.trace[k][c] - direct.trace[k][c]));
+    for (size_t k = 0; k < other.trace.size(); ++k) {
+      worst = std::max(worst, std::abs(other.trace[k][c] - direct.trace[k][c]));
       scale = std::max(scale, std::abs(direct.trace[k][c]));
     }
-    EXPECT_LE(worst, 1e-11 * std::max(scale, 1e-3)) << fast.trace_columns[c];
+    EXPECT_LE(worst, relative * std::max(scale, 1e-3)) << other.trace_columns[c];
   }
-  EXPECT_NEAR(fast.metrics.ise, direct.metrics.ise, 1e-11 * direct.metrics.ise);
+  EXPECT_NEAR(other.metrics.ise, direct.metrics.ise, relative * direct.metrics.ise);
 }
 
-TEST(Simulation, SoeHistoryTraceAgreesWithDirect) {
-  // The far weights are within 3e-12 relative of the exact ones; on the trace that stays inside
-  // the 1e-10 relative tolerance of an approximate kernel.
-  const ClosedLoop loop(Plant::ChuaHartley(PaperDisturbances()), PaperGains(), Reference{}, 0.98,
-                        FilterKind::kNonlinear);
-  SimulationOptions so;
-  so.sample_dt_s = 0.01;
-  const auto soe = Simulate(loop, Eigen::Vector3d(0.8, -2, 1), PaperSolver(4.0, 1e-3, "soe"), so);
-  const auto direct =
-      Simulate(loop, Eigen::Vector3d(0.8, -2, 1), PaperSolver(4.0, 1e-3, "direct"), so);
-  ASSERT_EQ(soe.trace.size(), direct.trace.size());
-  for (size_t c = 1; c < soe.trace_columns.size(); ++c) {
-    double worst = 0, scale = 0;
-    for (size_t k = 0; k < soe.trace.size(); ++k) {
-      worst = std::max(worst, std::abs(soe.trace[k][c] - direct.trace[k][c]));
-      scale = std::max(scale, std::abs(direct.trace[k][c]));
-    }
-    EXPECT_LE(worst, 1e-10 * std::max(scale, 1e-3)) << soe.trace_columns[c];
-  }
-  EXPECT_NEAR(soe.metrics.ise, direct.metrics.ise, 1e-10 * direct.metrics.ise);
-}
+TEST(Simulation, FastHistoryTraceEqualsDirect) { ExpectTraceAgreesWithDirect("fast", 1e-11); }
+
+// The far weights are within 3e-12 relative of the exact ones; on the trace that stays inside the
+// 1e-10 relative tolerance of an approximate kernel.
+TEST(Simulation, SoeHistoryTraceAgreesWithDirect) { ExpectTraceAgreesWithDirect("soe", 1e-10); }
 
 TEST(Simulation, OutputConvergesAtTheSolverOrder) {
   // y = S_1 + y_d on h, h/2, h/4, h/8: the max over the common grid of successive differences

@@ -18,12 +18,6 @@ constexpr double kLowTailSpan = 46;  // atoms below u_c kept down to u_c - 46 (e
 
 }  // namespace
 
-double ExponentialSum::Evaluate(double s) const {
-  double sum = 0.0;
-  for (size_t i = 0; i < rates.size(); ++i) sum += weights[i] * std::exp(-rates[i] * s);
-  return sum;
-}
-
 ExponentialSum CaputoKernelExponentialSum(double alpha, double min_lag, double max_lag) {
   if (!(alpha > 0.0 && alpha <= 1.0)) {
     throw std::invalid_argument(

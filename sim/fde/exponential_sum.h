@@ -35,8 +35,6 @@ struct ExponentialSum {
   double max_lag = 0.0;
 
   int size() const { return static_cast<int>(rates.size()); }
-  // sum_i c_i exp(-lambda_i s).
-  double Evaluate(double s) const;
 };
 
 // Throws std::invalid_argument unless 0 < alpha <= 1 and 0 < min_lag < max_lag.

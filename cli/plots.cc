@@ -1,10 +1,16 @@
 #include "cli/plots.h"
 
+#include <fcntl.h>
 #include <fmt/format.h>
+#include <spawn.h>
+#include <sys/wait.h>
 
-#include <cstdlib>
+#include <cerrno>
+#include <cstring>
 #include <fstream>
 #include <stdexcept>
+
+extern char** environ;
 
 namespace fotune::cli {
 
@@ -23,13 +29,46 @@ std::string Col(int index) { return std::to_string(index); }
 }  // namespace
 
 void RunGnuplot(const std::filesystem::path& dir, const std::string& script_name) {
-  const std::string command =
-      fmt::format("cd '{}' && gnuplot '{}' 2> gnuplot.log", dir.string(), script_name);
-  if (std::system(command.c_str()) != 0) {
-    throw std::runtime_error(fmt::format("gnuplot failed on {}/{} (see {}/gnuplot.log)",
-                                         dir.string(), script_name, dir.string()));
+  // No shell: gnuplot is spawned with an argument vector, its working directory set to `dir` and
+  // its stderr sent to dir/gnuplot.log, so no character of a path can become a command.
+  const std::filesystem::path log = dir / "gnuplot.log";
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addchdir_np(&actions, dir.c_str());
+  posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, "gnuplot.log",
+                                   O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  std::string program = "gnuplot", script = script_name;
+  char* argv[] = {program.data(), script.data(), nullptr};
+  pid_t pid = 0;
+  const int spawn_error = posix_spawnp(&pid, "gnuplot", &actions, nullptr, argv, environ);
+  posix_spawn_file_actions_destroy(&actions);
+  int status = 0;
+  if (spawn_error == 0) {
+    while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+    }
   }
-  std::filesystem::remove(dir / "gnuplot.log");
+  if (spawn_error != 0) {
+    throw std::runtime_error(
+        fmt::format("cannot start gnuplot in {}: {}", dir.string(), std::strerror(spawn_error)));
+  }
+  if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+    throw std::runtime_error(
+        fmt::format("gnuplot failed on {}/{} (see {})", dir.string(), script_name, log.string()));
+  }
+  std::filesystem::remove(log);
+}
+
+std::string GnuplotQuoted(const std::string& text) {
+  std::string quoted = "'";
+  for (const char c : text) {
+    if (c == '\'') quoted += '\'';  // gnuplot's only escape inside single quotes: ''
+    if (c == '\n' || c == '\r') {
+      quoted += ' ';
+      continue;
+    }
+    quoted += c;
+  }
+  return quoted + "'";
 }
 
 std::vector<std::string> PlotClosedLoop(const std::filesystem::path& dir, int n) {

@@ -19,7 +19,14 @@ namespace fotune::cli {
 std::vector<std::string> PlotClosedLoop(const std::filesystem::path& dir, int n);
 std::vector<std::string> PlotFreeAttractor(const std::filesystem::path& dir);
 
-// Runs `gnuplot script` in `dir`; throws std::runtime_error with the script's name on failure.
+// Runs gnuplot on `script_name` with `dir` as its working directory, without a shell (an
+// argument vector: no character of a path or name is interpreted); gnuplot's stderr goes to
+// dir/gnuplot.log, removed on success. Throws std::runtime_error naming the script on failure.
 void RunGnuplot(const std::filesystem::path& dir, const std::string& script_name);
+
+// `text` as a gnuplot single-quoted string literal: ' doubled (gnuplot's only escape there) and
+// line breaks replaced by spaces, so a name from an input file cannot end the string and start a
+// command (gnuplot's `system` would run one).
+std::string GnuplotQuoted(const std::string& text);
 
 }  // namespace fotune::cli

@@ -47,14 +47,15 @@ std::vector<std::string> PlotStudy(const std::filesystem::path& out, const std::
     const int col = column_of(metric);
     if (col > 0) {
       s += fmt::format(
-          "set output 'cost_distribution.png'\nset title 'Distribution of {0} over the trials' "
-          "noenhanced\nset xlabel '{0}' noenhanced\nset ylabel 'trials'\nstats 'trials.csv' every "
+          "set output 'cost_distribution.png'\nset title {2} "
+          "noenhanced\nset xlabel {0} noenhanced\nset ylabel 'trials'\nstats 'trials.csv' every "
           "::1 using {1} nooutput\n"
           "bw = (STATS_max - STATS_min) / 20.0 + 1e-300\n"
           "bin(x) = bw * floor(x / bw) + bw / 2\nset boxwidth bw\nset style fill solid 0.5\n"
           "plot 'trials.csv' every ::1 using (bin(${1})):(1.0) smooth frequency with boxes "
           "notitle\n",
-          metric, col);
+          GnuplotQuoted(metric), col,
+          GnuplotQuoted(fmt::format("Distribution of {} over the trials", metric)));
       files.push_back("cost_distribution.png");
     }
   }
@@ -73,20 +74,20 @@ std::vector<std::string> PlotStudy(const std::filesystem::path& out, const std::
       for (const auto& [column, name] : {std::pair{3, "cost"}, std::pair{4, "smallest_margin"}}) {
         s += fmt::format(
             "set output 'heatmap_{0}.png'\nset title '{0} over the grid' noenhanced\n"
-            "set xlabel '{1}' noenhanced\nset ylabel '{2}' noenhanced\nset view map\n"
+            "set xlabel {1} noenhanced\nset ylabel {2} noenhanced\nset view map\n"
             "set pm3d map corners2color c1\nunset key\n"
             "splot 'sweep_grid.csv' skip 1 using 1:2:{3} with pm3d\n",
-            name, axes[0]["coordinate"].get<std::string>(),
-            axes[1]["coordinate"].get<std::string>(), column);
+            name, GnuplotQuoted(axes[0]["coordinate"].get<std::string>()),
+            GnuplotQuoted(axes[1]["coordinate"].get<std::string>()), column);
         files.push_back(fmt::format("heatmap_{}.png", name));
       }
     } else {
       s += fmt::format(
-          "set output 'sweep.png'\nset xlabel '{}' noenhanced\nset ylabel 'cost'\nset y2label "
+          "set output 'sweep.png'\nset xlabel {} noenhanced\nset ylabel 'cost'\nset y2label "
           "'smallest margin'\nset y2tics\nplot 'sweep_grid.csv' skip 1 using 1:2 with linespoints "
           "title "
           "'cost', '' skip 1 using 1:3 axes x1y2 with linespoints title 'smallest margin'\n",
-          axes[0]["coordinate"].get<std::string>());
+          GnuplotQuoted(axes[0]["coordinate"].get<std::string>()));
       files.push_back("sweep.png");
     }
   }

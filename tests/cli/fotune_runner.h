@@ -24,10 +24,16 @@ inline std::string ReadFile(const std::filesystem::path& path) {
   return s.str();
 }
 
-// A path quoted for the shell (appended piecewise: GCC 12 warns falsely on "'" + string).
+// A path quoted for the shell, any character allowed (a ' becomes '\'').
 inline std::string Quote(const std::filesystem::path& path) {
   std::string s(1, '\'');
-  s.append(path.string());
+  for (const char c : path.string()) {
+    if (c == '\'') {
+      s.append("'\\''");
+    } else {
+      s.push_back(c);
+    }
+  }
   s.push_back('\'');
   return s;
 }
@@ -52,11 +58,12 @@ class FotuneTest : public ::testing::Test {
   }
   void TearDown() override { std::filesystem::remove_all(tmp_); }
 
-  // Runs `fotune <args>`; stdout and stderr captured through files in tmp_.
+  // Runs `fotune <args>` with tmp_ as the working directory; stdout and stderr captured through
+  // files in tmp_.
   Outcome Fotune(const std::string& args) const {
     const std::filesystem::path out = tmp_ / "stdout.txt", err = tmp_ / "stderr.txt";
-    const std::string command =
-        Quote(FOTUNE_BINARY) + " " + args + " >" + Quote(out) + " 2>" + Quote(err);
+    const std::string command = "cd " + Quote(tmp_) + " && " + Quote(FOTUNE_BINARY) + " " + args +
+                                " >" + Quote(out) + " 2>" + Quote(err);
     const int status = std::system(command.c_str());
     Outcome r;
     r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;

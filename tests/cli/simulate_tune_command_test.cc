@@ -73,6 +73,18 @@ TEST_F(CommandTest, SimulateReportsDivergenceWithExitCodeOne) {
   EXPECT_TRUE(fs::exists(out / "trace.csv"));
 }
 
+// gnuplot is started without a shell: an --out path made of shell syntax is only a name.
+TEST_F(CommandTest, PlotRunsNoCommandFromTheOutputPath) {
+  const fs::path out = tmp_ / "x'; touch INJECTED; echo '";
+  ASSERT_EQ(Fotune("simulate " + Case() + " " + Gains() + " --T 0.5 --plot --out " +
+                   testing_cli::Quote(out)),
+            0);
+  EXPECT_TRUE(fs::exists(out / "fig6_control.png"));
+  for (const auto& entry : fs::recursive_directory_iterator(tmp_)) {
+    EXPECT_NE(entry.path().filename(), "INJECTED") << entry.path();
+  }
+}
+
 TEST_F(CommandTest, BadInputExitsTwoAndWritesNothing) {
   json g = json::parse(ReadFile(source_ / "studies/gains/paper.json"));
   g["r"][2] = "sixty";

@@ -104,6 +104,42 @@ std::string JsonReader::String(const std::string& key, const std::string& fallba
   return Has(key) ? String(key) : fallback;
 }
 
+std::string FileNameProblem(const std::string& name) {
+  if (name.empty() || name.size() > 64) {
+    return fmt::format("must have 1 to 64 characters, got {}", name.size());
+  }
+  for (const char c : name) {
+    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
+                    c == '_' || c == '.' || c == '-';
+    if (!ok) {
+      return fmt::format("'{}' may hold only letters, digits, '_', '.' and '-' (it names files)",
+                         name);
+    }
+  }
+  if (name.front() == '.' || name.front() == '-') {
+    return fmt::format("'{}' must not start with '.' or '-'", name);
+  }
+  return "";
+}
+
+std::string JsonReader::FileName(const std::string& key) const {
+  const std::string name = String(key);
+  if (const std::string problem = FileNameProblem(name); !problem.empty()) {
+    throw std::invalid_argument(fmt::format("{}: {}", PathOf(key), problem));
+  }
+  return name;
+}
+
+std::string JsonReader::FileName(const std::string& key, const std::string& fallback) const {
+  read_.insert(key);
+  if (Has(key)) return FileName(key);
+  if (const std::string problem = FileNameProblem(fallback); !problem.empty()) {
+    throw std::invalid_argument(
+        fmt::format("{} (default from the file name): {}", PathOf(key), problem));
+  }
+  return fallback;
+}
+
 std::string JsonReader::Choice(const std::string& key, const std::vector<std::string>& valid,
                                const std::string& fallback) const {
   const std::string s = String(key, fallback);

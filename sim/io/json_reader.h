@@ -38,6 +38,11 @@ class JsonReader {
   int Integer(const std::string& key, int fallback, int min, int max) const;
   std::string String(const std::string& key) const;
   std::string String(const std::string& key, const std::string& fallback) const;
+  // A name that becomes part of a file or directory name (a study, a compare variant): 1 to 64
+  // characters from [A-Za-z0-9_.-], not starting with '.' or '-', so it cannot leave the
+  // output folder ("../x"), hide a file or read as an option. Without fallback it is required.
+  std::string FileName(const std::string& key) const;
+  std::string FileName(const std::string& key, const std::string& fallback) const;
   // A string from a fixed set; the message lists the valid ones.
   std::string Choice(const std::string& key, const std::vector<std::string>& valid,
                      const std::string& fallback) const;
@@ -62,6 +67,9 @@ class JsonReader {
   std::string path_;
   mutable std::set<std::string> read_;
 };
+
+// The FileName rule on a string: empty if `name` is allowed, else why not.
+std::string FileNameProblem(const std::string& name);
 
 // Helpers for values not reached through a reader (array elements).
 double NumberAt(const nlohmann::json& value, const std::string& path);

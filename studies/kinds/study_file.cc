@@ -562,7 +562,7 @@ LoadedStudy Compare(const Common& c, const io::JsonReader& in, const fs::path& f
   for (size_t k = 0; k < vj.size(); ++k) {
     const io::JsonReader v(vj[k], fmt::format("{}[{}]", m.PathOf("variants"), k));
     Variant var{
-        v.String("name"), c.gains,
+        v.FileName("name"), c.gains,
         model::FilterKindFromName(v.Choice("filter", {"nonlinear", "linear"}, "nonlinear"))};
     if (v.Has("gains")) {
       var.gains = io::LoadGainFile(c.Input(folder, v.String("gains"), v.PathOf("gains")));
@@ -571,6 +571,13 @@ LoadedStudy Compare(const Common& c, const io::JsonReader& in, const fs::path& f
       throw std::invalid_argument(v.PathOf("gains") + ": gain set order differs from the case");
     }
     v.Finish();
+    for (const auto& other : variants) {
+      if (other.name == var.name) {
+        throw std::invalid_argument(
+            fmt::format("{}: '{}' is already the name of another variant", v.PathOf("name"),
+                        var.name));
+      }
+    }
     variants.push_back(var);
   }
   m.Finish();
@@ -616,7 +623,7 @@ LoadedStudy LoadStudy(const std::string& file) {
   try {
     const io::JsonReader in(j, "study");
     Common c;
-    c.name = in.String("name", fs::path(file).stem().string());
+    c.name = in.FileName("name", fs::path(file).stem().string());
     c.kind = in.Choice("kind", {"multistart", "sweep", "montecarlo", "compare"}, "");
     const double seed = in.Number("seed", 1);
     if (!(seed >= 0) || seed != std::floor(seed) || seed > 9.0e15) {

@@ -204,5 +204,46 @@ TEST_F(StudyFiles, MalformedStudiesAreRejectedWithTheirJsonPath) {
          "study.case: file");
 }
 
+// Names become file names (results/<study>/, envelope_<variant>.csv): none may leave the folder.
+TEST_F(StudyFiles, NamesThatWouldEscapeTheOutputFolderAreRefused) {
+  auto expect = [&](nlohmann::json j, const std::string& fragment) {
+    try {
+      LoadStudy(Write("names.json", j));
+      FAIL() << "accepted " << j.dump();
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    }
+  };
+  auto compare = [&](const std::string& a, const std::string& b) {
+    return nlohmann::json{
+        {"name", "cmp"},
+        {"kind", "compare"},
+        {"horizon_s", 1.0},
+        {"compare",
+         {{"samples", 2}, {"variants", {{{"name", a}}, {{"name", b}, {"filter", "linear"}}}}}}};
+  };
+  expect(compare("../x", "linear"), "study.compare.variants[0].name: '../x' may hold only");
+  expect(compare("ok", "a b"), "study.compare.variants[1].name: 'a b' may hold only");
+  expect(compare(".hidden", "linear"), "study.compare.variants[0].name: '.hidden' must not start");
+  expect(compare("", "linear"), "study.compare.variants[0].name: must have 1 to 64 characters");
+  expect(compare("same", "same"), "study.compare.variants[1].name: 'same' is already the name");
+  nlohmann::json j = MonteCarlo(nlohmann::json::object());
+  j["name"] = "../../etc";
+  expect(j, "study.name: '../../etc' may hold only");
+  j["name"] = "x'; touch INJECTED; echo '";
+  expect(j, "study.name:");
+  // Without a name the file's stem is the name, under the same rule.
+  j.erase("name");
+  try {
+    LoadStudy(Write("bad name.json", j));
+    FAIL() << "accepted the stem 'bad name'";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("study.name (default from the file name)"),
+              std::string::npos)
+        << e.what();
+  }
+  EXPECT_NO_THROW(LoadStudy(Write("good.json", compare("nonlinear-1.0", "linear_b"))));
+}
+
 }  // namespace
 }  // namespace fotune::studies

@@ -26,7 +26,8 @@ int main(int argc, char** argv) {
   CLI::App app{
       "fotune: simulate, check and tune fractional-order adaptive fuzzy controllers.\n"
       "Exit codes: 0 done (check: all conditions hold), 1 a run diverged or failed (check: a\n"
-      "condition fails; tune: the verdict is infeasible), 2 bad input (nothing written)."};
+      "condition fails; tune: the verdict is infeasible or failed; study: trials failed),\n"
+      "2 bad input (nothing written), 3 internal error (a bug in fotune)."};
   app.require_subcommand(1);
   app.set_version_flag("--version", "fotune 0.1.0");
   std::vector<std::function<int()>> commands;
@@ -56,7 +57,7 @@ int main(int argc, char** argv) {
     return kExitBadInput;
   } catch (const std::exception& e) {
     std::cerr << "fotune: internal error: " << e.what() << "\n";
-    return 3;
+    return kExitInternal;
   }
   return kExitBadInput;
 }

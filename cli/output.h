@@ -9,11 +9,12 @@
 
 namespace fotune::cli {
 
-// Exit codes of every subcommand (documented in `fotune --help`).
+// Exit codes of every subcommand (documented in `fotune --help` and the README).
 enum ExitCode : int {
   kExitOk = 0,          // done; for `check`: every condition holds
   kExitResultFail = 1,  // a run diverged or failed, or (check) a condition fails
   kExitBadInput = 2,    // bad command line, file or value; nothing was written
+  kExitInternal = 3,    // an unexpected exception: a bug in fotune
 };
 
 // Bad input from the user: the message names the field and what is allowed.

@@ -8,10 +8,9 @@
 #include "cli/output.h"
 #include "sim/io/case_file.h"
 #include "sim/io/gain_file.h"
-#include "tuning/ceres_backend.h"
 #include "tuning/export.h"
 #include "tuning/feasibility.h"
-#include "tuning/nlopt_backend.h"
+#include "tuning/optimizer.h"
 #include "tuning/problem.h"
 
 namespace fotune::cli {
@@ -69,49 +68,24 @@ int RunTune(const TuneArgs& args) {
   }
   constraints.mode = tuning::ConstraintModeFromName(args.constraint_mode);
   constraints.penalty_weight = args.penalty_weight;
-  const bool use_ceres = args.optimizer == "ceres";
-  if (!use_ceres && !args.optimizer.starts_with("nlopt:")) {
-    throw UsageError(fmt::format("--optimizer: '{}' must be nlopt:NAME or ceres", args.optimizer));
-  }
-  tuning::NloptOptions nlopt_options;
-  tuning::CeresOptions ceres_options;
-  nlohmann::json settings;
-  if (use_ceres) {
-    ceres_options.max_evaluations = args.max_evals;
-    ceres_options.threads = args.threads;
-    if (const std::string p = ceres_options.Validate(); !p.empty()) throw UsageError(p);
-    if (!objective.IsLeastSquares()) {
-      throw UsageError(
-          "--optimizer ceres: the objective must be a sum of squares (terms among "
-          "ise, itse, control_energy, observer_error_ise)");
-    }
-    settings = {{"max_evaluations", ceres_options.max_evaluations},
-                {"max_iterations", ceres_options.max_iterations},
-                {"relative_step", ceres_options.relative_step},
-                {"derivatives", "central differences, columns in parallel"},
-                {"constraints", "penalty residuals"}};
-  } else {
-    nlopt_options.algorithm = args.optimizer.substr(6);
-    nlopt_options.local_algorithm = args.local;
-    nlopt_options.max_evaluations = args.max_evals;
-    nlopt_options.max_time_s = args.max_time_s;
-    nlopt_options.seed = args.seed;
-    if (const std::string p = nlopt_options.Validate(); !p.empty()) throw UsageError(p);
-    settings = {{"algorithm", nlopt_options.algorithm},
-                {"local_algorithm", nlopt_options.local_algorithm},
-                {"max_evaluations", nlopt_options.max_evaluations},
-                {"max_time_s", nlopt_options.max_time_s},
-                {"xtol_rel", nlopt_options.xtol_rel},
-                {"ftol_rel", nlopt_options.ftol_rel}};
+  tuning::OptimizerSettings settings;
+  settings.max_evaluations = args.max_evals;
+  settings.max_time_s = args.max_time_s;
+  settings.seed = args.seed;
+  settings.local_algorithm = args.local;
+  settings.threads = args.threads;
+  std::unique_ptr<tuning::Optimizer> optimizer;
+  try {
+    optimizer = tuning::MakeOptimizer(args.optimizer, settings);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(fmt::format("--{}", e.what()));
   }
   const tuning::TuningProblem problem(spec, space, objective, constraints,
                                       model::FilterKindFromName(args.filter));
-  if (!use_ceres && problem.num_hard_constraints() > 0 &&
-      !tuning::NloptTakesConstraints(nlopt_options.algorithm)) {
-    throw UsageError(
-        fmt::format("--optimizer: nlopt:{} does not take hard constraints; use nlopt:GN_ISRES, "
-                    "nlopt:LN_COBYLA or nlopt:AUGLAG, or --constraint-mode penalty",
-                    nlopt_options.algorithm));
+  try {
+    optimizer->CheckProblem(problem);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(fmt::format("--{}", e.what()));
   }
 
   // The start: the base gains' point of the space, clamped into its bounds.
@@ -124,31 +98,18 @@ int RunTune(const TuneArgs& args) {
              space.dimension(), args.optimizer, start.cost,
              start.failed ? " (start run failed: " + start.failure + ")" : "");
 
-  std::string brief, full, termination;
-  double wall = 0;
-  if (use_ceres) {
-    const tuning::CeresSummary s = tuning::RunCeres(problem, x0, ceres_options, tracker);
-    brief = s.BriefReport();
-    full = s.FullReport();
-    termination = s.termination;
-    wall = s.wall_time_s;
-  } else {
-    const tuning::NloptSummary s = tuning::RunNlopt(problem, x0, nlopt_options, tracker);
-    brief = s.BriefReport();
-    full = s.FullReport();
-    termination = s.result;
-    wall = s.wall_time_s;
-  }
+  const tuning::OptimizerSummary run = optimizer->Run(problem, x0, tracker);
+  const std::string &brief = run.brief, &full = run.full, &termination = run.termination;
+  const double wall = run.wall_time_s;
+  const nlohmann::json settings_json = optimizer->SettingsJson();
   tuning::Evaluation best;
   tracker.Best(best);
-  const bool constrained = !constraints.conditions.empty() || !objective.limits().empty();
-  const std::string verdict = !constrained    ? "unconstrained"
-                              : best.feasible ? "feasible"
-                                              : "infeasible";
+  const tuning::Verdict judged = tuning::JudgeTuning(problem, best);
+  const std::string verdict = tuning::VerdictName(judged);
 
   const std::filesystem::path out(args.out_dir);
   std::filesystem::create_directories(out);
-  tuning::Provenance provenance{args.case_file, args.optimizer, settings, tracker.count(),
+  tuning::Provenance provenance{args.case_file, args.optimizer, settings_json, tracker.count(),
                                 wall,           args.seed,      verdict};
   const nlohmann::json gains_json = tuning::BestGainsJson(problem, best, provenance);
   WriteFileAtomically(out / "best_gains.json",
@@ -177,7 +138,13 @@ int RunTune(const TuneArgs& args) {
   fmt::print("start cost {:.6g} -> best cost {:.6g} ({:+.1f}%), {} evaluations ({} failed)\n",
              start.cost, best.cost, -100.0 * (start.cost > 0 ? 1.0 - best.cost / start.cost : 0.0),
              tracker.count(), tracker.failures());
-  if (verdict == "infeasible") {
+  if (judged == tuning::Verdict::kFailed) {
+    fmt::print(
+        "FAILED: no evaluated point ran to T ({}); the written gains are the start's and "
+        "must not be deployed.\n",
+        best.failure);
+  }
+  if (judged == tuning::Verdict::kInfeasible) {
     fmt::print(
         "INFEASIBLE: no evaluated point satisfies every hard constraint; the written gains "
         "are the least-violating point (margins above).\n");
@@ -189,7 +156,9 @@ int RunTune(const TuneArgs& args) {
     }
   }
   fmt::print("wrote {}/best_gains.json, history.csv, summary.json\n", out.string());
-  return verdict == "infeasible" ? kExitResultFail : kExitOk;
+  return judged == tuning::Verdict::kInfeasible || judged == tuning::Verdict::kFailed
+             ? kExitResultFail
+             : kExitOk;
 }
 
 }  // namespace

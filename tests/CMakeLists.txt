@@ -34,3 +34,4 @@ fotune_add_test(simulate_tune_command_test SOURCES cli/simulate_tune_command_tes
                 LIBS nlohmann_json::nlohmann_json)
 target_compile_definitions(simulate_tune_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
 add_dependencies(simulate_tune_command_test fotune)
+fotune_add_test(optimizer_test SOURCES tuning/optimizer_test.cc LIBS fotune_tuning)

@@ -12,6 +12,7 @@ add_library(fotune_tuning
   nlopt_backend.cc
   export.cc
   ceres_backend.cc
+  optimizer.cc
 )
 target_link_libraries(fotune_tuning
   PUBLIC fotune_sim Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json NLopt::nlopt_cxx

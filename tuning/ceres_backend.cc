@@ -396,22 +396,22 @@ std::string Margins(const Evaluation& e) {
 
 std::string CeresOptions::Validate() const {
   std::string out;
-  if (max_iterations < 1) out += fmt::format("max iterations {}: must be >= 1\n", max_iterations);
+  if (max_iterations < 1) out += fmt::format("max_iterations: {} must be >= 1\n", max_iterations);
   if (max_evaluations < 1) {
-    out += fmt::format("max evaluations {}: must be >= 1\n", max_evaluations);
+    out += fmt::format("max_evaluations: {} must be >= 1\n", max_evaluations);
   }
   if (!(relative_step >= 1e-10 && relative_step <= 0.1)) {
-    out += fmt::format("relative step {}: must be in [1e-10, 0.1]\n", relative_step);
+    out += fmt::format("relative_step: {} must be in [1e-10, 0.1]\n", relative_step);
   }
-  if (threads < 0) out += fmt::format("threads {}: must be >= 0 (0: every core)\n", threads);
+  if (threads < 0) out += fmt::format("threads: {} must be >= 0 (0: every core)\n", threads);
   const auto tolerance = [&](const char* name, double v) {
     if (!(v >= 0.0 && std::isfinite(v))) {
-      out += fmt::format("{} {}: must be finite and >= 0\n", name, v);
+      out += fmt::format("{}: {} must be finite and >= 0\n", name, v);
     }
   };
-  tolerance("function tolerance", function_tolerance);
-  tolerance("gradient tolerance", gradient_tolerance);
-  tolerance("parameter tolerance", parameter_tolerance);
+  tolerance("function_tolerance", function_tolerance);
+  tolerance("gradient_tolerance", gradient_tolerance);
+  tolerance("parameter_tolerance", parameter_tolerance);
   return out;
 }
 

@@ -340,18 +340,18 @@ std::string FeasibilityOptions::Validate() const {
   std::string out;
   if (conditions.empty()) out += "conditions: choose at least one condition\n";
   if (!Contains(kGlobalAlgorithms, global_algorithm)) {
-    out += fmt::format("global algorithm '{}': use one of {}\n", global_algorithm,
+    out += fmt::format("global_algorithm: '{}' must be one of {}\n", global_algorithm,
                        fmt::join(kGlobalAlgorithms, ", "));
   }
   if (local_algorithm != "none" && !Contains(kLocalAlgorithms, local_algorithm)) {
-    out += fmt::format("local algorithm '{}': use one of {}, or none\n", local_algorithm,
+    out += fmt::format("local_algorithm: '{}' must be one of {}, or none\n", local_algorithm,
                        fmt::join(kLocalAlgorithms, ", "));
   }
   if (max_evaluations < 10) {
-    out += fmt::format("max evaluations {}: must be >= 10\n", max_evaluations);
+    out += fmt::format("max_evaluations: {} must be >= 10\n", max_evaluations);
   }
   if (!(local_fraction >= 0.0 && local_fraction < 1.0)) {
-    out += fmt::format("local fraction {}: must be in [0, 1)\n", local_fraction);
+    out += fmt::format("local_fraction: {} must be in [0, 1)\n", local_fraction);
   }
   return out;
 }

@@ -152,5 +152,29 @@ TEST_F(CommandTest, AllConditionsHardEndsInfeasible) {
   EXPECT_NE(ReadFile(tmp_ / "stdout.txt").find("INFEASIBLE"), std::string::npos);
 }
 
+// Every point diverges (r_1 < 0 is outside the tuned space): the tuning failed, exit 1, and the
+// verdict says so in the summary and in the exported file's provenance.
+TEST_F(CommandTest, TuningWhoseBestPointDivergedFails) {
+  json g = json::parse(ReadFile(source_ / "studies/gains/paper.json"));
+  g["r"] = {-5, 30, 60};
+  std::ofstream(tmp_ / "bad_gains.json") << g.dump();
+  std::ofstream(tmp_ / "space.json")
+      << R"({"parameters": [{"name": "c", "lower": 0.5, "upper": 20, "scale": "log"}]})";
+  const fs::path out = tmp_ / "tune";
+  for (const char* optimizer : {"nlopt:LN_BOBYQA", "nlopt:LN_COBYLA"}) {
+    EXPECT_EQ(Fotune("tune " + Case() + " --gains " + testing_cli::Quote(tmp_ / "bad_gains.json") +
+                     " --space " + testing_cli::Quote(tmp_ / "space.json") + " --optimizer " +
+                     optimizer + " --max-evals 4 --out " + testing_cli::Quote(out)),
+              1)
+        << optimizer;
+    const json summary = json::parse(ReadFile(out / "summary.json"));
+    EXPECT_EQ(summary["verdict"], "failed") << optimizer;
+    const json best = json::parse(ReadFile(out / "best_gains.json"));
+    EXPECT_EQ(best["provenance"]["verdict"], "failed");
+    EXPECT_NE(ReadFile(tmp_ / "stdout.txt").find("FAILED: no evaluated point ran to T"),
+              std::string::npos);
+  }
+}
+
 }  // namespace
 }  // namespace fotune

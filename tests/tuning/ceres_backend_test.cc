@@ -99,11 +99,11 @@ TEST(CeresOptions, Validate) {
   o.function_tolerance = -1;
   o.gradient_tolerance = std::nan("");
   const std::string v = o.Validate();
-  for (const char* field : {"max iterations", "max evaluations", "relative step", "threads",
-                            "function tolerance", "gradient tolerance"}) {
+  for (const char* field : {"max_iterations: 0", "max_evaluations: 0", "relative_step: 0.5",
+                            "threads: -1", "function_tolerance: -1", "gradient_tolerance: nan"}) {
     EXPECT_NE(v.find(field), std::string::npos) << field << " in " << v;
   }
-  EXPECT_EQ(v.find("parameter tolerance"), std::string::npos);
+  EXPECT_EQ(v.find("parameter_tolerance"), std::string::npos);
   o.threads = 1;
   EXPECT_EQ(CeresThreadCount(o, 3), 1);
   o.threads = 16;

@@ -227,8 +227,8 @@ TEST(FeasibilityOptions, Validate) {
   o.max_evaluations = 3;
   o.local_fraction = 1.0;
   const std::string v = o.Validate();
-  for (const char* want : {"global algorithm 'LN_SBPLX'", "local algorithm 'GN_ISRES'",
-                           "max evaluations 3", "local fraction 1"}) {
+  for (const char* want : {"global_algorithm: 'LN_SBPLX'", "local_algorithm: 'GN_ISRES'",
+                           "max_evaluations: 3", "local_fraction: 1"}) {
     EXPECT_NE(v.find(want), std::string::npos) << want << " in\n" << v;
   }
   EXPECT_THROW(SearchFeasibility(TestSpace(), o), std::invalid_argument);

@@ -1,0 +1,185 @@
+#include "tuning/optimizer.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <functional>
+#include <stdexcept>
+
+#include "tuning/ceres_backend.h"
+#include "tuning/nlopt_backend.h"
+
+namespace fotune::tuning {
+
+namespace {
+
+// Validate() strings hold one problem per line; a thrown message holds them joined by "; ".
+std::string OneLine(std::string problems) {
+  while (!problems.empty() && problems.back() == '\n') problems.pop_back();
+  for (size_t at = problems.find('\n'); at != std::string::npos; at = problems.find('\n', at)) {
+    problems.replace(at, 1, "; ");
+  }
+  return problems;
+}
+
+class NloptOptimizer : public Optimizer {
+ public:
+  NloptOptimizer(std::string name, const OptimizerSettings& settings) : name_(std::move(name)) {
+    options_.algorithm = name_.substr(6);
+    options_.local_algorithm = settings.local_algorithm;
+    options_.max_evaluations = settings.max_evaluations;
+    options_.max_time_s = settings.max_time_s;
+    options_.seed = settings.seed;
+    if (const std::string p = options_.Validate(); !p.empty()) {
+      throw std::invalid_argument(OneLine(p));
+    }
+  }
+  const std::string& name() const override { return name_; }
+  nlohmann::json SettingsJson() const override {
+    return {{"algorithm", options_.algorithm},
+            {"local_algorithm", options_.local_algorithm},
+            {"max_evaluations", options_.max_evaluations},
+            {"max_time_s", options_.max_time_s},
+            {"xtol_rel", options_.xtol_rel},
+            {"ftol_rel", options_.ftol_rel}};
+  }
+  void CheckProblem(const TuningProblem& problem) const override {
+    if (problem.num_hard_constraints() > 0 && !NloptTakesConstraints(options_.algorithm)) {
+      throw std::invalid_argument(fmt::format(
+          "optimizer: {} does not take hard constraints; use nlopt:GN_ISRES, nlopt:LN_COBYLA or "
+          "nlopt:AUGLAG, or constraint mode penalty",
+          name_));
+    }
+  }
+  OptimizerSummary Run(const TuningProblem& problem, const std::vector<double>& x0,
+                       Tracker& tracker) const override {
+    const NloptSummary s = RunNlopt(problem, x0, options_, tracker);
+    return {name_,  s.result,   s.evaluations,   s.wall_time_s,
+            s.best, s.feasible, s.BriefReport(), s.FullReport()};
+  }
+
+ private:
+  std::string name_;
+  NloptOptions options_;
+};
+
+class CeresOptimizer : public Optimizer {
+ public:
+  explicit CeresOptimizer(const OptimizerSettings& settings) {
+    options_.max_evaluations = settings.max_evaluations;
+    options_.threads = settings.threads;
+    if (const std::string p = options_.Validate(); !p.empty()) {
+      throw std::invalid_argument(OneLine(p));
+    }
+  }
+  const std::string& name() const override { return name_; }
+  nlohmann::json SettingsJson() const override {
+    return {{"max_evaluations", options_.max_evaluations},
+            {"max_iterations", options_.max_iterations},
+            {"relative_step", options_.relative_step},
+            {"derivatives", "central differences, columns in parallel"},
+            {"constraints", "penalty residuals"}};
+  }
+  void CheckProblem(const TuningProblem& problem) const override {
+    if (!problem.objective().IsLeastSquares()) {
+      throw std::invalid_argument(
+          "optimizer ceres: the objective must be a sum of squares (terms among ise, itse, "
+          "control_energy, observer_error_ise)");
+    }
+  }
+  OptimizerSummary Run(const TuningProblem& problem, const std::vector<double>& x0,
+                       Tracker& tracker) const override {
+    const CeresSummary s = RunCeres(problem, x0, options_, tracker);
+    return {name_,  s.termination, s.simulations,   s.wall_time_s,
+            s.best, s.feasible,    s.BriefReport(), s.FullReport()};
+  }
+
+ private:
+  std::string name_ = "ceres";
+  CeresOptions options_;
+};
+
+// The registry: a name pattern, whether a name matches it, and the factory.
+struct Backend {
+  const char* pattern;
+  std::function<bool(const std::string&)> matches;
+  std::function<std::unique_ptr<Optimizer>(const std::string&, const OptimizerSettings&)> make;
+};
+
+const std::vector<Backend>& Backends() {
+  static const std::vector<Backend> backends = {
+      {"nlopt:NAME", [](const std::string& n) { return n.starts_with("nlopt:"); },
+       [](const std::string& n, const OptimizerSettings& s) -> std::unique_ptr<Optimizer> {
+         return std::make_unique<NloptOptimizer>(n, s);
+       }},
+      {"ceres", [](const std::string& n) { return n == "ceres"; },
+       [](const std::string&, const OptimizerSettings& s) -> std::unique_ptr<Optimizer> {
+         return std::make_unique<CeresOptimizer>(s);
+       }},
+  };
+  return backends;
+}
+
+const Backend* FindBackend(const std::string& name) {
+  for (const Backend& b : Backends()) {
+    if (b.matches(name)) return &b;
+  }
+  return nullptr;
+}
+
+std::string ValidNames() {
+  return fmt::format("ceres or nlopt:NAME with NAME one of {}",
+                     fmt::join(NloptAlgorithmNames(), ", "));
+}
+
+}  // namespace
+
+std::vector<std::string> OptimizerNamePatterns() {
+  std::vector<std::string> out;
+  for (const Backend& b : Backends()) out.push_back(b.pattern);
+  return out;
+}
+
+std::string OptimizerNameProblem(const std::string& name) {
+  const Backend* backend = FindBackend(name);
+  if (backend == nullptr) return fmt::format("'{}' must be {}", name, ValidNames());
+  if (name.starts_with("nlopt:")) {
+    const auto& names = NloptAlgorithmNames();
+    if (std::find(names.begin(), names.end(), name.substr(6)) == names.end()) {
+      return fmt::format("'{}' must be {}", name, ValidNames());
+    }
+  }
+  return "";
+}
+
+std::unique_ptr<Optimizer> MakeOptimizer(const std::string& name,
+                                         const OptimizerSettings& settings) {
+  if (const std::string p = OptimizerNameProblem(name); !p.empty()) {
+    throw std::invalid_argument("optimizer: " + p);
+  }
+  return FindBackend(name)->make(name, settings);
+}
+
+const char* VerdictName(Verdict verdict) {
+  switch (verdict) {
+    case Verdict::kUnconstrained:
+      return "unconstrained";
+    case Verdict::kFeasible:
+      return "feasible";
+    case Verdict::kInfeasible:
+      return "infeasible";
+    case Verdict::kFailed:
+      return "failed";
+  }
+  return "?";
+}
+
+Verdict JudgeTuning(const TuningProblem& problem, const Evaluation& best) {
+  if (best.failed) return Verdict::kFailed;
+  const bool constrained =
+      !problem.constraints().conditions.empty() || !problem.objective().limits().empty();
+  if (!constrained) return Verdict::kUnconstrained;
+  return best.feasible ? Verdict::kFeasible : Verdict::kInfeasible;
+}
+
+}  // namespace fotune::tuning

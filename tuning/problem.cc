@@ -63,7 +63,14 @@ std::vector<std::pair<std::string, double>> TuningProblem::ConditionMargins(
 
 model::SimulationResult TuningProblem::Simulate(const model::GainSet& gains, Workspace& workspace,
                                                 bool record_trace) const {
-  const model::ClosedLoop loop(spec_.plant, gains, spec_.reference, spec_.alpha, filter_);
+  if (!workspace.loop || workspace.loop_owner != this) {
+    workspace.loop = std::make_unique<model::ClosedLoop>(spec_.plant, gains, spec_.reference,
+                                                         spec_.alpha, filter_);
+    workspace.loop_owner = this;
+  } else {
+    workspace.loop->SetGains(gains);
+  }
+  const model::ClosedLoop& loop = *workspace.loop;
   if (!workspace.solver || workspace.solver->dim() != loop.dim()) {
     workspace.solver = std::make_unique<fde::FdeSolver>(spec_.solver, loop.dim());
   }

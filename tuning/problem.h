@@ -53,8 +53,13 @@ struct Evaluation {
 
 class TuningProblem {
  public:
+  // Per-thread state reused across evaluations: the FDE solver (weights, history buffers) and
+  // the closed loop, built on first use and given each evaluation's gains (ClosedLoop::SetGains),
+  // so an expression plant is parsed once per workspace, not once per evaluation.
   struct Workspace {
     std::unique_ptr<fde::FdeSolver> solver;
+    std::unique_ptr<model::ClosedLoop> loop;
+    const TuningProblem* loop_owner = nullptr;  // the problem `loop` was built for
   };
 
   TuningProblem(io::CaseSpec spec, Space space, Objective objective, ConstraintOptions constraints,

@@ -19,6 +19,15 @@ const char* FilterKindName(FilterKind kind) {
   return kind == FilterKind::kNonlinear ? "nonlinear" : "linear";
 }
 
+namespace {
+
+// 1/(2 b11) + (b14 + b15 + b16 (1 + a1))/2, the tau_1 gain of (24).
+double Tau1Gain(const GainSet& g) {
+  return 1.0 / (2.0 * g.b1[0]) + (g.b4[0] + g.b15 + g.b16 * (1.0 + g.a[0])) / 2.0;
+}
+
+}  // namespace
+
 Layout::Layout(int order, int rule_count) : n(order), rules(rule_count) {
   x = 0;
   xh = n;
@@ -45,8 +54,7 @@ ClosedLoop::ClosedLoop(Plant plant, GainSet gains, Reference reference, double a
     throw std::invalid_argument(
         fmt::format("alpha: {} is outside the allowed range (0, 1]", alpha));
   }
-  const auto& g = gains_;
-  tau1_gain_ = 1.0 / (2.0 * g.b1[0]) + (g.b4[0] + g.b15 + g.b16 * (1.0 + g.a[0])) / 2.0;
+  tau1_gain_ = Tau1Gain(gains_);
   psi_.resize(n, layout_.rules);
   logw_.resize(static_cast<size_t>(layout_.rules));
   for (auto* v : {&f_, &d_, &fh_, &Dh_, &S_, &tau_}) v->resize(static_cast<size_t>(n));
@@ -55,6 +63,19 @@ ClosedLoop::ClosedLoop(Plant plant, GainSet gains, Reference reference, double a
 
 ClosedLoop::ClosedLoop(const ClosedLoop& other)
     : ClosedLoop(other.plant_, other.gains_, other.reference_, other.alpha_, other.filter_) {}
+
+void ClosedLoop::SetGains(GainSet gains) {
+  if (const std::string problems = Validate(gains, layout_.n); !problems.empty()) {
+    throw std::invalid_argument(problems);
+  }
+  if (static_cast<int>(gains.fuzzy.centres.size()) != layout_.rules) {
+    throw std::invalid_argument(fmt::format("fuzzy.centres: {} rules, the loop was built for {}",
+                                            gains.fuzzy.centres.size(), layout_.rules));
+  }
+  gains_ = std::move(gains);
+  tau1_gain_ = Tau1Gain(gains_);
+  last_.valid = false;  // the cached signals were computed with the old gains
+}
 
 void ClosedLoop::Compute(double t, const double* X, double* dX, Signals* out) const {
   const Layout& L = layout_;

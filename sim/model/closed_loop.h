@@ -60,6 +60,11 @@ class ClosedLoop {
   ClosedLoop(const ClosedLoop& other);
   ClosedLoop& operator=(const ClosedLoop&) = delete;
 
+  // Replaces the gains (validated as by the constructor; same number of fuzzy rules), keeping
+  // the plant as it is: an expression plant is not parsed again. This is how tuning reuses one
+  // loop per thread for every evaluation. Throws std::invalid_argument like the constructor.
+  void SetGains(GainSet gains);
+
   const Layout& layout() const { return layout_; }
   int dim() const { return layout_.dim; }
   int order() const { return layout_.n; }

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <string>
 
@@ -52,6 +53,29 @@ TEST(CaseFile, ShippedPaperCaseLoads) {
   EXPECT_DOUBLE_EQ(c.x0[1], -2.0);
   EXPECT_DOUBLE_EQ(c.plant.disturbances()[1].frequency_rad_s, 0.5);
   EXPECT_DOUBLE_EQ(c.reference.frequency_rad_s, 2.0);
+}
+
+// The shipped expression case is the paper's plant written as muparser strings: the same
+// nonlinearity and disturbances at every state and time, up to rounding.
+TEST(CaseFile, ShippedExpressionCaseIsThePaperPlant) {
+  const CaseSpec builtin = LoadCaseFile(Source("studies/cases/paper_chua.json"));
+  const CaseSpec expression = LoadCaseFile(Source("studies/cases/chua_expression.json"));
+  ASSERT_FALSE(expression.plant.is_builtin());
+  EXPECT_EQ(expression.order(), 3);
+  double fb[3], fe[3], db[3], de[3];
+  for (const double t : {0.0, 0.7, 3.1, 19.9}) {
+    const double x[3] = {0.8 - 0.3 * t, -2.0 + 0.2 * t, 1.0 + t};
+    builtin.plant.Nonlinearities(x, fb);
+    expression.plant.Nonlinearities(x, fe);
+    builtin.plant.Disturbances(t, db);
+    expression.plant.Disturbances(t, de);
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_NEAR(fe[i], fb[i], 1e-12 * (1.0 + std::abs(fb[i]))) << "f" << i + 1 << " t " << t;
+      EXPECT_NEAR(de[i], db[i], 1e-15) << "d" << i + 1 << " t " << t;
+    }
+  }
+  EXPECT_EQ(expression.x0, builtin.x0);
+  EXPECT_EQ(expression.alpha, builtin.alpha);
 }
 
 TEST(CaseFile, BadFilesNameTheirJsonPath) {

@@ -136,6 +136,45 @@ TEST(Problem, DivergedRunGetsAFinitePenaltyAndIsCounted) {
   EXPECT_EQ(best.x, good.x);
 }
 
+// The workspace keeps one closed loop (an expression plant parsed once) and gives it each
+// evaluation's gains: a reused workspace must give the bits of a fresh one, in any order.
+TEST(Problem, AReusedWorkspaceGivesTheBitsOfAFreshOne) {
+  const model::GainSet base = io::LoadGainFile(Source("studies/gains/paper.json"));
+  for (const char* file : {"studies/cases/paper_chua.json", "studies/cases/chua_expression.json"}) {
+    io::CaseSpec spec = io::LoadCaseFile(Source(file));
+    spec.solver.final_time_s = 1.0;
+    // c and b16: b16 enters the loop through a constant precomputed from the gains (tau_1's).
+    const Space space = Space::FromJson(nlohmann::json::parse(R"({"parameters": [
+        {"name": "c", "lower": 0.5, "upper": 20, "scale": "log"},
+        {"name": "b16", "lower": 0.01, "upper": 10, "scale": "log"}]})"),
+                                        base);
+    const TuningProblem problem(spec, space, Objective(), ConstraintOptions{});
+    model::GainSet stiffer = base, softer = base;
+    for (double& c : stiffer.c) c *= 2.0;
+    softer.b16 *= 3.0;
+    const std::vector<std::vector<double>> points = {problem.space().FromGains(base),
+                                                     problem.space().FromGains(stiffer),
+                                                     problem.space().FromGains(softer)};
+    TuningProblem::Workspace reused;
+    std::vector<double> costs;
+    for (const auto& x : points) costs.push_back(problem.Evaluate(x, reused).cost);
+    for (size_t k = points.size(); k-- > 0;) {
+      TuningProblem::Workspace fresh;
+      EXPECT_EQ(problem.Evaluate(points[k], fresh).cost, costs[k]) << file << " point " << k;
+      EXPECT_EQ(problem.Evaluate(points[k], reused).cost, costs[k]) << file << " point " << k;
+    }
+    EXPECT_NE(costs[0], costs[1]);
+    EXPECT_NE(costs[0], costs[2]);
+    // A workspace that served another problem is rebuilt for this one.
+    io::CaseSpec other = spec;
+    other.x0[0] = 0.1;
+    const TuningProblem moved(other, space, Objective(), ConstraintOptions{});
+    TuningProblem::Workspace fresh;
+    EXPECT_EQ(moved.Evaluate(points[0], reused).cost, moved.Evaluate(points[0], fresh).cost);
+    EXPECT_NE(moved.Evaluate(points[0], reused).cost, costs[0]);
+  }
+}
+
 TEST(Problem, PenaltyModeAddsSquaredViolations) {
   const model::GainSet base = io::LoadGainFile(Source("studies/gains/paper.json"));
   ConstraintOptions hard{{"H", "bb1"}, ConstraintMode::kHard, 10.0};

@@ -64,11 +64,8 @@ nlohmann::json RunOne(const SimulateArgs& args, const io::CaseSpec& spec, const 
   metrics["h"] = spec.solver.step_s;
   metrics["T"] = spec.solver.final_time_s;
   if (args.free) {
-    for (const char* key :
-         {"ise", "iae", "itae", "itse", "control_energy", "observer_error_ise", "rms_s1_tail",
-          "max_abs_s1_tail", "max_abs_u", "rms_u_tail", "max_obs_err_tail"}) {
-      metrics.erase(key);
-    }
+    for (const std::string& key : model::MetricNames()) metrics.erase(key);
+    metrics.erase("max_obs_err_tail");
   }
   std::filesystem::create_directories(out);
   WriteTrace(out / "trace.csv", result);
@@ -97,15 +94,6 @@ nlohmann::json RunOne(const SimulateArgs& args, const io::CaseSpec& spec, const 
 // comparison.md and comparison.json of the nonlinear and the linear filter.
 void WriteComparison(const std::filesystem::path& out, const nlohmann::json& nonlinear,
                      const nlohmann::json& linear) {
-  const std::vector<std::pair<const char*, const char*>> rows = {
-      {"ise", "ISE of S1 over [0, T]"},
-      {"iae", "IAE of S1"},
-      {"itae", "ITAE of S1"},
-      {"rms_s1_tail", "RMS of S1 on [T/2, T]"},
-      {"max_abs_s1_tail", "max abs S1 on [T/2, T]"},
-      {"max_abs_u", "max abs u"},
-      {"rms_u_tail", "RMS of u on [T/2, T]"},
-      {"control_energy", "integral of u^2"}};
   nlohmann::json j = {{"nonlinear", nonlinear}, {"linear", linear}};
   std::string md = fmt::format(
       "# Nonlinear against linear filter: {}\n\nSame case, gains, solver ({}, h = {}, T = {} s); "
@@ -113,7 +101,8 @@ void WriteComparison(const std::filesystem::path& out, const nlohmann::json& non
       "nonlinear |\n|---|---|---|---|\n",
       nonlinear["case"].get<std::string>(), nonlinear["method"].get<std::string>(),
       nonlinear["h"].get<double>(), nonlinear["T"].get<double>());
-  for (const auto& [key, label] : rows) {
+  for (const model::MetricInfo& metric : model::MetricTable()) {
+    const char *key = metric.name, *label = metric.meaning;
     const double a = nonlinear[key].get<double>(), b = linear[key].get<double>();
     md += fmt::format("| {} | {:.6g} | {:.6g} | {:.3f} |\n", label, a, b, a != 0 ? b / a : 0.0);
     j["ratio_linear_over_nonlinear"][key] = a != 0 ? b / a : 0.0;

@@ -10,6 +10,7 @@ add_library(fotune_sim
   model/reference.cc
   model/plant.cc
   model/closed_loop.cc
+  model/metrics.cc
   model/simulation.cc
   io/case_file.cc
   io/json_reader.cc

@@ -660,8 +660,8 @@ CeresSummary RunCeres(const TuningProblem& problem, std::vector<double> x0,
                       const CeresOptions& options, Tracker& tracker) {
   if (!problem.objective().IsLeastSquares()) {
     throw std::invalid_argument(
-        "ceres: the objective must be least squares (terms among ise, itse, control_energy, "
-        "observer_error_ise)");
+        fmt::format("ceres: the objective must be least squares (terms among {})",
+                    fmt::join(LeastSquaresMetricNames(), ", ")));
   }
   if (std::string problems = options.Validate(); !problems.empty()) {
     throw std::invalid_argument("ceres: " + TrimNewlines(problems));

@@ -11,8 +11,18 @@
 namespace fotune::tuning {
 
 const std::vector<std::string>& ObjectiveMetricNames() {
-  static const std::vector<std::string> names = {
-      "ise", "iae", "itae", "itse", "control_energy", "observer_error_ise", "max_abs_u"};
+  static const std::vector<std::string> names = model::MetricNames();
+  return names;
+}
+
+const std::vector<std::string>& LeastSquaresMetricNames() {
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> out;
+    for (const model::MetricInfo& m : model::MetricTable()) {
+      if (m.least_squares) out.emplace_back(m.name);
+    }
+    return out;
+  }();
   return names;
 }
 
@@ -23,19 +33,15 @@ const std::vector<std::string>& ObjectiveLimitNames() {
 
 namespace {
 
-bool IsLeastSquaresMetric(const std::string& m) {
-  return m == "ise" || m == "itse" || m == "control_energy" || m == "observer_error_ise";
+bool IsLeastSquaresMetric(const std::string& name) {
+  const model::MetricInfo* m = model::FindMetric(name);
+  return m != nullptr && m->least_squares;
 }
 
 double MetricValue(const model::Metrics& m, const std::string& name) {
-  if (name == "ise") return m.ise;
-  if (name == "iae") return m.iae;
-  if (name == "itae") return m.itae;
-  if (name == "itse") return m.itse;
-  if (name == "control_energy") return m.control_energy;
-  if (name == "observer_error_ise") return m.observer_error_ise;
-  if (name == "max_abs_u") return m.max_abs_u;
-  throw std::logic_error("unknown metric " + name);
+  const model::MetricInfo* info = model::FindMetric(name);
+  if (info == nullptr) throw std::logic_error("unknown metric " + name);
+  return m.*(info->member);
 }
 
 // Grid indices k with t_k = k h in [begin, end].
@@ -207,8 +213,10 @@ bool Objective::Residuals(const model::SimulationResult& run, double step_s,
         residuals[at++] = base * std::sqrt(t) * s.s1[k];
       } else if (term.metric == "control_energy") {
         residuals[at++] = base * s.u[k];
-      } else {
+      } else if (term.metric == "observer_error_ise") {
         for (const auto& e : s.observer_error) residuals[at++] = base * e[static_cast<size_t>(k)];
+      } else {
+        throw std::logic_error("no residuals for metric " + term.metric);
       }
     }
   }

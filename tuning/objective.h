@@ -9,9 +9,10 @@
 //     "divergence_penalty": 1e6                              optional, > 0
 //   }
 //
-// Metrics (the keys of metrics.json, computed by the trapezoidal rule on the solver grid over
-// the window, S_1 = y - y_d): ise, iae, itae, itse, control_energy (integral of u^2),
-// observer_error_ise (integral of sum_i (x_i - xh_i)^2), max_abs_u (peak |u| in the window).
+// Metrics: every name of the metric table (sim/model/metrics.h: ise, iae, itae, itse,
+// control_energy, observer_error_ise, max_abs_u, rms_s1_tail, max_abs_s1_tail, rms_u_tail, ...),
+// computed by the trapezoidal rule on the solver grid over the window, S_1 = y - y_d; tail
+// metrics on the part of the window inside [T/2, T].
 // Limits: max_abs_u (|u| <= u_max over the window) and tail_abs_s1 (|S_1| <= eps on [T/2, T]).
 // The cost is sum_k weight_k metric_k. A run that diverges or fails has cost
 // divergence_penalty * (2 - t_fail / T): finite, larger the earlier it fails.
@@ -29,6 +30,8 @@ namespace fotune::tuning {
 // The metric names an objective may use, and the limit names.
 const std::vector<std::string>& ObjectiveMetricNames();
 const std::vector<std::string>& ObjectiveLimitNames();
+// The metrics that are integrals of squares (a least-squares objective uses only these).
+const std::vector<std::string>& LeastSquaresMetricNames();
 
 struct ObjectiveTerm {
   std::string metric;
@@ -68,8 +71,8 @@ class Objective {
   const std::string& description() const { return description_; }
   nlohmann::json ToJson() const;
 
-  // Whether every term is an integral of squares (ise, itse, control_energy,
-  // observer_error_ise), so that the cost is a sum of squared residuals (Ceres).
+  // Whether every term is an integral of squares (MetricInfo::least_squares: ise, itse,
+  // control_energy, observer_error_ise), so that the cost is a sum of squared residuals (Ceres).
   bool IsLeastSquares() const;
   // The residuals r with sum r^2 = cost (trapezoidal weights), for a least-squares objective:
   // sqrt(w dt_k) S_1(t_k), sqrt(w t_k dt_k) S_1(t_k), sqrt(w dt_k) u(t_k),

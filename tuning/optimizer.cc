@@ -1,6 +1,7 @@
 #include "tuning/optimizer.h"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include <algorithm>
 #include <functional>
@@ -8,6 +9,7 @@
 
 #include "tuning/ceres_backend.h"
 #include "tuning/nlopt_backend.h"
+#include "tuning/objective.h"
 
 namespace fotune::tuning {
 
@@ -83,8 +85,8 @@ class CeresOptimizer : public Optimizer {
   void CheckProblem(const TuningProblem& problem) const override {
     if (!problem.objective().IsLeastSquares()) {
       throw std::invalid_argument(
-          "optimizer ceres: the objective must be a sum of squares (terms among ise, itse, "
-          "control_energy, observer_error_ise)");
+          fmt::format("optimizer ceres: the objective must be a sum of squares (terms among {})",
+                      fmt::join(LeastSquaresMetricNames(), ", ")));
     }
   }
   OptimizerSummary Run(const TuningProblem& problem, const std::vector<double>& x0,

@@ -88,6 +88,39 @@ TEST(Objective, ResidualsSquareToTheLeastSquaresCost) {
                    .IsLeastSquares());
 }
 
+// The metric table drives objectives: every metric is a term whose part is the metrics.json
+// value (window [0, T]), and exactly the least-squares metrics give residuals squaring to it.
+TEST(Objective, EveryMetricOfTheTableIsATerm) {
+  const io::CaseSpec spec = ShortPaperCase();
+  const model::ClosedLoop loop(spec.plant, io::LoadGainFile(Source("studies/gains/paper.json")),
+                               spec.reference, spec.alpha, model::FilterKind::kNonlinear);
+  model::SimulationOptions so;
+  so.record_trace = false;
+  const auto run = model::Simulate(loop, spec.x0, spec.solver, so);
+  const nlohmann::json metrics = run.metrics.ToJson();
+  int least_squares = 0;
+  for (const model::MetricInfo& m : model::MetricTable()) {
+    SCOPED_TRACE(m.name);
+    const Objective o = Objective::FromJson({{"terms", {{{"metric", m.name}, {"weight", 2.0}}}}});
+    const ObjectiveValue v = o.Evaluate(run, spec.solver.final_time_s);
+    ASSERT_EQ(v.parts.size(), 1u);
+    EXPECT_EQ(v.parts[0].second, metrics[m.name].get<double>());
+    EXPECT_GT(v.parts[0].second, 0.0);
+    EXPECT_EQ(v.cost, 2.0 * v.parts[0].second);
+    EXPECT_EQ(o.IsLeastSquares(), m.least_squares);
+    if (!m.least_squares) continue;
+    ++least_squares;
+    std::vector<double> r(
+        static_cast<size_t>(o.ResidualCount(spec.solver.NumSteps(), spec.solver.step_s, 3)));
+    ASSERT_TRUE(o.Residuals(run, spec.solver.step_s, r.data()));
+    double squares = 0;
+    for (double x : r) squares += x * x;
+    EXPECT_NEAR(squares, v.cost, 1e-12 * v.cost);
+  }
+  EXPECT_EQ(least_squares, 4);
+  EXPECT_EQ(ObjectiveMetricNames(), model::MetricNames());
+}
+
 TEST(Objective, BadFilesNameTheirJsonPath) {
   auto expect = [](const char* text, const std::string& fragment) {
     try {

@@ -21,7 +21,8 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 using VectorMember = std::vector<double> model::GainSet::*;
 using ScalarMember = double model::GainSet::*;
 
-// The gain-file parameters a space can free (observer_poles is handled separately).
+// The gain-file parameters a space can free: every numeric gain (model::GainFields) and the
+// diagonal of Q (observer_poles is handled separately).
 struct ParameterInfo {
   const char* name;
   VectorMember vector;  // null for scalars and Q_diag
@@ -31,30 +32,22 @@ struct ParameterInfo {
   bool q_diag;
 };
 
-constexpr ParameterInfo kParameters[] = {
-    {"c", &model::GainSet::c, nullptr, 0, true, false},
-    {"a", &model::GainSet::a, nullptr, 0, true, false},
-    {"r", &model::GainSet::r, nullptr, 0, false, false},
-    {"zeta", &model::GainSet::zeta, nullptr, -1, true, false},
-    {"zeta1", &model::GainSet::zeta1, nullptr, -1, true, false},
-    {"zetab1", &model::GainSet::zetab1, nullptr, -1, true, false},
-    {"eta", &model::GainSet::eta, nullptr, 0, true, false},
-    {"etab", &model::GainSet::etab, nullptr, 0, true, false},
-    {"b1", &model::GainSet::b1, nullptr, 0, true, false},
-    {"b2", &model::GainSet::b2, nullptr, 0, true, false},
-    {"b3", &model::GainSet::b3, nullptr, 0, true, false},
-    {"b4", &model::GainSet::b4, nullptr, 0, true, false},
-    {"Q_diag", nullptr, nullptr, 0, true, true},
-    {"b01", nullptr, &model::GainSet::b01, 0, true, false},
-    {"b02", nullptr, &model::GainSet::b02, 0, true, false},
-    {"b15", nullptr, &model::GainSet::b15, 0, true, false},
-    {"b16", nullptr, &model::GainSet::b16, 0, true, false},
-    {"omega", nullptr, &model::GainSet::omega, 0, true, false},
-};
+const std::vector<ParameterInfo>& Parameters() {
+  static const std::vector<ParameterInfo> parameters = [] {
+    std::vector<ParameterInfo> out;
+    for (const model::GainField& f : model::GainFields()) {
+      out.push_back({f.name, f.vector, f.scalar, f.size == model::GainSize::kOrderMinusOne ? -1 : 0,
+                     f.positive, false});
+    }
+    out.push_back({"Q_diag", nullptr, nullptr, 0, true, true});
+    return out;
+  }();
+  return parameters;
+}
 
 std::string ValidNames() {
   std::string out;
-  for (const ParameterInfo& p : kParameters) out += std::string(p.name) + ", ";
+  for (const ParameterInfo& p : Parameters()) out += std::string(p.name) + ", ";
   return out + "observer_poles";
 }
 
@@ -280,7 +273,7 @@ void Space::ParseEntry(const nlohmann::json& entry, const std::string& path, Occ
     return;
   }
   const ParameterInfo* info = nullptr;
-  for (const ParameterInfo& p : kParameters) {
+  for (const ParameterInfo& p : Parameters()) {
     if (name == p.name) info = &p;
   }
   if (info == nullptr) {

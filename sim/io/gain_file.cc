@@ -11,27 +11,19 @@ namespace fotune::io {
 model::GainSet GainSetFromJson(const nlohmann::json& json, const std::string& path) {
   const JsonReader in(json, path);
   model::GainSet g;
-  g.c = in.PositiveNumbers("c");
-  const int n = static_cast<int>(g.c.size());
+  // The order comes from c (every other vector is sized from it).
+  const int n = static_cast<int>(in.PositiveNumbers("c").size());
   if (n < 2)
     throw std::invalid_argument(
         fmt::format("{}.c: has {} entries, the order n must be >= 2", path, n));
-  g.a = in.PositiveNumbers("a", n);
-  g.r = in.Numbers("r", n);
-  g.zeta = in.PositiveNumbers("zeta", n - 1);
-  g.zeta1 = in.PositiveNumbers("zeta1", n - 1);
-  g.zetab1 = in.PositiveNumbers("zetab1", n - 1);
-  g.eta = in.PositiveNumbers("eta", n);
-  g.etab = in.PositiveNumbers("etab", n);
-  g.b01 = in.Positive("b01");
-  g.b02 = in.Positive("b02");
-  g.b1 = in.PositiveNumbers("b1", n);
-  g.b2 = in.PositiveNumbers("b2", n);
-  g.b3 = in.PositiveNumbers("b3", n);
-  g.b4 = in.PositiveNumbers("b4", n);
-  g.b15 = in.Positive("b15");
-  g.b16 = in.Positive("b16");
-  g.omega = in.Has("omega") ? in.Positive("omega") : 0.1;
+  for (const model::GainField& f : model::GainFields()) {
+    if (f.vector != nullptr) {
+      const int size = f.Size(n);
+      g.*(f.vector) = f.positive ? in.PositiveNumbers(f.name, size) : in.Numbers(f.name, size);
+    } else if (!f.optional || in.Has(f.name)) {
+      g.*(f.scalar) = f.positive ? in.Positive(f.name) : in.Number(f.name);
+    }
+  }
   g.Q = Eigen::MatrixXd::Identity(n, n);
   if (in.Has("Q")) {
     const nlohmann::json& q = in.Raw("Q");
@@ -85,23 +77,13 @@ model::GainSet LoadGainFile(const std::string& file) {
 
 nlohmann::json GainSetToJson(const model::GainSet& g) {
   nlohmann::json j;
-  j["c"] = g.c;
-  j["a"] = g.a;
-  j["r"] = g.r;
-  j["zeta"] = g.zeta;
-  j["zeta1"] = g.zeta1;
-  j["zetab1"] = g.zetab1;
-  j["eta"] = g.eta;
-  j["etab"] = g.etab;
-  j["b01"] = g.b01;
-  j["b02"] = g.b02;
-  j["b1"] = g.b1;
-  j["b2"] = g.b2;
-  j["b3"] = g.b3;
-  j["b4"] = g.b4;
-  j["b15"] = g.b15;
-  j["b16"] = g.b16;
-  j["omega"] = g.omega;
+  for (const model::GainField& f : model::GainFields()) {
+    if (f.vector != nullptr) {
+      j[f.name] = g.*(f.vector);
+    } else {
+      j[f.name] = g.*(f.scalar);
+    }
+  }
   const int n = g.order();
   if (g.Q.size() == 0 || g.Q.isIdentity(0.0)) {
     j["Q"] = "identity";

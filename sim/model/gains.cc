@@ -6,6 +6,37 @@
 
 namespace fotune::model {
 
+const std::vector<GainField>& GainFields() {
+  using S = GainSize;
+  static const std::vector<GainField> fields = {
+      {"c", &GainSet::c, nullptr, S::kOrder, true, false},
+      {"a", &GainSet::a, nullptr, S::kOrder, true, false},
+      {"r", &GainSet::r, nullptr, S::kOrder, false, false},
+      {"zeta", &GainSet::zeta, nullptr, S::kOrderMinusOne, true, false},
+      {"zeta1", &GainSet::zeta1, nullptr, S::kOrderMinusOne, true, false},
+      {"zetab1", &GainSet::zetab1, nullptr, S::kOrderMinusOne, true, false},
+      {"eta", &GainSet::eta, nullptr, S::kOrder, true, false},
+      {"etab", &GainSet::etab, nullptr, S::kOrder, true, false},
+      {"b01", nullptr, &GainSet::b01, S::kScalar, true, false},
+      {"b02", nullptr, &GainSet::b02, S::kScalar, true, false},
+      {"b1", &GainSet::b1, nullptr, S::kOrder, true, false},
+      {"b2", &GainSet::b2, nullptr, S::kOrder, true, false},
+      {"b3", &GainSet::b3, nullptr, S::kOrder, true, false},
+      {"b4", &GainSet::b4, nullptr, S::kOrder, true, false},
+      {"b15", nullptr, &GainSet::b15, S::kScalar, true, false},
+      {"b16", nullptr, &GainSet::b16, S::kScalar, true, false},
+      {"omega", nullptr, &GainSet::omega, S::kScalar, true, true},
+  };
+  return fields;
+}
+
+const GainField* FindGainField(const std::string& name) {
+  for (const GainField& f : GainFields()) {
+    if (name == f.name) return &f;
+  }
+  return nullptr;
+}
+
 GainSet PaperGains() {
   GainSet g;
   g.c = {2.0, 2.0, 2.0};
@@ -57,24 +88,13 @@ void CheckScalar(double v, const char* name, std::string& out) {
 std::string Validate(const GainSet& g, int n) {
   std::string out;
   if (n < 2) return fmt::format("gains: plant order n = {} must be >= 2\n", n);
-  const size_t nn = static_cast<size_t>(n);
-  CheckVector(g.c, "c", nn, true, out);
-  CheckVector(g.a, "a", nn, true, out);
-  CheckVector(g.r, "r", nn, false, out);
-  CheckVector(g.zeta, "zeta", nn - 1, true, out);
-  CheckVector(g.zeta1, "zeta1", nn - 1, true, out);
-  CheckVector(g.zetab1, "zetab1", nn - 1, true, out);
-  CheckVector(g.eta, "eta", nn, true, out);
-  CheckVector(g.etab, "etab", nn, true, out);
-  CheckScalar(g.b01, "b01", out);
-  CheckScalar(g.b02, "b02", out);
-  CheckVector(g.b1, "b1", nn, true, out);
-  CheckVector(g.b2, "b2", nn, true, out);
-  CheckVector(g.b3, "b3", nn, true, out);
-  CheckVector(g.b4, "b4", nn, true, out);
-  CheckScalar(g.b15, "b15", out);
-  CheckScalar(g.b16, "b16", out);
-  CheckScalar(g.omega, "omega", out);
+  for (const GainField& f : GainFields()) {
+    if (f.vector != nullptr) {
+      CheckVector(g.*(f.vector), f.name, static_cast<size_t>(f.Size(n)), f.positive, out);
+    } else {
+      CheckScalar(g.*(f.scalar), f.name, out);
+    }
+  }
   if (g.Q.size() != 0) {
     if (g.Q.rows() != n || g.Q.cols() != n) {
       out += fmt::format("gains.Q: is {}x{}, must be {}x{}\n", g.Q.rows(), g.Q.cols(), n, n);

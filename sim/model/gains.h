@@ -41,6 +41,31 @@ struct GainSet {
   int order() const { return static_cast<int>(c.size()); }
 };
 
+// The numeric parameters of a GainSet, one row each: the table that validation, the gain-file
+// reader and writer (sim/io/gain_file.h) and the tuning space (tuning/space.h) read, so that
+// adding a gain is one row here and one member above. Q and fuzzy are structured and handled
+// by their readers.
+enum class GainSize {
+  kScalar,        // one number
+  kOrder,         // n entries, i = 1..n
+  kOrderMinusOne  // n - 1 entries, one per virtual control
+};
+struct GainField {
+  const char* name;                      // the gain-file key, "c"
+  std::vector<double> GainSet::*vector;  // the member, for vectors (else nullptr)
+  double GainSet::*scalar;               // the member, for scalars (else nullptr)
+  GainSize size;
+  bool positive;  // > 0 required (else any finite value)
+  bool optional;  // may be missing from a gain file (omega)
+  int Size(int n) const {
+    return size == GainSize::kScalar ? 1 : size == GainSize::kOrder ? n : n - 1;
+  }
+};
+// Every numeric gain parameter, in the order of gain files and messages.
+const std::vector<GainField>& GainFields();
+// The row of `name`, or nullptr.
+const GainField* FindGainField(const std::string& name);
+
 // The paper's gains (MODEL.md section 5) for the Chua-Hartley case, n = 3.
 GainSet PaperGains();
 

@@ -1,3 +1,4 @@
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -180,6 +181,53 @@ TEST(GainFile, BadFilesNameTheirJsonPath) {
   j["fuzzy"]["width"] = 0;
   ExpectGainError(j, "gains.fuzzy.width: must be > 0");
   EXPECT_THROW(LoadGainFile("/nonexistent/gains.json"), std::invalid_argument);
+}
+
+// The gain field table drives the reader, the writer and validation: every row is written,
+// required unless optional, sized n or n - 1, and refused when not positive if it must be.
+TEST(GainFile, EveryFieldOfTheTableIsReadWrittenAndChecked) {
+  const model::GainSet paper = model::PaperGains();
+  const nlohmann::json written = GainSetToJson(paper);
+  EXPECT_EQ(written.size(), model::GainFields().size() + 2);  // + Q and fuzzy
+  for (const model::GainField& f : model::GainFields()) {
+    SCOPED_TRACE(f.name);
+    ASSERT_TRUE(written.contains(f.name));
+    const int size = f.Size(3);
+    if (f.vector != nullptr) {
+      ASSERT_EQ(written[f.name].size(), static_cast<size_t>(size));
+      EXPECT_EQ(written[f.name].get<std::vector<double>>(), paper.*(f.vector));
+    } else {
+      EXPECT_EQ(written[f.name].get<double>(), paper.*(f.scalar));
+    }
+    nlohmann::json j = PaperGainsJson();
+    j.erase(f.name);
+    if (f.optional) {
+      EXPECT_NO_THROW(GainSetFromJson(j));
+    } else {
+      ExpectGainError(j, fmt::format("gains.{}: is required", f.name));
+    }
+    if (std::string(f.name) == "c") continue;  // c sets n: its errors are about the order
+    j = PaperGainsJson();
+    if (f.vector != nullptr) {
+      j[f.name] = std::vector<double>(static_cast<size_t>(size + 1), 1.0);
+      ExpectGainError(
+          j, fmt::format("gains.{}: has {} entries, must have {}", f.name, size + 1, size));
+      j[f.name] = std::vector<double>(static_cast<size_t>(size), -1.0);
+      if (f.positive) ExpectGainError(j, fmt::format("gains.{}[0]: must be > 0", f.name));
+      if (!f.positive) EXPECT_NO_THROW(GainSetFromJson(j));
+    } else {
+      j[f.name] = -1.0;
+      ExpectGainError(j, fmt::format("gains.{}: must be > 0", f.name));
+    }
+    // Validate() on the struct names the same field.
+    model::GainSet g = paper;
+    if (f.vector != nullptr) {
+      (g.*(f.vector)).push_back(1.0);
+    } else {
+      g.*(f.scalar) = 0.0;
+    }
+    EXPECT_NE(model::Validate(g, 3).find(fmt::format("gains.{}", f.name)), std::string::npos);
+  }
 }
 
 }  // namespace

@@ -404,3 +404,30 @@ TEST(Space, ShippedPaperCoreSpaceLoads) {
 
 }  // namespace
 }  // namespace fotune::tuning
+
+namespace fotune::tuning {
+namespace {
+
+// Every numeric gain of the field table can be freed, with one coordinate per component, and a
+// point maps back to the gain it names.
+TEST(Space, EveryGainFieldIsAParameter) {
+  const model::GainSet base = model::PaperGains();
+  for (const model::GainField& f : model::GainFields()) {
+    SCOPED_TRACE(f.name);
+    const double lower = f.positive ? 0.5 : -3.0;
+    const Space space = Space::FromJson(
+        nlohmann::json{{"parameters", {{{"name", f.name}, {"lower", lower}, {"upper", 4.0}}}}},
+        base);
+    ASSERT_EQ(space.dimension(), f.Size(base.order()));
+    std::vector<double> x(static_cast<size_t>(space.dimension()), 1.25);
+    const model::GainSet g = space.ToGains(x);
+    if (f.vector != nullptr) {
+      EXPECT_EQ(g.*(f.vector), std::vector<double>(x.size(), 1.25));
+    } else {
+      EXPECT_EQ(g.*(f.scalar), 1.25);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace fotune::tuning

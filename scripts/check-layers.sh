@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# The include direction: cli -> studies -> tuning -> sim. A file of a layer includes only its
+# own layer and those below it; prints every include that points upward and fails if any does.
+set -euo pipefail
+cd "${1:-$(dirname "$0")/..}"
+layers=(sim tuning studies cli)
+bad=0
+for ((i = 0; i < ${#layers[@]}; ++i)); do
+  for ((j = i + 1; j < ${#layers[@]}; ++j)); do
+    if hits=$(grep -rnE "^#include \"${layers[j]}/" "${layers[i]}" --include='*.h' --include='*.cc'); then
+      echo "${layers[i]}/ must not include ${layers[j]}/:"
+      echo "$hits"
+      bad=1
+    fi
+  done
+done
+[ "$bad" -eq 0 ] && echo "layers: every include points down (cli -> studies -> tuning -> sim)"
+exit "$bad"

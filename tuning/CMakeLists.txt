@@ -6,6 +6,7 @@ find_package(TBB REQUIRED)
 add_library(fotune_tuning
   conditions.cc
   feasibility.cc
+  nlopt_guard.cc
   space.cc
   objective.cc
   problem.cc

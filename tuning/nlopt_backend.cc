@@ -8,7 +8,7 @@
 #include <nlopt.hpp>
 #include <stdexcept>
 
-#include "tuning/feasibility.h"
+#include "tuning/nlopt_guard.h"
 
 namespace fotune::tuning {
 

@@ -8,6 +8,7 @@ add_library(fotune_tuning
   feasibility.cc
   nlopt_guard.cc
   space.cc
+  space_reader.cc
   objective.cc
   problem.cc
   nlopt_backend.cc

@@ -3,8 +3,12 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
+#include <iterator>
+#include <set>
 #include <stdexcept>
+#include <vector>
 
 namespace fotune::io {
 
@@ -18,14 +22,55 @@ std::string Describe(const nlohmann::json& v) {
 
 }  // namespace
 
-nlohmann::json ReadJsonFile(const std::string& path, const std::string& what) {
-  std::ifstream in(path);
-  if (!in) throw std::invalid_argument(fmt::format("{} '{}': cannot open", what, path));
-  try {
-    return nlohmann::json::parse(in, nullptr, true, /*ignore_comments=*/false);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw std::invalid_argument(fmt::format("{} '{}': invalid JSON: {}", what, path, e.what()));
+nlohmann::json ParseJsonText(const std::string& text, const std::string& what) {
+  if (const size_t nul = text.find('\0'); nul != std::string::npos) {
+    throw std::invalid_argument(fmt::format(
+        "{}: invalid JSON: a NUL byte at offset {} (the file must be UTF-8 text)", what, nul));
   }
+  // Keys seen in each open object, innermost last (duplicates are refused, not "last wins").
+  std::vector<std::set<std::string>> open_objects;
+  std::vector<std::string> path;  // the keys leading to the current value, for messages
+  const nlohmann::json::parser_callback_t check =
+      [&](int depth, nlohmann::json::parse_event_t event, nlohmann::json& parsed) {
+        using Event = nlohmann::json::parse_event_t;
+        if (depth > kMaxJsonDepth) {
+          throw std::invalid_argument(
+              fmt::format("{}: invalid JSON: nested deeper than {} levels", what, kMaxJsonDepth));
+        }
+        if (event == Event::object_start) {
+          open_objects.emplace_back();
+        } else if (event == Event::object_end && !open_objects.empty()) {
+          open_objects.pop_back();
+        } else if (event == Event::key && !open_objects.empty()) {
+          const std::string key = parsed.get<std::string>();
+          if (!open_objects.back().insert(key).second) {
+            throw std::invalid_argument(
+                fmt::format("{}: invalid JSON: key \"{}\" appears twice in one object", what, key));
+          }
+        }
+        return true;
+      };
+  try {
+    return nlohmann::json::parse(text, check, /*allow_exceptions=*/true,
+                                 /*ignore_comments=*/false);
+  } catch (const nlohmann::json::out_of_range& e) {
+    // Numbers beyond double's range (1e309) and the like.
+    throw std::invalid_argument(fmt::format("{}: invalid JSON: {}", what, e.what()));
+  } catch (const nlohmann::json::exception& e) {
+    throw std::invalid_argument(fmt::format("{}: invalid JSON: {}", what, e.what()));
+  }
+}
+
+nlohmann::json ReadJsonFile(const std::string& path, const std::string& what) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) {
+    throw std::invalid_argument(fmt::format("{} '{}': is a directory, not a file", what, path));
+  }
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::invalid_argument(fmt::format("{} '{}': cannot open", what, path));
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad()) throw std::invalid_argument(fmt::format("{} '{}': cannot read", what, path));
+  return ParseJsonText(text, fmt::format("{} '{}'", what, path));
 }
 
 double NumberAt(const nlohmann::json& value, const std::string& path) {
@@ -46,7 +91,10 @@ JsonReader::JsonReader(const nlohmann::json& value, std::string path)
   }
 }
 
-bool JsonReader::Has(const std::string& key) const { return value_.contains(key); }
+bool JsonReader::Has(const std::string& key) const {
+  read_.insert(key);  // a key the reader asks about is one it accepts (Finish's allowed list)
+  return value_.contains(key);
+}
 
 std::string JsonReader::PathOf(const std::string& key) const { return path_ + "." + key; }
 

@@ -17,15 +17,24 @@
 
 namespace fotune::io {
 
+// Input files nest no deeper than this (a deeper file is refused before it can exhaust a stack).
+inline constexpr int kMaxJsonDepth = 64;
+
 // Reads and parses a JSON file; `what` names it in errors ("case file"). Throws
-// std::invalid_argument on a missing file or a syntax error (with line and column).
+// std::invalid_argument, naming the file, when it is missing, a directory or unreadable, and on
+// every way its text can fail to be one clean JSON document: a syntax error (with line and
+// column), invalid UTF-8, a NUL byte, bytes after the document, a number beyond double's range
+// (1e309), a key that appears twice in one object, or nesting deeper than kMaxJsonDepth.
 nlohmann::json ReadJsonFile(const std::string& path, const std::string& what);
+// The same checks on text already read; `what` names it in errors.
+nlohmann::json ParseJsonText(const std::string& text, const std::string& what);
 
 class JsonReader {
  public:
   // `value` must be an object (else throws "<path>: must be an object").
   JsonReader(const nlohmann::json& value, std::string path);
 
+  // Whether the key is present; a key asked about is an accepted key (Finish lists it).
   bool Has(const std::string& key) const;
   // The path of a key, for messages: "gains.r".
   std::string PathOf(const std::string& key) const;

@@ -1,8 +1,11 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <string>
 
 #include "sim/io/case_file.h"
@@ -227,6 +230,66 @@ TEST(GainFile, EveryFieldOfTheTableIsReadWrittenAndChecked) {
       g.*(f.scalar) = 0.0;
     }
     EXPECT_NE(model::Validate(g, 3).find(fmt::format("gains.{}", f.name)), std::string::npos);
+  }
+}
+
+// Every way a file can fail to be one clean JSON document is bad input naming the file: never a
+// crash (deep nesting), an internal error (1e309) or a silent choice (duplicate keys).
+TEST(JsonFile, MalformedTextIsRefusedWithTheFileNamed) {
+  const std::string dir = ::testing::TempDir() + "fotune_json_" + std::to_string(::getpid());
+  std::filesystem::create_directories(dir);
+  auto expect = [&](const std::string& text, const std::string& fragment) {
+    const std::string file = dir + "/case.json";
+    {
+      std::ofstream out(file, std::ios::binary);
+      out << text;
+    }
+    try {
+      ReadJsonFile(file, "case file");
+      FAIL() << "accepted " << text.substr(0, 60);
+    } catch (const std::invalid_argument& e) {
+      const std::string m = e.what();
+      EXPECT_NE(m.find("case file '" + file + "'"), std::string::npos) << m;
+      EXPECT_NE(m.find(fragment), std::string::npos) << m;
+    }
+  };
+  expect(std::string(100000, '[') + std::string(100000, ']'), "nested deeper than 64 levels");
+  expect(R"({"a": )" + std::string(70, '[') + std::string(70, ']') + "}", "nested deeper");
+  expect(R"({"alpha": 1e309})", "number overflow");
+  expect(R"({"alpha": 0.9, "alpha": 0.5})", "key \"alpha\" appears twice in one object");
+  expect(R"({"s": {"k": 1, "k": 2}})", "key \"k\" appears twice");
+  expect(std::string("{\"a\": 1}") + '\0' + "junk", "a NUL byte at offset 8");
+  expect(std::string("{\"a\": \"x") + '\0' + "y\"}", "a NUL byte at offset 8");
+  expect(R"({"a": 1} {"b": 2})", "invalid JSON");
+  expect("{\"a\": \"\xff\xfe\"}", "invalid JSON");
+  // Nesting up to the limit and the same key in sibling objects are fine.
+  {
+    std::ofstream(dir + "/ok.json") << R"({"x": {"k": 1}, "y": {"k": 2}, "z": )" +
+                                           std::string(60, '[') + std::string(60, ']') + "}";
+  }
+  EXPECT_NO_THROW(ReadJsonFile(dir + "/ok.json", "case file"));
+  try {
+    ReadJsonFile(dir, "case file");
+    FAIL() << "accepted a directory";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("is a directory"), std::string::npos) << e.what();
+  }
+  std::filesystem::remove_all(dir);
+}
+
+// The "allowed" list of an unknown key names every key the reader accepts, optional ones too.
+TEST(JsonFile, UnknownKeyErrorsListEveryAcceptedKey) {
+  nlohmann::json j = PaperCaseJson();
+  j["solverr"] = 1;
+  try {
+    CaseSpecFromJson(j);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    const std::string m = e.what();
+    for (const char* key : {"name", "description", "plant", "alpha", "x0", "disturbances",
+                            "reference", "horizon_s", "step_s", "solver"}) {
+      EXPECT_NE(m.find(key), std::string::npos) << key << " missing from: " << m;
+    }
   }
 }
 

@@ -121,6 +121,31 @@ TEST(Objective, EveryMetricOfTheTableIsATerm) {
   EXPECT_EQ(ObjectiveMetricNames(), model::MetricNames());
 }
 
+// An unknown key's message lists every key the reader accepts, present in the file or not.
+TEST(Objective, UnknownKeyErrorsListEveryAcceptedKey) {
+  auto message = [](const char* text) {
+    try {
+      Objective::FromJson(nlohmann::json::parse(text));
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("(accepted)");
+  };
+  EXPECT_NE(message(R"({"terms": [{"metric": "ise"}], "limit": 1})")
+                .find("objective.limit: unknown key (allowed: description, divergence_penalty, "
+                      "limits, terms, window)"),
+            std::string::npos)
+      << message(R"({"terms": [{"metric": "ise"}], "limit": 1})");
+  EXPECT_NE(message(R"({"terms": [{"metric": "ise"}], "limits": {"max_u": 3}})")
+                .find("objective.limits.max_u: unknown key (allowed: max_abs_u, tail_abs_s1)"),
+            std::string::npos)
+      << message(R"({"terms": [{"metric": "ise"}], "limits": {"max_u": 3}})");
+  EXPECT_NE(message(R"({"terms": [{"metric": "ise"}], "window": {"start": 1}})")
+                .find("objective.window.start: unknown key (allowed: begin_s, end_s)"),
+            std::string::npos)
+      << message(R"({"terms": [{"metric": "ise"}], "window": {"start": 1}})");
+}
+
 TEST(Objective, BadFilesNameTheirJsonPath) {
   auto expect = [](const char* text, const std::string& fragment) {
     try {

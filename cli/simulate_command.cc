@@ -162,8 +162,11 @@ std::function<int()> AddSimulateCommand(CLI::App& app) {
   cmd->add_flag("--free", args->free, "the plant alone with u = d = 0 (the paper's Figure 1)");
   args->T = cmd->add_option("--T", args->final_time_s, "horizon [s] (overrides the case)");
   args->h = cmd->add_option("--h", args->step_s, "step [s] (overrides the case)");
-  cmd->add_option("--method", args->method, "pi1-explicit | pece | pi2-implicit (overrides)");
-  cmd->add_option("--history", args->history, "soe | fast | direct (overrides the case)");
+  cmd->add_option("--method", args->method,
+                  fmt::format("{} (overrides)", fmt::join(fde::MethodNames(), " | ")));
+  cmd->add_option(
+      "--history", args->history,
+      fmt::format("{} (overrides the case)", fmt::join(fde::HistoryAlgorithmNames(), " | ")));
   cmd->add_option("--sample-dt", args->sample_dt_s, "trace sampling [s], a multiple of h")
       ->capture_default_str();
   cmd->add_flag("--plot", args->plot, "render the paper's figures as PNG with gnuplot");

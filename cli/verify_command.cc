@@ -118,10 +118,11 @@ std::function<int()> AddVerifyCommand(CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--T", args->final_time_s, "final time [s], > 0")->capture_default_str();
   cmd->add_option("--h", args->step_s, "step [s], > 0")->capture_default_str();
-  cmd->add_option("--method", args->method, "pi1-explicit | pece | pi2-implicit")
+  cmd->add_option("--method", args->method, fmt::format("{}", fmt::join(fde::MethodNames(), " | ")))
       ->capture_default_str();
   cmd->add_option("--history", args->history,
-                  "fast | direct | soe (fast: exact up to FFT rounding)")
+                  fmt::format("{} (fast: exact up to FFT rounding)",
+                              fmt::join(fde::HistoryAlgorithmNames(), " | ")))
       ->capture_default_str();
   cmd->add_option("--passes", args->corrector_passes, "pece corrector passes, >= 1")
       ->capture_default_str();

@@ -2,7 +2,11 @@
 add_library(fotune_sim
   fde/weights.cc
   fde/exponential_sum.cc
-  fde/lagged_convolution.cc
+  fde/history.cc
+  fde/direct_history.cc
+  fde/fast_history.cc
+  fde/soe_history.cc
+  fde/steppers.cc
   fde/solver.cc
   fde/mittag_leffler.cc
   fde/test_problems.cc

@@ -4,43 +4,10 @@
 
 #include <chrono>
 #include <cmath>
+#include <optional>
 #include <stdexcept>
 
-#include "sim/fde/weights.h"
-
 namespace fotune::fde {
-
-Method MethodFromName(const std::string& name) {
-  if (name == "pi1-explicit") return Method::kPi1Explicit;
-  if (name == "pece") return Method::kPece;
-  if (name == "pi2-implicit") return Method::kPi2Implicit;
-  throw std::invalid_argument(
-      fmt::format("method: unknown solver '{}' (valid: pi1-explicit, pece, pi2-implicit)", name));
-}
-
-const char* MethodName(Method method) {
-  switch (method) {
-    case Method::kPi1Explicit:
-      return "pi1-explicit";
-    case Method::kPece:
-      return "pece";
-    case Method::kPi2Implicit:
-      return "pi2-implicit";
-  }
-  return "?";
-}
-
-double TheoreticalOrder(Method method, double alpha, int corrector_passes) {
-  switch (method) {
-    case Method::kPi1Explicit:
-      return 1.0;
-    case Method::kPece:
-      return std::min(2.0, 1.0 + corrector_passes * alpha);
-    case Method::kPi2Implicit:
-      return 2.0;
-  }
-  return 0.0;
-}
 
 const char* SolveStatusName(SolveStatus status) {
   switch (status) {
@@ -125,29 +92,10 @@ FdeSolver::FdeSolver(const FdeOptions& options, int dim) : options_(options), di
   if (dim < 1) throw std::invalid_argument(fmt::format("dim: {} must be >= 1", dim));
   method_ = MethodFromName(options.method);
   num_steps_ = options.NumSteps();
-  const int count = num_steps_ + 1;
-  std::vector<std::vector<double>> kernels;
-  KernelOrigin origin{options.alpha, {}};
-  if (method_ != Method::kPi2Implicit) {
-    const std::vector<double> b = RectangleWeights(options.alpha, count);
-    std::vector<double> lagged(static_cast<size_t>(count), 0.0);
-    for (int m = 1; m < count; ++m) lagged[static_cast<size_t>(m)] = b[static_cast<size_t>(m - 1)];
-    rectangle_kernel_ = static_cast<int>(kernels.size());
-    kernels.push_back(std::move(lagged));
-    origin.bases.push_back(KernelBasis::kBox);
-  }
-  if (method_ != Method::kPi1Explicit) {
-    std::vector<double> a = TrapezoidalWeights(options.alpha, count);
-    const std::vector<double> at = TrapezoidalStartWeights(options.alpha, count);
-    a0_ = a[0];
-    start_correction_.resize(static_cast<size_t>(count));
-    for (size_t m = 0; m < start_correction_.size(); ++m) start_correction_[m] = at[m] - a[m];
-    trapezoid_kernel_ = static_cast<int>(kernels.size());
-    kernels.push_back(std::move(a));
-    origin.bases.push_back(KernelBasis::kHat);
-  }
-  history_ = std::make_unique<LaggedConvolution>(HistoryAlgorithmFromName(options.history),
-                                                 std::move(kernels), num_steps_, dim, &origin);
+  MethodKernels kernels = MakeMethodKernels(method_, options.alpha, num_steps_);
+  stepper_ = MakeStepper(method_, options, kernels, dim);
+  history_ =
+      MakeHistory(options.history, std::move(kernels.kernels), num_steps_, dim, &kernels.origin);
 }
 
 FdeSolver::~FdeSolver() = default;
@@ -173,20 +121,17 @@ SolveSummary FdeSolver::Solve(const FdeSystem& system, const Eigen::VectorXd& x0
   const double h = options_.step_s;
   const double ha = std::pow(h, options_.alpha);
   const auto& rhs = system.rhs;
-  const bool use_fd_jacobian = !system.jacobian;
 
   history_->Reset();
-  Eigen::VectorXd f0(dim_), f(dim_), x(dim_), base(dim_), hist(dim_), trial(dim_);
-  Eigen::VectorXd residual(dim_), fd(dim_);
-  Eigen::MatrixXd jac(dim_, dim_), newton(dim_, dim_);
-  Eigen::PartialPivLU<Eigen::MatrixXd> lu(dim_);
-  bool have_factorisation = false;
+  stepper_->Begin();
+  Eigen::VectorXd f0(dim_), f(dim_), x(dim_);
 
   rhs(0.0, x0, f0);
   ++summary.rhs_evaluations;
   history_->Push(f0.data());
   if (observer) observer(0, 0.0, x0);
   x = x0;
+  const RunInputs run{system, x0, f0, ha};
 
   auto finish = [&](SolveStatus status, double t, std::string message) {
     summary.status = status;
@@ -205,77 +150,9 @@ SolveSummary FdeSolver::Solve(const FdeSystem& system, const Eigen::VectorXd& x0
 
   for (int n = 1; n <= num_steps_; ++n) {
     const double t = n * h;
-    if (trapezoid_kernel_ >= 0) {
-      history_->History(trapezoid_kernel_, hist.data());
-      base = x0 + ha * (hist + start_correction_[static_cast<size_t>(n)] * f0);
-    }
-    switch (method_) {
-      case Method::kPi1Explicit: {
-        history_->History(rectangle_kernel_, hist.data());
-        x = x0 + ha * hist;
-        break;
-      }
-      case Method::kPece: {
-        history_->History(rectangle_kernel_, hist.data());
-        x = x0 + ha * hist;
-        for (int pass = 0; pass < options_.corrector_passes; ++pass) {
-          rhs(t, x, f);
-          ++summary.rhs_evaluations;
-          x = base + (ha * a0_) * f;
-        }
-        break;
-      }
-      case Method::kPi2Implicit: {
-        // Newton on G(X) = X - base - h^a a_0 F(t, X), from the previous state. With
-        // reuse_jacobian the factorised I - h^a a_0 J is kept across iterations and steps and
-        // made anew only when the iteration contracts slowly (simplified Newton).
-        bool converged = false;
-        double previous_step = INFINITY, ratio = 0.0;  // contraction of the last iteration
-        for (int it = 0; it < options_.newton_max_iterations; ++it) {
-          rhs(t, x, f);
-          ++summary.rhs_evaluations;
-          residual = x - base - (ha * a0_) * f;
-          // Refresh when there is none, when not reusing, or when the iteration contracts by
-          // less than 4x.
-          if (!have_factorisation || !options_.reuse_jacobian || (it >= 2 && ratio > 0.25)) {
-            if (use_fd_jacobian) {
-              for (int j = 0; j < dim_; ++j) {
-                trial = x;
-                const double delta = 1.4901161193847656e-08 * std::max(1.0, std::abs(x[j]));
-                trial[j] += delta;
-                rhs(t, trial, fd);
-                jac.col(j) = (fd - f) / delta;
-              }
-              summary.rhs_evaluations += dim_;
-            } else {
-              system.jacobian(t, x, jac);
-            }
-            ++summary.jacobian_evaluations;
-            newton = -(ha * a0_) * jac;
-            newton.diagonal().array() += 1.0;
-            lu.compute(newton);
-            have_factorisation = true;
-          }
-          trial = lu.solve(residual);
-          x -= trial;
-          if (!trial.allFinite() || !x.allFinite()) break;
-          const double step = trial.lpNorm<Eigen::Infinity>();
-          if (step <= options_.newton_tolerance * (1.0 + x.lpNorm<Eigen::Infinity>())) {
-            converged = true;
-            break;
-          }
-          ratio = std::isfinite(previous_step) ? step / previous_step : 0.0;
-          previous_step = step;
-        }
-        if (!converged) {
-          summary.last_time_s = (n - 1) * h;
-          return finish(SolveStatus::kSolverFailed, t,
-                        fmt::format("Newton's iteration did not converge in {} iterations at "
-                                    "step {} (t = {:.6g} s)",
-                                    options_.newton_max_iterations, n, t));
-        }
-        break;
-      }
+    if (std::optional<std::string> failure = stepper_->Step(run, n, t, *history_, x, summary)) {
+      summary.last_time_s = (n - 1) * h;
+      return finish(SolveStatus::kSolverFailed, t, std::move(*failure));
     }
     if (const int i = bad_state(x); i >= 0) {
       summary.last_time_s = (n - 1) * h;

@@ -5,7 +5,7 @@
 // written as the Volterra equation X(t) = X0 + (1/Gamma(a)) int_0^t (t-s)^(a-1) F(s, X(s)) ds and
 // discretised by product integration (weights in weights.h) on t_n = n h, n = 0..N, N = round(T/h).
 //
-// Methods, chosen by name in FdeOptions::method:
+// Methods, chosen by name in FdeOptions::method (the table and the steps are in steppers.h):
 //  - "pi1-explicit": product rectangle rule. Order 1. At a = 1: explicit Euler.
 //  - "pece":         rectangle predictor, product-trapezoidal corrector applied corrector_passes
 //                    times, then a final evaluation (P(EC)^m E; Diethelm-Ford-Freed ABM, Garrappa's
@@ -19,10 +19,9 @@
 // O(h^a) near 0 while the error at a fixed t > 0 keeps the order above (Diethelm, Ford, Freed
 // 2004; Garrappa 2018).
 //
-// The memory term uses the history algorithm chosen by name in FdeOptions::history (see
-// lagged_convolution.h): "soe" (default; sum of exponentials, O(N), far weights within 3e-12
-// relative), "fast" (nested FFT blocks, O(N log^2 N), exact up to FFT rounding) or "direct"
-// (the O(N^2) reference sum).
+// The memory term uses the history algorithm chosen by name in FdeOptions::history (history.h):
+// "soe" (default; sum of exponentials, O(N), far weights within 3e-12 relative), "fast" (nested
+// FFT blocks, O(N log^2 N), exact up to FFT rounding) or "direct" (the O(N^2) reference sum).
 //
 // Usage:
 //   FdeOptions options;  options.alpha = 0.9; options.final_time_s = 10; options.step_s = 1e-3;
@@ -39,24 +38,17 @@
 #include <string>
 #include <vector>
 
-#include "sim/fde/lagged_convolution.h"
+#include "sim/fde/history.h"
+#include "sim/fde/steppers.h"
 
 namespace fotune::fde {
-
-enum class Method { kPi1Explicit, kPece, kPi2Implicit };
-
-// "pi1-explicit" | "pece" | "pi2-implicit"; throws std::invalid_argument listing the valid names.
-Method MethodFromName(const std::string& name);
-const char* MethodName(Method method);
-// Theoretical order of convergence for smooth solutions.
-double TheoreticalOrder(Method method, double alpha, int corrector_passes);
 
 struct FdeOptions {
   double alpha = 1.0;               // fractional order a, in (0, 1]
   double final_time_s = 1.0;        // T > 0
   double step_s = 1e-3;             // h > 0; N = round(T / h) steps (T is then N h)
-  std::string method = "pece";      // see above
-  std::string history = "soe";      // "soe" | "fast" | "direct" (lagged_convolution.h)
+  std::string method = "pece";      // a name of Methods() (steppers.h), see above
+  std::string history = "soe";      // a name of HistoryAlgorithms() (history.h)
   int corrector_passes = 1;         // pece only, >= 1
   double newton_tolerance = 1e-12;  // pi2-implicit: stop when |dX|_inf <= tol (1 + |X|_inf)
   int newton_max_iterations = 20;   // pi2-implicit, >= 1
@@ -118,11 +110,8 @@ class FdeSolver {
   Method method_;
   int dim_;
   int num_steps_;
-  std::vector<double> start_correction_;        // at_n - a_n: the f_0 term of the trapezoidal rule
-  double a0_ = 0.0;                             // trapezoidal a_0
-  std::unique_ptr<LaggedConvolution> history_;  // kernels: rectangle lags and/or trapezoid lags
-  int rectangle_kernel_ = -1;
-  int trapezoid_kernel_ = -1;
+  std::unique_ptr<History> history_;  // the kernels the method reads (MakeMethodKernels)
+  std::unique_ptr<Stepper> stepper_;
 };
 
 }  // namespace fotune::fde

@@ -6,7 +6,8 @@
 #include <random>
 #include <vector>
 
-#include "sim/fde/lagged_convolution.h"
+#include "sim/fde/direct_history.h"
+#include "sim/fde/soe_history.h"
 #include "sim/fde/weights.h"
 
 namespace fotune::fde {
@@ -90,8 +91,8 @@ void ExpectSoeMatchesDirect(double alpha, int num_steps, int dim) {
   std::vector<std::vector<double>> kernels = {BoxKernel(alpha, num_steps),
                                               TrapezoidalWeights(alpha, num_steps + 1)};
   const KernelOrigin origin{alpha, {KernelBasis::kBox, KernelBasis::kHat}};
-  LaggedConvolution direct(HistoryAlgorithm::kDirect, kernels, num_steps, dim);
-  LaggedConvolution soe(HistoryAlgorithm::kSumOfExponentials, kernels, num_steps, dim, &origin);
+  DirectHistory direct(kernels, num_steps, dim);
+  SoeHistory soe(kernels, num_steps, dim, origin);
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   std::vector<std::vector<double>> pushed;
@@ -104,8 +105,8 @@ void ExpectSoeMatchesDirect(double alpha, int num_steps, int dim) {
     soe.Push(f.data());
     pushed.push_back(f);
     for (int k = 0; k < 2; ++k) {
-      direct.History(k, a.data());
-      soe.History(k, b.data());
+      direct.Sum(k, a.data());
+      soe.Sum(k, b.data());
       for (int c = 0; c < dim; ++c) {
         double magnitude = 0.0;
         for (int j = 0; j < n; ++j) {
@@ -135,7 +136,7 @@ TEST(SoeHistory, EveryWeightSeenThroughAnImpulse) {
                                                   TrapezoidalWeights(alpha, steps + 1)};
       const KernelOrigin origin{alpha, {KernelBasis::kBox, KernelBasis::kHat}};
       for (int j0 : {0, 5}) {
-        LaggedConvolution soe(HistoryAlgorithm::kSumOfExponentials, kernels, steps, 1, &origin);
+        SoeHistory soe(kernels, steps, 1, origin);
         double near = 0.0, far = 0.0;
         for (int n = 1; n <= steps; ++n) {
           const double f = n - 1 == j0 ? 1.0 : 0.0;
@@ -143,7 +144,7 @@ TEST(SoeHistory, EveryWeightSeenThroughAnImpulse) {
           if (n <= j0) continue;
           for (int k = 0; k < 2; ++k) {
             double c = 0.0;
-            soe.History(k, &c);
+            soe.Sum(k, &c);
             const double w = kernels[static_cast<size_t>(k)][static_cast<size_t>(n - j0)];
             const double error = std::abs(c - w) / w;
             (n - j0 < kSoeNearLags ? near : far) =
@@ -169,7 +170,7 @@ TEST(SoeHistory, ResetStartsAfresh) {
   const int steps = 300;
   std::vector<std::vector<double>> kernels = {TrapezoidalWeights(0.4, steps + 1)};
   const KernelOrigin origin{0.4, {KernelBasis::kHat}};
-  LaggedConvolution soe(HistoryAlgorithm::kSumOfExponentials, kernels, steps, 1, &origin);
+  SoeHistory soe(kernels, steps, 1, origin);
   EXPECT_GT(soe.num_modes(), 10);
   std::vector<double> first, second;
   for (std::vector<double>* run : {&first, &second}) {
@@ -178,7 +179,7 @@ TEST(SoeHistory, ResetStartsAfresh) {
       const double f = std::cos(0.1 * n);
       soe.Push(&f);
       double h = 0.0;
-      soe.History(0, &h);
+      soe.Sum(0, &h);
       run->push_back(h);
     }
   }
@@ -187,22 +188,20 @@ TEST(SoeHistory, ResetStartsAfresh) {
 
 TEST(SoeHistory, NeedsTheKernelsOrigin) {
   std::vector<std::vector<double>> kernels = {TrapezoidalWeights(0.4, 101)};
-  EXPECT_THROW(LaggedConvolution(HistoryAlgorithm::kSumOfExponentials, kernels, 100, 1),
+  EXPECT_THROW(MakeHistory(HistoryAlgorithm::kSumOfExponentials, kernels, 100, 1),
                std::invalid_argument);
   const KernelOrigin two{0.4, {KernelBasis::kHat, KernelBasis::kBox}};
-  EXPECT_THROW(LaggedConvolution(HistoryAlgorithm::kSumOfExponentials, kernels, 100, 1, &two),
+  EXPECT_THROW(MakeHistory(HistoryAlgorithm::kSumOfExponentials, kernels, 100, 1, &two),
                std::invalid_argument);
   // An origin that does not describe the kernels: another alpha, or the other basis.
   const KernelOrigin other_alpha{0.5, {KernelBasis::kHat}};
-  EXPECT_THROW(
-      LaggedConvolution(HistoryAlgorithm::kSumOfExponentials, kernels, 100, 1, &other_alpha),
-      std::invalid_argument);
+  EXPECT_THROW(MakeHistory(HistoryAlgorithm::kSumOfExponentials, kernels, 100, 1, &other_alpha),
+               std::invalid_argument);
   const KernelOrigin other_basis{0.4, {KernelBasis::kBox}};
-  EXPECT_THROW(
-      LaggedConvolution(HistoryAlgorithm::kSumOfExponentials, kernels, 100, 1, &other_basis),
-      std::invalid_argument);
+  EXPECT_THROW(MakeHistory(HistoryAlgorithm::kSumOfExponentials, kernels, 100, 1, &other_basis),
+               std::invalid_argument);
   const KernelOrigin right{0.4, {KernelBasis::kHat}};
-  EXPECT_NO_THROW(LaggedConvolution(HistoryAlgorithm::kSumOfExponentials, kernels, 100, 1, &right));
+  EXPECT_NO_THROW(MakeHistory(HistoryAlgorithm::kSumOfExponentials, kernels, 100, 1, &right));
 }
 
 }  // namespace

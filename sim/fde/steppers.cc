@@ -1,0 +1,264 @@
+#include "sim/fde/steppers.h"
+
+#include <fmt/format.h>
+
+#include <cmath>
+#include <stdexcept>
+
+#include "sim/fde/solver.h"
+#include "sim/fde/weights.h"
+
+namespace fotune::fde {
+
+namespace {
+
+// X_n = X0 + h^a sum_{j<n} b_{n-1-j} f_j.
+class RectangleStepper final : public Stepper {
+ public:
+  RectangleStepper(const MethodKernels& kernels, int dim)
+      : rectangle_(kernels.rectangle), hist_(dim) {}
+
+  std::optional<std::string> Step(const RunInputs& run, int, double, const History& history,
+                                  Eigen::VectorXd& x, SolveSummary&) override {
+    history.Sum(rectangle_, hist_.data());
+    x = run.x0 + run.ha * hist_;
+    return std::nullopt;
+  }
+
+ private:
+  int rectangle_;
+  Eigen::VectorXd hist_;
+};
+
+// The known part of the trapezoidal rule at step n, X0 + h^a (C_n + (at_n - a_n) f_0): X_n is
+// base + h^a a_0 F(t_n, X_n).
+class TrapezoidBase {
+ public:
+  TrapezoidBase(const MethodKernels& kernels, int dim)
+      : trapezoid_(kernels.trapezoid),
+        a0_(kernels.a0),
+        start_correction_(kernels.start_correction),
+        hist_(dim),
+        base_(dim) {}
+
+  const Eigen::VectorXd& Compute(const RunInputs& run, int n, const History& history) {
+    history.Sum(trapezoid_, hist_.data());
+    base_ = run.x0 + run.ha * (hist_ + start_correction_[static_cast<size_t>(n)] * run.f0);
+    return base_;
+  }
+  double a0() const { return a0_; }
+
+ private:
+  int trapezoid_;
+  double a0_;
+  std::vector<double> start_correction_;
+  Eigen::VectorXd hist_, base_;
+};
+
+// Rectangle predictor, then corrector_passes trapezoidal corrections.
+class PeceStepper final : public Stepper {
+ public:
+  PeceStepper(const FdeOptions& options, const MethodKernels& kernels, int dim)
+      : passes_(options.corrector_passes),
+        rectangle_(kernels.rectangle),
+        trapezoid_(kernels, dim),
+        hist_(dim),
+        f_(dim) {}
+
+  std::optional<std::string> Step(const RunInputs& run, int n, double t, const History& history,
+                                  Eigen::VectorXd& x, SolveSummary& summary) override {
+    const Eigen::VectorXd& base = trapezoid_.Compute(run, n, history);
+    history.Sum(rectangle_, hist_.data());
+    x = run.x0 + run.ha * hist_;
+    for (int pass = 0; pass < passes_; ++pass) {
+      run.system.rhs(t, x, f_);
+      ++summary.rhs_evaluations;
+      x = base + (run.ha * trapezoid_.a0()) * f_;
+    }
+    return std::nullopt;
+  }
+
+ private:
+  int passes_;
+  int rectangle_;
+  TrapezoidBase trapezoid_;
+  Eigen::VectorXd hist_, f_;
+};
+
+// Newton on G(X) = X - base - h^a a_0 F(t, X), from the previous state. With reuse_jacobian the
+// factorised I - h^a a_0 J is kept across iterations and steps and made anew only when the
+// iteration contracts slowly (simplified Newton).
+class TrapezoidNewtonStepper final : public Stepper {
+ public:
+  TrapezoidNewtonStepper(const FdeOptions& options, const MethodKernels& kernels, int dim)
+      : tolerance_(options.newton_tolerance),
+        max_iterations_(options.newton_max_iterations),
+        reuse_jacobian_(options.reuse_jacobian),
+        dim_(dim),
+        trapezoid_(kernels, dim),
+        f_(dim),
+        trial_(dim),
+        residual_(dim),
+        fd_(dim),
+        jac_(dim, dim),
+        newton_(dim, dim),
+        lu_(dim) {}
+
+  void Begin() override { have_factorisation_ = false; }
+
+  std::optional<std::string> Step(const RunInputs& run, int n, double t, const History& history,
+                                  Eigen::VectorXd& x, SolveSummary& summary) override {
+    const Eigen::VectorXd& base = trapezoid_.Compute(run, n, history);
+    const double ha = run.ha, a0 = trapezoid_.a0();
+    const auto& rhs = run.system.rhs;
+    double previous_step = INFINITY, ratio = 0.0;  // contraction of the last iteration
+    for (int it = 0; it < max_iterations_; ++it) {
+      rhs(t, x, f_);
+      ++summary.rhs_evaluations;
+      residual_ = x - base - (ha * a0) * f_;
+      // Refresh when there is none, when not reusing, or when the iteration contracts by less
+      // than 4x.
+      if (!have_factorisation_ || !reuse_jacobian_ || (it >= 2 && ratio > 0.25)) {
+        if (!run.system.jacobian) {
+          for (int j = 0; j < dim_; ++j) {
+            trial_ = x;
+            const double delta = 1.4901161193847656e-08 * std::max(1.0, std::abs(x[j]));
+            trial_[j] += delta;
+            rhs(t, trial_, fd_);
+            jac_.col(j) = (fd_ - f_) / delta;
+          }
+          summary.rhs_evaluations += dim_;
+        } else {
+          run.system.jacobian(t, x, jac_);
+        }
+        ++summary.jacobian_evaluations;
+        newton_ = -(ha * a0) * jac_;
+        newton_.diagonal().array() += 1.0;
+        lu_.compute(newton_);
+        have_factorisation_ = true;
+      }
+      trial_ = lu_.solve(residual_);
+      x -= trial_;
+      if (!trial_.allFinite() || !x.allFinite()) break;
+      const double step = trial_.lpNorm<Eigen::Infinity>();
+      if (step <= tolerance_ * (1.0 + x.lpNorm<Eigen::Infinity>())) return std::nullopt;
+      ratio = std::isfinite(previous_step) ? step / previous_step : 0.0;
+      previous_step = step;
+    }
+    return fmt::format(
+        "Newton's iteration did not converge in {} iterations at step {} (t = "
+        "{:.6g} s)",
+        max_iterations_, n, t);
+  }
+
+ private:
+  double tolerance_;
+  int max_iterations_;
+  bool reuse_jacobian_;
+  int dim_;
+  TrapezoidBase trapezoid_;
+  Eigen::VectorXd f_, trial_, residual_, fd_;
+  Eigen::MatrixXd jac_, newton_;
+  Eigen::PartialPivLU<Eigen::MatrixXd> lu_;
+  bool have_factorisation_ = false;
+};
+
+double FirstOrder(double, int) { return 1.0; }
+double PeceOrder(double alpha, int corrector_passes) {
+  return std::min(2.0, 1.0 + corrector_passes * alpha);
+}
+double SecondOrder(double, int) { return 2.0; }
+
+std::unique_ptr<Stepper> MakeRectangle(const FdeOptions&, const MethodKernels& kernels, int dim) {
+  return std::make_unique<RectangleStepper>(kernels, dim);
+}
+std::unique_ptr<Stepper> MakePece(const FdeOptions& options, const MethodKernels& kernels,
+                                  int dim) {
+  return std::make_unique<PeceStepper>(options, kernels, dim);
+}
+std::unique_ptr<Stepper> MakeTrapezoidNewton(const FdeOptions& options,
+                                             const MethodKernels& kernels, int dim) {
+  return std::make_unique<TrapezoidNewtonStepper>(options, kernels, dim);
+}
+
+constexpr MethodInfo kMethods[] = {
+    {"pi1-explicit", Method::kPi1Explicit, true, false, FirstOrder, MakeRectangle},
+    {"pece", Method::kPece, true, true, PeceOrder, MakePece},
+    {"pi2-implicit", Method::kPi2Implicit, false, true, SecondOrder, MakeTrapezoidNewton},
+};
+
+const MethodInfo* InfoOf(Method method) {
+  for (const MethodInfo& info : kMethods) {
+    if (info.method == method) return &info;
+  }
+  return nullptr;
+}
+
+const MethodInfo& CheckedInfoOf(Method method) {
+  const MethodInfo* info = InfoOf(method);
+  if (info == nullptr) throw std::invalid_argument("method: a method outside the table");
+  return *info;
+}
+
+}  // namespace
+
+std::span<const MethodInfo> Methods() { return kMethods; }
+
+std::vector<std::string> MethodNames() {
+  std::vector<std::string> names;
+  for (const MethodInfo& info : kMethods) names.emplace_back(info.name);
+  return names;
+}
+
+Method MethodFromName(const std::string& name) {
+  for (const MethodInfo& info : kMethods) {
+    if (name == info.name) return info.method;
+  }
+  throw std::invalid_argument(
+      fmt::format("method: unknown solver '{}' (valid: {})", name, fmt::join(MethodNames(), ", ")));
+}
+
+const char* MethodName(Method method) {
+  const MethodInfo* info = InfoOf(method);
+  return info ? info->name : "?";
+}
+
+double TheoreticalOrder(Method method, double alpha, int corrector_passes) {
+  const MethodInfo* info = InfoOf(method);
+  return info ? info->order(alpha, corrector_passes) : 0.0;
+}
+
+MethodKernels MakeMethodKernels(Method method, double alpha, int num_steps) {
+  const MethodInfo& info = CheckedInfoOf(method);
+  const int count = num_steps + 1;
+  MethodKernels out;
+  out.origin.alpha = alpha;
+  if (info.uses_rectangle) {
+    const std::vector<double> b = RectangleWeights(alpha, count);
+    std::vector<double> lagged(static_cast<size_t>(count), 0.0);
+    for (int m = 1; m < count; ++m) lagged[static_cast<size_t>(m)] = b[static_cast<size_t>(m - 1)];
+    out.rectangle = static_cast<int>(out.kernels.size());
+    out.kernels.push_back(std::move(lagged));
+    out.origin.bases.push_back(KernelBasis::kBox);
+  }
+  if (info.uses_trapezoid) {
+    std::vector<double> a = TrapezoidalWeights(alpha, count);
+    const std::vector<double> at = TrapezoidalStartWeights(alpha, count);
+    out.a0 = a[0];
+    out.start_correction.resize(static_cast<size_t>(count));
+    for (size_t m = 0; m < out.start_correction.size(); ++m) {
+      out.start_correction[m] = at[m] - a[m];
+    }
+    out.trapezoid = static_cast<int>(out.kernels.size());
+    out.kernels.push_back(std::move(a));
+    out.origin.bases.push_back(KernelBasis::kHat);
+  }
+  return out;
+}
+
+std::unique_ptr<Stepper> MakeStepper(Method method, const FdeOptions& options,
+                                     const MethodKernels& kernels, int dim) {
+  return CheckedInfoOf(method).make(options, kernels, dim);
+}
+
+}  // namespace fotune::fde

@@ -59,6 +59,8 @@ struct FdeOptions {
   // Every problem, one per line, naming the field and the allowed range; empty when valid.
   std::string Validate() const;
   int NumSteps() const;
+  // Field by field: a solver made with other options must not be reused for these.
+  bool operator==(const FdeOptions&) const = default;
 };
 
 // The system D^a X = F(t, X). `rhs` must not allocate in its hot path; dx arrives sized dim.

@@ -124,15 +124,7 @@ SimulationResult Simulate(const ClosedLoop& loop, const Eigen::VectorXd& x0,
   }
   const int stride = SampleStride(solver_options, options);
   std::unique_ptr<fde::FdeSolver> own;
-  auto same = [](const fde::FdeOptions& a, const fde::FdeOptions& b) {
-    return a.alpha == b.alpha && a.final_time_s == b.final_time_s && a.step_s == b.step_s &&
-           a.method == b.method && a.history == b.history &&
-           a.corrector_passes == b.corrector_passes && a.newton_tolerance == b.newton_tolerance &&
-           a.newton_max_iterations == b.newton_max_iterations &&
-           a.divergence_bound == b.divergence_bound;
-  };
-  if (solver == nullptr || solver->dim() != loop.dim() ||
-      !same(solver->options(), solver_options)) {
+  if (solver == nullptr || solver->dim() != loop.dim() || solver->options() != solver_options) {
     own = std::make_unique<fde::FdeSolver>(solver_options, loop.dim());
     solver = own.get();
   }

@@ -344,6 +344,34 @@ TEST(Simulation, FastHistoryTraceEqualsDirect) { ExpectTraceAgreesWithDirect("fa
 // 1e-10 relative tolerance of an approximate kernel.
 TEST(Simulation, SoeHistoryTraceAgreesWithDirect) { ExpectTraceAgreesWithDirect("soe", 1e-10); }
 
+// A solver handed to Simulate is reused only for equal options: with other options (only
+// reuse_jacobian, or only the method) the run is that of a fresh solver for the new options.
+TEST(Simulation, ReusedSolverWithOtherOptionsRunsTheNewOptions) {
+  const ClosedLoop loop(Plant::ChuaHartley(PaperDisturbances()), PaperGains(), Reference{}, 0.98,
+                        FilterKind::kNonlinear);
+  SimulationOptions so;
+  so.sample_dt_s = 0.01;
+  const Eigen::Vector3d x0(0.8, -2, 1);
+  fde::FdeOptions held = PaperSolver(0.3, 1e-3, "soe");
+  held.method = "pi2-implicit";
+  fde::FdeOptions no_reuse = held;
+  no_reuse.reuse_jacobian = false;
+  fde::FdeOptions pece = held;
+  pece.method = "pece";
+  const SimulationResult with_held = Simulate(loop, x0, held, so);
+  for (const fde::FdeOptions& asked : {no_reuse, pece}) {
+    SCOPED_TRACE(testing::Message() << asked.method << " reuse_jacobian " << asked.reuse_jacobian);
+    fde::FdeSolver solver(held, loop.dim());
+    const SimulationResult reused = Simulate(loop, x0, asked, so, &solver);
+    const SimulationResult fresh = Simulate(loop, x0, asked, so);
+    // The options differ in effect: the held ones count other evaluations.
+    EXPECT_NE(with_held.solve.rhs_evaluations, fresh.solve.rhs_evaluations);
+    EXPECT_EQ(reused.solve.rhs_evaluations, fresh.solve.rhs_evaluations);
+    EXPECT_EQ(reused.solve.jacobian_evaluations, fresh.solve.jacobian_evaluations);
+    EXPECT_TRUE(reused.trace == fresh.trace);
+  }
+}
+
 TEST(Simulation, OutputConvergesAtTheSolverOrder) {
   // y = S_1 + y_d on h, h/2, h/4, h/8: the max over the common grid of successive differences
   // shrinks like h^p, p = min(2, 1 + a) = 1.98 for pece at a = 0.98.

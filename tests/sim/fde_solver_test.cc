@@ -136,18 +136,39 @@ TEST(SoeHistory, AgreesWithDirectSumWithinTheKernelTolerance) {
   }
 }
 
-TEST(FastHistory, SolverIsReusableAcrossRuns) {
-  FdeOptions options;
-  options.alpha = 0.6;
-  options.final_time_s = 5.0;
-  options.step_s = 5.0 / 700;
-  FdeSolver solver(options, 3);
-  std::vector<double> first, second;
-  solver.Solve(NonlinearSystem(), NonlinearX0(),
-               [&](int, double, const Eigen::VectorXd& x) { first.push_back(x[0]); });
-  solver.Solve(NonlinearSystem(), NonlinearX0(),
-               [&](int, double, const Eigen::VectorXd& x) { second.push_back(x[0]); });
-  EXPECT_EQ(first, second);
+// Every state of a run, flattened.
+std::vector<double> States(FdeSolver& solver, const Eigen::VectorXd& x0) {
+  std::vector<double> out;
+  const SolveSummary s =
+      solver.Solve(NonlinearSystem(), x0, [&](int, double, const Eigen::VectorXd& x) {
+        out.insert(out.end(), x.data(), x.data() + x.size());
+      });
+  EXPECT_TRUE(s.ok()) << s.BriefReport();
+  return out;
+}
+
+// Reset of every history (and of every method's state): a solver's second run, after a run from
+// another initial state, has the bits of a fresh solver's run. N = 700 spans three levels of the
+// fast history's blocks of 64 and the soe history's modes.
+TEST(EveryHistory, SolverIsReusableAcrossRuns) {
+  for (const std::string& history : HistoryAlgorithmNames()) {
+    for (const std::string& method : MethodNames()) {
+      SCOPED_TRACE(testing::Message() << history << " " << method);
+      FdeOptions options;
+      options.alpha = 0.6;
+      options.final_time_s = 5.0;
+      options.step_s = 5.0 / 700;
+      options.history = history;
+      options.method = method;
+      FdeSolver fresh(options, 3), reused(options, 3);
+      const std::vector<double> other = States(reused, Eigen::Vector3d(-0.3, 0.4, 0.2));
+      const std::vector<double> second = States(reused, NonlinearX0());
+      const std::vector<double> first = States(fresh, NonlinearX0());
+      ASSERT_EQ(second.size(), 3u * 701);
+      EXPECT_NE(other, first);
+      EXPECT_EQ(second, first);
+    }
+  }
 }
 
 // Classical methods at a = 1, written out independently: explicit Euler, the trapezoidal rule, and

@@ -2,7 +2,7 @@ cmake_minimum_required(VERSION 3.25)
 project(fotune VERSION 0.1.0 LANGUAGES CXX)
 
 # fotune: tuning the gains of fractional-order adaptive controllers.
-# One library per folder (sim, tuning, studies) and one CLI, `fotune`.
+# One library per folder (util, sim, tuning, studies) and one CLI, `fotune`.
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -28,6 +28,7 @@ add_compile_options(-Wall -Wextra -Wpedantic)
 # Headers are included from the project root: #include "sim/fde/solver.h".
 include_directories(${PROJECT_SOURCE_DIR})
 
+add_subdirectory(util)
 add_subdirectory(sim)
 add_subdirectory(tuning)
 add_subdirectory(studies)

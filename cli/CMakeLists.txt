@@ -10,5 +10,5 @@ add_executable(fotune
   tune_command.cc
   verify_command.cc
 )
-target_link_libraries(fotune PRIVATE fotune_sim fotune_tuning fotune_studies fotune_study_kinds CLI11::CLI11 fmt::fmt
+target_link_libraries(fotune PRIVATE fotune_util fotune_sim fotune_tuning fotune_studies fotune_study_kinds CLI11::CLI11 fmt::fmt
                                      nlohmann_json::nlohmann_json)

@@ -2,7 +2,7 @@
 
 #include <sstream>
 
-#include "studies/engine/tables.h"
+#include "util/atomic_file.h"
 
 namespace fotune::cli {
 
@@ -11,7 +11,7 @@ void WriteFileAtomically(const std::filesystem::path& path,
   std::ostringstream content;
   write(content);  // throws before anything is written
   try {
-    studies::WriteFileAtomically(path, content.str());
+    util::WriteFileAtomically(path, content.str());
   } catch (const std::runtime_error& e) {
     throw UsageError(e.what());
   }

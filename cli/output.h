@@ -22,7 +22,7 @@ class UsageError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-// Writes `path` atomically (studies::WriteFileAtomically: a temporary file renamed over it) with
+// Writes `path` atomically (util::WriteFileAtomically: a temporary file renamed over it) with
 // what `write` produces; if `write` throws, nothing is written. A file that cannot be written is
 // a UsageError naming it.
 void WriteFileAtomically(const std::filesystem::path& path,

@@ -9,7 +9,7 @@ add_library(fotune_studies
   engine/tables.cc
 )
 target_link_libraries(fotune_studies
-  PUBLIC nlohmann_json::nlohmann_json fmt::fmt TBB::tbb Threads::Threads)
+  PUBLIC fotune_util nlohmann_json::nlohmann_json fmt::fmt TBB::tbb Threads::Threads)
 
 # The study kinds (multistart, sweep, montecarlo, compare) on top of the engine and tuning.
 add_library(fotune_study_kinds kinds/study_file.cc)

@@ -16,6 +16,7 @@
 
 #include "studies/engine/progress.h"
 #include "studies/engine/tables.h"
+#include "util/atomic_file.h"
 
 namespace fotune::studies {
 
@@ -228,12 +229,12 @@ nlohmann::ordered_json StudySummary(const JournalHeader& header,
 
 void WriteStudyOutputs(const std::filesystem::path& out_dir, const nlohmann::ordered_json& summary,
                        const std::vector<std::optional<TrialRecord>>& trials) {
-  WriteFileAtomically(
+  util::WriteFileAtomically(
       out_dir / "summary.json",
       summary.dump(2, ' ', false, nlohmann::ordered_json::error_handler_t::replace) + "\n");
   std::ostringstream csv;
   WriteTrialsCsv(csv, trials);
-  WriteFileAtomically(out_dir / "trials.csv", csv.str());
+  util::WriteFileAtomically(out_dir / "trials.csv", csv.str());
 }
 
 EngineResult RunStudy(const Study& study, const EngineOptions& options) {

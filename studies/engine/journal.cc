@@ -14,7 +14,7 @@
 #include <sstream>
 #include <stdexcept>
 
-#include "studies/engine/tables.h"
+#include "util/atomic_file.h"
 
 namespace fotune::studies {
 
@@ -252,7 +252,7 @@ void WriteJournalFile(const std::filesystem::path& path, const JournalHeader& he
     text += FormatRecordLine(record, header.fingerprint);
     text += '\n';
   }
-  WriteFileAtomically(path, text);
+  util::WriteFileAtomically(path, text);
 }
 
 JournalWriter::JournalWriter(const std::filesystem::path& path, bool sync)

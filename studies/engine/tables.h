@@ -1,4 +1,4 @@
-// Tables of trial results: trials.csv, and the atomic file writing the study outputs share.
+// Tables of trial results: trials.csv.
 //
 // trials.csv has one row per finished trial, sorted by trial index, and the columns
 //   trial, seed, ok, error, then the result's scalar fields flattened
@@ -11,7 +11,6 @@
 // RFC 4180 quoting where needed. A result field named like a fixed column gets a "result." prefix.
 #pragma once
 
-#include <filesystem>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <ostream>
@@ -35,9 +34,5 @@ std::string CsvCell(const std::string& text);
 
 // Writes trials.csv for the finished records (slots by index; empty slots are skipped).
 void WriteTrialsCsv(std::ostream& out, const std::vector<std::optional<TrialRecord>>& trials);
-
-// Writes `path` through a temporary file renamed over it, so a reader never sees half a file.
-// Creates the parent directory. Throws std::runtime_error on failure.
-void WriteFileAtomically(const std::filesystem::path& path, const std::string& content);
 
 }  // namespace fotune::studies

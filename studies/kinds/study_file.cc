@@ -17,6 +17,7 @@
 #include "tuning/feasibility.h"
 #include "tuning/nlopt_backend.h"
 #include "tuning/problem.h"
+#include "util/atomic_file.h"
 
 namespace fotune::studies {
 
@@ -259,7 +260,7 @@ void WriteEnvelope(const fs::path& path, const json& summary) {
       csv += fmt::format("{}{:.10g}", c ? "," : "", row[c].get<double>());
     csv += "\n";
   }
-  WriteFileAtomically(path, csv);
+  util::WriteFileAtomically(path, csv);
 }
 
 std::vector<const json*> OkResults(const std::vector<std::optional<TrialRecord>>& trials) {
@@ -405,7 +406,7 @@ LoadedStudy Multistart(const Common& c, const io::JsonReader& in) {
                          0,
                          best.feasible ? "feasible" : "infeasible"};
     const json gains = tuning::BestGainsJson(*problem, best, p);
-    WriteFileAtomically(out / "best_gains.json", gains.dump(2) + "\n");
+    util::WriteFileAtomically(out / "best_gains.json", gains.dump(2) + "\n");
     files.push_back((out / "best_gains.json").string());
     return files;
   };
@@ -508,7 +509,7 @@ LoadedStudy Sweep(const Common& c, const io::JsonReader& in) {
       }
       if (run > 0 && (trial + 1) % static_cast<size_t>(run) == 0) csv += "\n";
     }
-    WriteFileAtomically(out / "sweep_grid.csv", csv);
+    util::WriteFileAtomically(out / "sweep_grid.csv", csv);
     return std::vector<std::string>{(out / "sweep_grid.csv").string()};
   };
   return s;

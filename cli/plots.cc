@@ -58,19 +58,6 @@ void RunGnuplot(const std::filesystem::path& dir, const std::string& script_name
   std::filesystem::remove(log);
 }
 
-std::string GnuplotQuoted(const std::string& text) {
-  std::string quoted = "'";
-  for (const char c : text) {
-    if (c == '\'') quoted += '\'';  // gnuplot's only escape inside single quotes: ''
-    if (c == '\n' || c == '\r') {
-      quoted += ' ';
-      continue;
-    }
-    quoted += c;
-  }
-  return quoted + "'";
-}
-
 std::vector<std::string> PlotClosedLoop(const std::filesystem::path& dir, int n) {
   // Column numbers of trace.csv (1-based for gnuplot).
   const int x = 2, xh = 2 + n, y_d = 2 + 2 * n, u = y_d + 1, theta = u + 1 + n;

@@ -24,9 +24,4 @@ std::vector<std::string> PlotFreeAttractor(const std::filesystem::path& dir);
 // dir/gnuplot.log, removed on success. Throws std::runtime_error naming the script on failure.
 void RunGnuplot(const std::filesystem::path& dir, const std::string& script_name);
 
-// `text` as a gnuplot single-quoted string literal: ' doubled (gnuplot's only escape there) and
-// line breaks replaced by spaces, so a name from an input file cannot end the string and start a
-// command (gnuplot's `system` would run one).
-std::string GnuplotQuoted(const std::string& text);
-
 }  // namespace fotune::cli

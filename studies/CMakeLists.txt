@@ -11,6 +11,17 @@ add_library(fotune_studies
 target_link_libraries(fotune_studies
   PUBLIC fotune_util nlohmann_json::nlohmann_json fmt::fmt TBB::tbb Threads::Threads)
 
-# The study kinds (multistart, sweep, montecarlo, compare) on top of the engine and tuning.
-add_library(fotune_study_kinds kinds/study_file.cc)
+# The study kinds on top of the engine and tuning: the loader, the registry, one file per kind
+# (kinds/kind.h says how to add one) and what they share.
+add_library(fotune_study_kinds
+  kinds/study_file.cc
+  kinds/registry.cc
+  kinds/multistart.cc
+  kinds/sweep.cc
+  kinds/montecarlo.cc
+  kinds/compare.cc
+  kinds/sampling.cc
+  kinds/stats.cc
+  kinds/gnuplot_script.cc
+)
 target_link_libraries(fotune_study_kinds PUBLIC fotune_studies fotune_tuning)

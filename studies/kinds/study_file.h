@@ -32,38 +32,55 @@
 // condition, normalised), raw margins}; montecarlo/compare {sample, metrics, pass, (variants)}.
 // Summaries: multistart best trial and cost spread; sweep the grid; montecarlo the yield with a
 // 95% Wilson interval, metric quantiles and y - y_d envelopes; compare the same per variant.
+//
+// Each kind lives in its own file (multistart.cc, sweep.cc, montecarlo.cc, compare.cc; the last
+// two share sampling.h) and is one entry of the registry (kind.h, registry.cc): LoadStudy knows
+// the kinds only through it, and so does the CLI, which writes what LoadedStudy's functions give.
 #pragma once
 
 #include <filesystem>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "studies/engine/engine.h"
+#include "studies/kinds/gnuplot_script.h"
 
 namespace fotune::studies {
 
 // The finished trials of a run, by index (EngineResult::trials).
 using TrialRecords = std::vector<std::optional<TrialRecord>>;
 
-// A loaded study: the engine's Study plus what the CLI needs to write the kind's outputs.
+// A loaded study: the engine's Study plus what a front end needs to finish the kind's outputs.
+// The functions are always set (a kind without figures returns none) and are called serially
+// after the run, from one thread.
 struct LoadedStudy {
   Study study;
   std::string kind;
   std::filesystem::path folder;  // of the study file (relative paths resolve from here)
-  // Kind-specific files written after the run from its summary and trials: best gains, grids,
-  // envelopes, figures' data. Returns the list of files written.
+  // Kind-specific files written after a complete run from its summary.json and trials: best
+  // gains, grids, envelopes. Returns the paths written (out_dir / name).
   std::function<std::vector<std::string>(const std::filesystem::path& out_dir,
                                          const nlohmann::json& summary, const TrialRecords& trials)>
       write_outputs;
+  // The lines to print after a run (no '\n'): yield with its 95% interval, per-variant yields,
+  // best trial. `result` is summary.json's "result", null when absent; a shard's partial result
+  // gives the lines it can.
+  std::function<std::vector<std::string>(const nlohmann::json& result)> summary_lines;
+  // The kind's figures as a gnuplot script to run in out_dir, made from the files the engine
+  // and write_outputs wrote there (trials.csv, grids, envelopes). No files: nothing to plot.
+  std::function<GnuplotFigures(const std::filesystem::path& out_dir, const nlohmann::json& summary)>
+      figures;
 };
 
 // Reads and validates a study file; throws std::invalid_argument naming the JSON path
-// ("study.multistart.starts: ...") or the referenced file.
+// ("study.multistart.starts: ...") or the referenced file. The kind is looked up in the
+// registry (kind.h); an unknown kind's error lists StudyKindNames().
 LoadedStudy LoadStudy(const std::string& file);
 
-// The 95% Wilson score interval of a proportion k/n (n > 0).
-std::pair<double, double> WilsonInterval(int passed, int total, double z = 1.959963984540054);
+// The kinds a study file may name, in registry order ("multistart", "sweep", ...).
+std::vector<std::string> StudyKindNames();
 
 }  // namespace fotune::studies

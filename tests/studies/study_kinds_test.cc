@@ -1,12 +1,20 @@
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <vector>
 
+#include "sim/io/case_file.h"
+#include "sim/io/gain_file.h"
 #include "studies/engine/engine.h"
+#include "studies/kinds/gnuplot_script.h"
+#include "studies/kinds/stats.h"
 #include "studies/kinds/study_file.h"
+#include "tuning/problem.h"
 
 namespace fotune::studies {
 namespace {
@@ -49,6 +57,19 @@ class StudyFiles : public testing::Test {
               {"pass", pass}}}};
   }
 
+  // A compare study of `variants` over 1 s, on the draws of MonteCarlo's uncertainty.
+  nlohmann::json Compare(nlohmann::json variants) {
+    nlohmann::json j = MonteCarlo({{"max_abs_s1_tail", 0.3}});
+    j["name"] = "cmp";
+    j["kind"] = "compare";
+    j["horizon_s"] = 1.0;
+    j["compare"] = j["montecarlo"];
+    j["compare"]["samples"] = 4;
+    j["compare"]["variants"] = std::move(variants);
+    j.erase("montecarlo");
+    return j;
+  }
+
   EngineResult Run(const std::string& file, int threads, const std::string& out) {
     const LoadedStudy s = LoadStudy(file);
     EngineOptions o;
@@ -78,6 +99,27 @@ TEST(Wilson, IntervalsOfKnownProportions) {
   EXPECT_THROW(WilsonInterval(0, 0), std::invalid_argument);
 }
 
+TEST(Stats, QuantilesInterpolateBetweenOrderStatistics) {
+  const std::vector<double> v = {4, 1, 3, 2};  // sorted 1 2 3 4
+  EXPECT_DOUBLE_EQ(Quantile(v, 0), 1.0);
+  EXPECT_DOUBLE_EQ(Quantile(v, 1), 4.0);
+  EXPECT_DOUBLE_EQ(Quantile(v, 0.5), 2.5);
+  EXPECT_DOUBLE_EQ(Quantile(v, 0.25), 1.75);  // position 0.75
+  EXPECT_TRUE(std::isnan(Quantile({}, 0.5)));
+  const nlohmann::json s = Spread(v);
+  EXPECT_EQ(s["count"].get<int>(), 4);
+  EXPECT_DOUBLE_EQ(s["mean"].get<double>(), 2.5);
+  EXPECT_DOUBLE_EQ(s["std"].get<double>(), std::sqrt(5.0 / 3.0));
+  EXPECT_DOUBLE_EQ(Spread({7})["std"].get<double>(), 0.0);
+  EXPECT_TRUE(Spread({}).is_null());
+}
+
+TEST(Gnuplot, QuotedStringsCannotEndTheLiteral) {
+  EXPECT_EQ(GnuplotQuoted("c[0]"), "'c[0]'");
+  EXPECT_EQ(GnuplotQuoted("it's"), "'it''s'");
+  EXPECT_EQ(GnuplotQuoted("a'\nsystem('touch x')\r"), "'a'' system(''touch x'') '");
+}
+
 TEST_F(StudyFiles, MonteCarloYieldOnCasesWithKnownAnswers) {
   // A spec nothing can meet (|u| <= 1e-6 while |u(0)| is about 84) and one everything meets.
   const EngineResult none = Run(Write("none.json", MonteCarlo({{"max_abs_u", 1e-6}})), 2, "none");
@@ -102,6 +144,109 @@ TEST_F(StudyFiles, MonteCarloIsBitwiseEqualAtOneAndTwoThreads) {
   }
   // The draws differ between samples.
   EXPECT_NE(a.trials[0]->result["sample"]["alpha"], a.trials[1]->result["sample"]["alpha"]);
+}
+
+// The kind's summary line is the yield with its Wilson interval; null or partial results give none.
+TEST_F(StudyFiles, MonteCarloSummaryLineAndFigures) {
+  const std::string f = Write("mc.json", MonteCarlo({{"max_abs_u", 1e9}}));
+  const LoadedStudy s = LoadStudy(f);
+  const EngineResult r = Run(f, 2, "mc");
+  const auto [lo, hi] = WilsonInterval(6, 6);
+  const std::vector<std::string> lines = s.summary_lines(r.summary["result"]);
+  ASSERT_EQ(lines.size(), 1u);
+  EXPECT_EQ(lines[0], fmt::format("yield 1.0000 (95% CI [{:.4f}, {:.4f}]) over 6 samples", lo, hi));
+  EXPECT_TRUE(s.summary_lines(nlohmann::json()).empty());
+  EXPECT_TRUE(s.summary_lines(nlohmann::json{{"samples", 0}}).empty());
+  const GnuplotFigures figures = s.figures(dir_ / "mc", r.summary);
+  EXPECT_EQ(figures.files, (std::vector<std::string>{"cost_distribution.png", "envelope.png"}));
+  // The histogram reads the column of metrics.ise in trials.csv.
+  const int column = TrialsCsvColumn(dir_ / "mc", "metrics.ise");
+  EXPECT_GT(column, 4);
+  EXPECT_NE(figures.script.find(fmt::format("using (bin(${})):(1.0)", column)), std::string::npos)
+      << figures.script;
+  EXPECT_EQ(TrialsCsvColumn(dir_ / "mc", "no_such_column"), 0);
+}
+
+TEST_F(StudyFiles, CompareRunsEveryVariantOnTheSameDraws) {
+  const std::string f = Write(
+      "cmp.json", Compare({{{"name", "nonlinear"}}, {{"name", "linear"}, {"filter", "linear"}}}));
+  const LoadedStudy s = LoadStudy(f);
+  EXPECT_EQ(s.kind, "compare");
+  const EngineResult r = Run(f, 2, "cmp");
+  const nlohmann::json& result = r.summary["result"];
+  for (const char* name : {"nonlinear", "linear"}) {
+    ASSERT_TRUE(result.contains(name)) << name;
+    EXPECT_EQ(result[name]["samples"].get<int>(), 4) << name;
+    const double yield = result[name]["yield"].get<double>();
+    const double lo = result[name]["yield_ci95"][0].get<double>();
+    const double hi = result[name]["yield_ci95"][1].get<double>();
+    EXPECT_GE(yield, 0.0);
+    EXPECT_LE(yield, 1.0);
+    EXPECT_LE(0.0, lo);
+    EXPECT_LE(lo, yield);
+    EXPECT_LE(yield, hi);
+    EXPECT_LE(hi, 1.0);
+    for (size_t k = 0; k < r.trials.size(); ++k) {
+      ASSERT_TRUE(r.trials[k] && r.trials[k]->ok) << k;
+      EXPECT_TRUE(r.trials[k]->result["variants"].contains(name)) << k;
+    }
+  }
+  // The filters give different runs of the same draw, and different summaries.
+  for (size_t k = 0; k < r.trials.size(); ++k) {
+    const nlohmann::json& v = r.trials[k]->result["variants"];
+    EXPECT_NE(v["nonlinear"]["metrics"]["ise"], v["linear"]["metrics"]["ise"]) << k;
+  }
+  EXPECT_NE(result["nonlinear"]["metrics"]["ise"]["median"],
+            result["linear"]["metrics"]["ise"]["median"]);
+  EXPECT_NE(result["nonlinear"]["envelope"], result["linear"]["envelope"]);
+
+  const std::vector<std::string> files = s.write_outputs(dir_ / "cmp", r.summary, r.trials);
+  EXPECT_EQ(files, (std::vector<std::string>{(dir_ / "cmp/envelope_nonlinear.csv").string(),
+                                             (dir_ / "cmp/envelope_linear.csv").string()}));
+  for (const auto& file : files) EXPECT_TRUE(fs::exists(file)) << file;
+  // One line per variant, by name.
+  const std::vector<std::string> lines = s.summary_lines(result);
+  ASSERT_EQ(lines.size(), 2u);
+  EXPECT_EQ(lines[0].rfind("linear: yield ", 0), 0u) << lines[0];
+  EXPECT_EQ(lines[1].rfind("nonlinear: yield ", 0), 0u) << lines[1];
+  EXPECT_TRUE(s.figures(dir_ / "cmp", r.summary).files.empty());
+}
+
+// Two variants that are the same controller give the same runs and summaries, and each is the
+// montecarlo study of the same draws.
+TEST_F(StudyFiles, CompareOfIdenticalVariantsMatchesMonteCarlo) {
+  const EngineResult r =
+      Run(Write("cmp.json", Compare({{{"name", "a"}}, {{"name", "b"}}})), 2, "cmp");
+  const nlohmann::json& result = r.summary["result"];
+  ASSERT_TRUE(result.contains("a") && result.contains("b"));
+  EXPECT_EQ(result["a"].dump(), result["b"].dump());
+  for (size_t k = 0; k < r.trials.size(); ++k) {
+    ASSERT_TRUE(r.trials[k] && r.trials[k]->ok) << k;
+    const nlohmann::json& v = r.trials[k]->result["variants"];
+    EXPECT_EQ(v["a"].dump(), v["b"].dump()) << k;
+  }
+  nlohmann::json mc = MonteCarlo({{"max_abs_s1_tail", 0.3}});
+  mc["horizon_s"] = 1.0;
+  mc["montecarlo"]["samples"] = 4;
+  const EngineResult m = Run(Write("mc.json", mc), 2, "mc");
+  EXPECT_EQ(m.summary["result"].dump(), result["a"].dump());
+}
+
+TEST_F(StudyFiles, CompareNeedsTwoVariantsAndAPositiveEnvelopeStep) {
+  auto expect = [&](nlohmann::json j, const std::string& fragment) {
+    try {
+      LoadStudy(Write("bad.json", j));
+      FAIL() << "accepted " << j.dump();
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    }
+  };
+  expect(Compare({{{"name", "a"}}}), "study.compare.variants: must list at least two variants");
+  nlohmann::json j = Compare({{{"name", "a"}}, {{"name", "b"}}});
+  j["compare"]["envelope_dt_s"] = 0;
+  expect(j, "study.compare.envelope_dt_s: must be > 0");
+  j = Compare({{{"name", "a"}}, {{"name", "b"}, {"filter", "cubic"}}});
+  expect(j, "study.compare.variants[1].filter: unknown value 'cubic'");
 }
 
 // The fingerprint covers the files a study refers to: an edited case file (here a new x0) is a
@@ -152,7 +297,10 @@ TEST_F(StudyFiles, SweepCoversTheGridWithEveryMargin) {
   EXPECT_LT(r.trials[1]->result["raw_margins"]["H"].get<double>(), 0.0);
 }
 
-TEST_F(StudyFiles, MultistartTunesFromSeededStarts) {
+// Every trial moves away from its random start and improves on it, and the optimum it reports
+// is what the study's problem gives at the reported point: simulating the trial's x again
+// reproduces its cost bit for bit.
+TEST_F(StudyFiles, MultistartTrialsImproveOnTheirStartsAndReproduceTheirCosts) {
   const std::string f =
       Write("ms.json",
             {{"kind", "multistart"},
@@ -165,11 +313,29 @@ TEST_F(StudyFiles, MultistartTunesFromSeededStarts) {
   ASSERT_TRUE(r.trials[1] && r.trials[1]->ok) << (r.trials[1] ? r.trials[1]->error : "missing");
   EXPECT_EQ(r.trials[0]->result["optimizer"], "nlopt:LN_COBYLA");
   EXPECT_EQ(r.trials[1]->result["optimizer"], "ceres");
+
+  io::CaseSpec spec = io::LoadCaseFile(Source("studies/cases/paper_chua.json"));
+  spec.solver.final_time_s = 1.0;
+  const model::GainSet gains = io::LoadGainFile(Source("studies/gains/paper.json"));
+  const tuning::TuningProblem problem(
+      spec, tuning::Space::Load(Source("studies/spaces/paper_core.json"), gains),
+      tuning::Objective(), tuning::ConstraintOptions{});
+  int best = -1;
   for (int k = 0; k < 2; ++k) {
-    EXPECT_LE(r.trials[k]->result["cost"].get<double>(),
-              r.trials[k]->result["start_cost"].get<double>());
+    const nlohmann::json& t = r.trials[k]->result;
+    EXPECT_LT(t["cost"].get<double>(), t["start_cost"].get<double>()) << k;
+    EXPECT_GT(t["evaluations"].get<int>(), 1) << k;
+    tuning::TuningProblem::Workspace ws;
+    const tuning::Evaluation again = problem.Evaluate(t["x"].get<std::vector<double>>(), ws);
+    EXPECT_EQ(again.cost, t["cost"].get<double>()) << k;
+    EXPECT_EQ(again.feasible, t["feasible"].get<bool>()) << k;
+    if (t["feasible"].get<bool>() &&
+        (best < 0 || t["cost"].get<double>() < r.trials[best]->result["cost"].get<double>())) {
+      best = k;
+    }
   }
-  EXPECT_FALSE(r.summary["result"]["best_trial"].is_null());
+  ASSERT_GE(best, 0);
+  EXPECT_EQ(r.summary["result"]["best_trial"].get<int>(), best);
 }
 
 TEST_F(StudyFiles, MalformedStudiesAreRejectedWithTheirJsonPath) {
@@ -181,7 +347,8 @@ TEST_F(StudyFiles, MalformedStudiesAreRejectedWithTheirJsonPath) {
       EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
     }
   };
-  expect({{"kind", "grid"}}, "study.kind: unknown value 'grid'");
+  expect({{"kind", "grid"}},
+         "study.kind: unknown value 'grid' (valid: multistart, sweep, montecarlo, compare)");
   expect(MonteCarlo({{"max_u", 3}}), "study.montecarlo.pass.max_u: unknown key");
   nlohmann::json j = MonteCarlo(nlohmann::json::object());
   j["montecarlo"]["samples"] = 0;

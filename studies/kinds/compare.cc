@@ -1,0 +1,103 @@
+// The compare kind: every trial is one draw of the uncertain case run with every variant (a gain
+// set and/or filter); the summary is the montecarlo summary per variant.
+#include <fmt/format.h>
+
+#include "sim/io/gain_file.h"
+#include "studies/kinds/kind.h"
+#include "studies/kinds/sampling.h"
+
+namespace fotune::studies {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+struct Variant {
+  std::string name;
+  model::GainSet gains;
+  model::FilterKind filter;
+};
+
+std::vector<Variant> ReadVariants(const StudyInputs& c, const io::JsonReader& m) {
+  std::vector<Variant> variants;
+  const json& vj = m.Raw("variants");
+  if (!vj.is_array() || vj.size() < 2) {
+    throw std::invalid_argument(m.PathOf("variants") + ": must list at least two variants");
+  }
+  for (size_t k = 0; k < vj.size(); ++k) {
+    const io::JsonReader v(vj[k], fmt::format("{}[{}]", m.PathOf("variants"), k));
+    Variant var{
+        v.FileName("name"), c.gains,
+        model::FilterKindFromName(v.Choice("filter", {"nonlinear", "linear"}, "nonlinear"))};
+    if (v.Has("gains")) var.gains = io::LoadGainFile(c.Input(v.String("gains"), v.PathOf("gains")));
+    if (var.gains.order() != c.spec().order()) {
+      throw std::invalid_argument(v.PathOf("gains") + ": gain set order differs from the case");
+    }
+    v.Finish();
+    for (const auto& other : variants) {
+      if (other.name == var.name) {
+        throw std::invalid_argument(fmt::format("{}: '{}' is already the name of another variant",
+                                                v.PathOf("name"), var.name));
+      }
+    }
+    variants.push_back(var);
+  }
+  return variants;
+}
+
+}  // namespace
+
+LoadedStudy LoadCompare(const StudyInputs& c, const io::JsonReader& in) {
+  const io::JsonReader m(in.Raw("compare"), in.PathOf("compare"));
+  const SamplingSpec spec = ReadSamplingSpec(m, 64);
+  const std::vector<Variant> variants = ReadVariants(c, m);
+  m.Finish();
+  const double envelope_dt = spec.envelope_dt_s;
+  LoadedStudy s;
+  s.study.trial_count = spec.samples;
+  s.study.run = [base = c.spec(), variants, spec, envelope_dt](const TrialContext& t) {
+    json desc;
+    const io::CaseSpec drawn = Perturb(base, spec.uncertainty, t.seed, desc);
+    json out = {{"sample", desc}, {"variants", json::object()}};
+    for (const auto& v : variants) {
+      out["variants"][v.name] = RunSample(drawn, v.gains, v.filter, spec.pass, envelope_dt);
+    }
+    return out;
+  };
+  std::vector<std::string> names;
+  for (const auto& v : variants) names.push_back(v.name);
+  s.study.summarize = [names, envelope_dt](const TrialRecords& trials) {
+    json out = json::object();
+    for (const auto& name : names) {
+      std::vector<const json*> results;
+      for (const json* r : OkResults(trials)) results.push_back(&(*r)["variants"][name]);
+      out[name] = SampleSummary(results, envelope_dt);
+    }
+    return out;
+  };
+  s.write_outputs = [names](const fs::path& out, const json& summary, const TrialRecords&) {
+    std::vector<std::string> files;
+    for (const auto& name : names) {
+      const fs::path p = out / fmt::format("envelope_{}.csv", name);
+      WriteEnvelope(p, summary["result"][name]);
+      files.push_back(p.string());
+    }
+    return files;
+  };
+  // By variant name (the order of summary.json's "result").
+  s.summary_lines = [](const json& result) {
+    std::vector<std::string> lines;
+    for (const auto& [name, v] : result.items()) {
+      if (v.contains("yield")) {
+        lines.push_back(fmt::format("{}: {}, median ISE {:.6g}", name, YieldText(v),
+                                    v["metrics"]["ise"]["median"].get<double>()));
+      }
+    }
+    return lines;
+  };
+  s.figures = [](const fs::path&, const json&) { return GnuplotFigures{}; };
+  return s;
+}
+
+}  // namespace fotune::studies

@@ -1,0 +1,171 @@
+// The multistart kind: every trial is one tuning (NLopt or Ceres, optimizers[i % k]) from a
+// random start drawn with the trial's seed; the summary is the best feasible trial and the spread
+// of the costs, and best_gains.json its gain set.
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include <cmath>
+#include <random>
+#include <stdexcept>
+
+#include "studies/kinds/kind.h"
+#include "studies/kinds/stats.h"
+#include "tuning/ceres_backend.h"
+#include "tuning/export.h"
+#include "tuning/feasibility.h"
+#include "tuning/nlopt_backend.h"
+#include "util/atomic_file.h"
+
+namespace fotune::studies {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
+  if (!c.space) throw std::invalid_argument("study.space: is required for kind multistart");
+  const io::JsonReader m(in.Raw("multistart"), in.PathOf("multistart"));
+  const int starts = m.Integer("starts", 8, 1, 100000);
+  std::vector<std::string> optimizers = {"nlopt:LN_COBYLA"};
+  if (m.Has("optimizers")) {
+    const json& o = m.Raw("optimizers");
+    if (!o.is_array() || o.empty()) {
+      throw std::invalid_argument(
+          fmt::format("{}: must be a non-empty array", m.PathOf("optimizers")));
+    }
+    optimizers.clear();
+    for (size_t k = 0; k < o.size(); ++k) {
+      const std::string path = fmt::format("{}[{}]", m.PathOf("optimizers"), k);
+      if (!o[k].is_string()) throw std::invalid_argument(path + ": must be a string");
+      const std::string name = o[k].get<std::string>();
+      if (name != "ceres") {
+        tuning::NloptOptions probe;
+        probe.algorithm = name.starts_with("nlopt:") ? name.substr(6) : "?";
+        if (!probe.Validate().empty()) {
+          throw std::invalid_argument(fmt::format("{}: '{}' must be ceres or nlopt:NAME ({})", path,
+                                                  name,
+                                                  fmt::join(tuning::NloptAlgorithmNames(), ", ")));
+        }
+      }
+      optimizers.push_back(name);
+    }
+  }
+  const int max_evals = m.Integer("max_evals", 100, 1, 10000000);
+  tuning::ConstraintOptions constraints;
+  const std::string conditions = m.String("conditions", "none");
+  if (conditions != "none")
+    constraints.conditions = tuning::ParseConditionList(conditions, c.spec().order());
+  constraints.mode =
+      tuning::ConstraintModeFromName(m.Choice("constraint_mode", {"hard", "penalty"}, "hard"));
+  m.Finish();
+  for (const auto& o : optimizers) {
+    if (o == "ceres" && !c.objective.IsLeastSquares()) {
+      throw std::invalid_argument(
+          "study.multistart.optimizers: ceres needs a least-squares objective");
+    }
+  }
+
+  auto problem = std::make_shared<tuning::TuningProblem>(MakeProblem(c, c.spec(), constraints));
+  LoadedStudy s;
+  s.study.trial_count = starts;
+  s.study.run = [problem, optimizers, max_evals](const TrialContext& t) {
+    const tuning::Space& space = problem->space();
+    std::mt19937_64 rng(t.seed);
+    std::vector<double> x0;
+    const auto lo = space.LowerBounds(), hi = space.UpperBounds();
+    for (size_t k = 0; k < lo.size(); ++k) {
+      x0.push_back(std::uniform_real_distribution<double>(lo[k], hi[k])(rng));
+    }
+    const std::string optimizer = optimizers[static_cast<size_t>(t.index) % optimizers.size()];
+    tuning::Tracker tracker;
+    tuning::TuningProblem::Workspace ws;
+    const tuning::Evaluation start = problem->Evaluate(x0, ws);
+    tracker.Record(start);
+    if (optimizer == "ceres") {
+      tuning::CeresOptions o;
+      o.max_evaluations = max_evals;
+      o.threads = 1;  // trials run in parallel already
+      tuning::RunCeres(*problem, x0, o, tracker);
+    } else {
+      tuning::NloptOptions o;
+      o.algorithm = optimizer.substr(6);
+      o.max_evaluations = max_evals;
+      o.seed = static_cast<unsigned>(t.seed);
+      tuning::RunNlopt(*problem, x0, o, tracker);
+    }
+    tuning::Evaluation best;
+    tracker.Best(best);
+    json parts = json::object();
+    for (const auto& [k, v] : best.parts) parts[k] = v;
+    return json{{"optimizer", optimizer},
+                {"start_cost", start.cost},
+                {"cost", best.cost},
+                {"objective", best.objective},
+                {"feasible", best.feasible},
+                {"evaluations", tracker.count()},
+                {"parts", parts},
+                {"margins", MarginsJson(best.margins)},
+                {"x", best.x},
+                {"parameters", space.PointToJson(best.x)}};
+  };
+  s.study.summarize = [](const TrialRecords& trials) {
+    std::vector<double> costs;
+    int best = -1, feasible = 0;
+    double best_cost = INFINITY;
+    for (const auto& t : trials) {
+      if (!t || !t->ok) continue;
+      const double cost = t->result["cost"].get<double>();
+      costs.push_back(cost);
+      if (t->result["feasible"].get<bool>()) {
+        ++feasible;
+        if (cost < best_cost) {
+          best_cost = cost;
+          best = t->trial;
+        }
+      }
+    }
+    json out = {{"feasible_trials", feasible}, {"cost", Spread(costs)}};
+    out["best_trial"] = best >= 0 ? json(best) : json(nullptr);
+    if (best >= 0) out["best"] = trials[static_cast<size_t>(best)]->result;
+    return out;
+  };
+  s.write_outputs = [problem, case_file = c.case_file](const fs::path& out, const json& summary,
+                                                       const TrialRecords&) {
+    std::vector<std::string> files;
+    const json& result = summary["result"];
+    if (!result.contains("best") || result["best"].is_null()) return files;
+    tuning::TuningProblem::Workspace ws;
+    const tuning::Evaluation best =
+        problem->Evaluate(result["best"]["x"].get<std::vector<double>>(), ws);
+    tuning::Provenance p{case_file,
+                         "multistart: " + result["best"]["optimizer"].get<std::string>(),
+                         json::object(),
+                         result["best"]["evaluations"].get<int>(),
+                         0.0,
+                         0,
+                         best.feasible ? "feasible" : "infeasible"};
+    const json gains = tuning::BestGainsJson(*problem, best, p);
+    util::WriteFileAtomically(out / "best_gains.json", gains.dump(2) + "\n");
+    files.push_back((out / "best_gains.json").string());
+    return files;
+  };
+  s.summary_lines = [](const json& result) {
+    std::vector<std::string> lines;
+    if (result.contains("best_trial") && !result["best_trial"].is_null()) {
+      lines.push_back(fmt::format(
+          "best trial {} ({}): cost {:.6g}; costs over trials: median {:.6g}, min {:.6g}, "
+          "max {:.6g}",
+          result["best_trial"].get<int>(), result["best"]["optimizer"].get<std::string>(),
+          result["best"]["cost"].get<double>(), result["cost"]["median"].get<double>(),
+          result["cost"]["min"].get<double>(), result["cost"]["max"].get<double>()));
+    }
+    return lines;
+  };
+  s.figures = [](const fs::path& out, const json&) {
+    GnuplotFigures f{kStudyPlotPreamble, {}};
+    AddTrialsHistogram(out, "cost", f);
+    return f;
+  };
+  return s;
+}
+
+}  // namespace fotune::studies

@@ -34,3 +34,7 @@ fotune_add_test(simulate_tune_command_test SOURCES cli/simulate_tune_command_tes
                 LIBS nlohmann_json::nlohmann_json)
 target_compile_definitions(simulate_tune_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
 add_dependencies(simulate_tune_command_test fotune)
+fotune_add_test(study_command_test SOURCES cli/study_command_test.cc
+                LIBS nlohmann_json::nlohmann_json)
+target_compile_definitions(study_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
+add_dependencies(study_command_test fotune)

@@ -1,0 +1,156 @@
+// Runs the built `fotune study` and `fotune merge` (FOTUNE_BINARY) end to end on a small
+// Monte Carlo study: shards merged and resumed must give the bytes of a one-process run.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+
+#include "tests/cli/fotune_runner.h"
+
+namespace fotune {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using testing_cli::Outcome;
+using testing_cli::Quote;
+using testing_cli::ReadFile;
+
+class StudyCommandTest : public testing_cli::FotuneTest {
+ protected:
+  // A 6-sample Monte Carlo study over 1 s in tmp_/mc.json; returns its quoted path.
+  std::string WriteStudy() const {
+    const json study = {{"name", "mc_cli"},
+                        {"kind", "montecarlo"},
+                        {"seed", 11},
+                        {"case", (source_ / "studies/cases/paper_chua.json").string()},
+                        {"gains", (source_ / "studies/gains/paper.json").string()},
+                        {"horizon_s", 1.0},
+                        {"montecarlo",
+                         {{"samples", 6},
+                          {"uncertainty", {{"x0_abs", 0.1}, {"plant_parameters_pct", 5}}},
+                          {"pass", {{"max_abs_u", 1e9}}}}}};
+    std::ofstream(tmp_ / "mc.json") << study.dump(2);
+    return Quote(tmp_ / "mc.json");
+  }
+  Outcome Study(const std::string& file, const std::string& args) const {
+    return Fotune("study " + file + " --quiet --no-plot --threads 2 " + args);
+  }
+  // The lines of `text` that hold `fragment`.
+  static std::string LinesWith(const std::string& text, const std::string& fragment) {
+    std::string out, line;
+    std::istringstream in(text);
+    while (std::getline(in, line)) {
+      if (line.find(fragment) != std::string::npos) out += line + "\n";
+    }
+    return out;
+  }
+};
+
+TEST_F(StudyCommandTest, OneProcessRunWritesTheKindsOutputsAndSummaryLine) {
+  const std::string file = WriteStudy();
+  const Outcome r = Study(file, "--out full");
+  ASSERT_EQ(r.code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("study mc_cli (montecarlo): 6 trials finished (6 run now, 0 resumed"),
+            std::string::npos)
+      << r.out;
+  // The kind's summary line (yield of a spec every run meets) and its file.
+  EXPECT_NE(r.out.find("yield 1.0000 (95% CI ["), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("over 6 samples"), std::string::npos) << r.out;
+  EXPECT_TRUE(fs::exists(tmp_ / "full/envelope.csv"));
+  const json summary = json::parse(ReadFile(tmp_ / "full/summary.json"));
+  EXPECT_EQ(summary["result"]["samples"].get<int>(), 6);
+  EXPECT_EQ(summary["result"]["passed"].get<int>(), 6);
+}
+
+TEST_F(StudyCommandTest, ShardsMergedAndResumedEqualAOneProcessRun) {
+  const std::string file = WriteStudy();
+  const Outcome full = Study(file, "--out full");
+  ASSERT_EQ(full.code, 0) << full.out << full.err;
+
+  for (const char* shard : {"0/2", "1/2"}) {
+    const std::string dir = shard[0] == '0' ? "s0" : "s1";
+    const Outcome r = Study(file, std::string("--shard ") + shard + " --out " + dir);
+    ASSERT_EQ(r.code, 0) << r.out << r.err;
+    EXPECT_NE(r.out.find("3 trials finished"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("merge the shards"), std::string::npos) << r.out;
+    EXPECT_FALSE(fs::exists(tmp_ / dir / "envelope.csv")) << "a shard wrote the kind's outputs";
+  }
+  const Outcome merged = Fotune("merge --out merged s0 s1");
+  ASSERT_EQ(merged.code, 0) << merged.out << merged.err;
+  EXPECT_NE(merged.err.find("6/6 trials, 0 failed"), std::string::npos) << merged.err;
+
+  const Outcome resumed = Study(file, "--resume --out merged");
+  ASSERT_EQ(resumed.code, 0) << resumed.out << resumed.err;
+  EXPECT_NE(resumed.out.find("(0 run now, 6 resumed"), std::string::npos) << resumed.out;
+  for (const char* f : {"summary.json", "trials.csv", "envelope.csv"}) {
+    ASSERT_TRUE(fs::exists(tmp_ / "merged" / f)) << f;
+    EXPECT_EQ(ReadFile(tmp_ / "merged" / f), ReadFile(tmp_ / "full" / f)) << f;
+  }
+  EXPECT_EQ(LinesWith(resumed.out, "yield"), LinesWith(full.out, "yield"));
+}
+
+TEST_F(StudyCommandTest, MergingOneShardReportsTheMissingTrialsAndResumeRunsThem) {
+  const std::string file = WriteStudy();
+  ASSERT_EQ(Study(file, "--out full").code, 0);
+  ASSERT_EQ(Study(file, "--shard 1/2 --out s1").code, 0);
+  const Outcome merged = Fotune("merge --out merged s1");
+  EXPECT_EQ(merged.code, 1) << merged.err;
+  EXPECT_NE(merged.err.find("missing 3 trials: 0, 2, 4"), std::string::npos) << merged.err;
+  EXPECT_FALSE(fs::exists(tmp_ / "merged/envelope.csv"));
+
+  const Outcome resumed = Study(file, "--resume --out merged");
+  ASSERT_EQ(resumed.code, 0) << resumed.out << resumed.err;
+  EXPECT_NE(resumed.out.find("(3 run now, 3 resumed"), std::string::npos) << resumed.out;
+  for (const char* f : {"summary.json", "trials.csv", "envelope.csv"}) {
+    EXPECT_EQ(ReadFile(tmp_ / "merged" / f), ReadFile(tmp_ / "full" / f)) << f;
+  }
+}
+
+TEST_F(StudyCommandTest, MergingDifferentStudiesIsRefusedWithExitCode2) {
+  const std::string file = WriteStudy();
+  ASSERT_EQ(Study(file, "--shard 0/2 --out s0").code, 0);
+  json other = json::parse(ReadFile(tmp_ / "mc.json"));
+  other["seed"] = 12;
+  std::ofstream(tmp_ / "other.json") << other.dump(2);
+  ASSERT_EQ(Study(Quote(tmp_ / "other.json"), "--shard 1/2 --out s1").code, 0);
+  const Outcome merged = Fotune("merge --out merged s0 s1");
+  EXPECT_EQ(merged.code, 2) << merged.err;
+  EXPECT_NE(merged.err.find("fingerprint"), std::string::npos) << merged.err;
+  EXPECT_FALSE(fs::exists(tmp_ / "merged/trials.jsonl"));
+}
+
+TEST_F(StudyCommandTest, UnknownKindIsExitCode2ListingTheRegisteredKinds) {
+  WriteStudy();
+  json study = json::parse(ReadFile(tmp_ / "mc.json"));
+  study["kind"] = "grid";
+  std::ofstream(tmp_ / "grid.json") << study.dump(2);
+  const Outcome r = Study(Quote(tmp_ / "grid.json"), "--out grid");
+  EXPECT_EQ(r.code, 2) << r.out << r.err;
+  EXPECT_NE(r.err.find("study.kind: unknown value 'grid' (valid: multistart, sweep, montecarlo, "
+                       "compare)"),
+            std::string::npos)
+      << r.err;
+  EXPECT_FALSE(fs::exists(tmp_ / "grid"));
+}
+
+// With figures: the kind's gnuplot script is written beside its data and the figures exist.
+TEST_F(StudyCommandTest, PlotWritesTheKindsScriptAndFigures) {
+  const std::string file = WriteStudy();
+  const Outcome r = Fotune("study " + file + " --quiet --threads 2 --out plotted");
+  ASSERT_EQ(r.code, 0) << r.out << r.err;
+  const std::string script = ReadFile(tmp_ / "plotted/plots.gp");
+  EXPECT_NE(script.find("set output 'envelope.png'"), std::string::npos) << script;
+  EXPECT_NE(script.find("set xlabel 'metrics.ise' noenhanced"), std::string::npos) << script;
+  for (const char* f : {"envelope.png", "cost_distribution.png"}) {
+    EXPECT_TRUE(fs::exists(tmp_ / "plotted" / f)) << f;
+    EXPECT_NE(r.out.find("wrote " + (fs::path("plotted") / f).string()), std::string::npos)
+        << r.out;
+  }
+}
+
+}  // namespace
+}  // namespace fotune

@@ -216,8 +216,11 @@ TEST(GainFile, EveryFieldOfTheTableIsReadWrittenAndChecked) {
       ExpectGainError(
           j, fmt::format("gains.{}: has {} entries, must have {}", f.name, size + 1, size));
       j[f.name] = std::vector<double>(static_cast<size_t>(size), -1.0);
-      if (f.positive) ExpectGainError(j, fmt::format("gains.{}[0]: must be > 0", f.name));
-      if (!f.positive) EXPECT_NO_THROW(GainSetFromJson(j));
+      if (f.positive) {
+        ExpectGainError(j, fmt::format("gains.{}[0]: must be > 0", f.name));
+      } else {
+        EXPECT_NO_THROW(GainSetFromJson(j));
+      }
     } else {
       j[f.name] = -1.0;
       ExpectGainError(j, fmt::format("gains.{}: must be > 0", f.name));

@@ -70,7 +70,12 @@ int RunStudy(const StudyArgs& args) {
   const nlohmann::json& result = summary.contains("result") ? summary["result"] : nlohmann::json();
   for (const auto& line : loaded.summary_lines(result)) fmt::print("{}\n", line);
   fmt::print("wrote {}/summary.json, trials.csv, trials.jsonl\n", out.string());
-  return r.failed > 0 || r.missing > 0 ? kExitResultFail : kExitOk;
+  std::string failure;
+  if (options.shard.count == 1 && r.missing == 0 && loaded.outcome_failure) {
+    failure = loaded.outcome_failure(result);
+  }
+  if (!failure.empty()) fmt::print("FAILED: {}\n", failure);
+  return r.failed > 0 || r.missing > 0 || !failure.empty() ? kExitResultFail : kExitOk;
 }
 
 }  // namespace

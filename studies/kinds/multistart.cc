@@ -10,10 +10,9 @@
 
 #include "studies/kinds/kind.h"
 #include "studies/kinds/stats.h"
-#include "tuning/ceres_backend.h"
 #include "tuning/export.h"
 #include "tuning/feasibility.h"
-#include "tuning/nlopt_backend.h"
+#include "tuning/optimizer.h"
 #include "util/atomic_file.h"
 
 namespace fotune::studies {
@@ -37,14 +36,8 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
       const std::string path = fmt::format("{}[{}]", m.PathOf("optimizers"), k);
       if (!o[k].is_string()) throw std::invalid_argument(path + ": must be a string");
       const std::string name = o[k].get<std::string>();
-      if (name != "ceres") {
-        tuning::NloptOptions probe;
-        probe.algorithm = name.starts_with("nlopt:") ? name.substr(6) : "?";
-        if (!probe.Validate().empty()) {
-          throw std::invalid_argument(fmt::format("{}: '{}' must be ceres or nlopt:NAME ({})", path,
-                                                  name,
-                                                  fmt::join(tuning::NloptAlgorithmNames(), ", ")));
-        }
+      if (const std::string problem = tuning::OptimizerNameProblem(name); !problem.empty()) {
+        throw std::invalid_argument(fmt::format("{}: {}", path, problem));
       }
       optimizers.push_back(name);
     }
@@ -57,17 +50,23 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
   constraints.mode =
       tuning::ConstraintModeFromName(m.Choice("constraint_mode", {"hard", "penalty"}, "hard"));
   m.Finish();
-  for (const auto& o : optimizers) {
-    if (o == "ceres" && !c.objective.IsLeastSquares()) {
-      throw std::invalid_argument(
-          "study.multistart.optimizers: ceres needs a least-squares objective");
+  auto problem = std::make_shared<tuning::TuningProblem>(MakeProblem(c, c.spec(), constraints));
+  // Every optimiser can run this problem (hard constraints, a least-squares objective), checked
+  // before any trial. Trials run in parallel already: Ceres' Jacobian uses one thread.
+  tuning::OptimizerSettings settings;
+  settings.max_evaluations = max_evals;
+  settings.threads = 1;
+  for (size_t k = 0; k < optimizers.size(); ++k) {
+    try {
+      tuning::MakeOptimizer(optimizers[k], settings)->CheckProblem(*problem);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(fmt::format("{}[{}]: {}", m.PathOf("optimizers"), k, e.what()));
     }
   }
 
-  auto problem = std::make_shared<tuning::TuningProblem>(MakeProblem(c, c.spec(), constraints));
   LoadedStudy s;
   s.study.trial_count = starts;
-  s.study.run = [problem, optimizers, max_evals](const TrialContext& t) {
+  s.study.run = [problem, optimizers, settings](const TrialContext& t) {
     const tuning::Space& space = problem->space();
     std::mt19937_64 rng(t.seed);
     std::vector<double> x0;
@@ -80,18 +79,9 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
     tuning::TuningProblem::Workspace ws;
     const tuning::Evaluation start = problem->Evaluate(x0, ws);
     tracker.Record(start);
-    if (optimizer == "ceres") {
-      tuning::CeresOptions o;
-      o.max_evaluations = max_evals;
-      o.threads = 1;  // trials run in parallel already
-      tuning::RunCeres(*problem, x0, o, tracker);
-    } else {
-      tuning::NloptOptions o;
-      o.algorithm = optimizer.substr(6);
-      o.max_evaluations = max_evals;
-      o.seed = static_cast<unsigned>(t.seed);
-      tuning::RunNlopt(*problem, x0, o, tracker);
-    }
+    tuning::OptimizerSettings trial_settings = settings;
+    trial_settings.seed = static_cast<unsigned>(t.seed);  // NLopt's; Ceres takes none
+    tuning::MakeOptimizer(optimizer, trial_settings)->Run(*problem, x0, tracker);
     tuning::Evaluation best;
     tracker.Best(best);
     json parts = json::object();
@@ -142,7 +132,7 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
                          result["best"]["evaluations"].get<int>(),
                          0.0,
                          0,
-                         best.feasible ? "feasible" : "infeasible"};
+                         tuning::VerdictName(tuning::JudgeTuning(*problem, best))};
     const json gains = tuning::BestGainsJson(*problem, best, p);
     util::WriteFileAtomically(out / "best_gains.json", gains.dump(2) + "\n");
     files.push_back((out / "best_gains.json").string());
@@ -159,6 +149,13 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
           result["cost"]["min"].get<double>(), result["cost"]["max"].get<double>()));
     }
     return lines;
+  };
+  s.outcome_failure = [](const json& result) {
+    return result.contains("best_trial") && !result["best_trial"].is_null()
+               ? std::string()
+               : std::string(
+                     "no trial is feasible (every one diverged or violates a hard "
+                     "constraint): no best_gains.json was written");
   };
   s.figures = [](const fs::path& out, const json&) {
     GnuplotFigures f{kStudyPlotPreamble, {}};

@@ -73,6 +73,10 @@ struct LoadedStudy {
   // and write_outputs wrote there (trials.csv, grids, envelopes). No files: nothing to plot.
   std::function<GnuplotFigures(const std::filesystem::path& out_dir, const nlohmann::json& summary)>
       figures;
+  // Why a complete run's outcome is a failure although every trial ran (multistart: no trial is
+  // feasible, so there is no gain set to deploy), or empty. Optional: unset means never. The CLI
+  // prints it and exits 1.
+  std::function<std::string(const nlohmann::json& result)> outcome_failure;
 };
 
 // Reads and validates a study file; throws std::invalid_argument naming the JSON path

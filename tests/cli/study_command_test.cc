@@ -152,5 +152,39 @@ TEST_F(StudyCommandTest, PlotWritesTheKindsScriptAndFigures) {
   }
 }
 
+// A multistart whose every trial diverges (r_1 < 0 in the base gains, r not in the space) has
+// no gain set to deploy: exit 1, said, and no best_gains.json. An optimiser that cannot take
+// the study's hard constraints is refused before any trial.
+TEST_F(StudyCommandTest, MultistartWithoutAFeasibleTrialFails) {
+  json gains = json::parse(ReadFile(source_ / "studies/gains/paper.json"));
+  gains["r"] = {-5, 30, 60};
+  std::ofstream(tmp_ / "bad_gains.json") << gains.dump();
+  std::ofstream(tmp_ / "space.json")
+      << R"({"parameters": [{"name": "c", "lower": 0.5, "upper": 20, "scale": "log"}]})";
+  json study = {{"name", "ms_cli"},
+                {"kind", "multistart"},
+                {"case", (source_ / "studies/cases/paper_chua.json").string()},
+                {"gains", (tmp_ / "bad_gains.json").string()},
+                {"space", (tmp_ / "space.json").string()},
+                {"multistart", {{"starts", 2}, {"max_evals", 3}}}};
+  std::ofstream(tmp_ / "ms.json") << study.dump(2);
+  const Outcome r = Study(Quote(tmp_ / "ms.json"), "--out ms");
+  EXPECT_EQ(r.code, 1) << r.out << r.err;
+  EXPECT_NE(r.out.find("FAILED: no trial is feasible"), std::string::npos) << r.out;
+  EXPECT_FALSE(fs::exists(tmp_ / "ms/best_gains.json"));
+
+  study["gains"] = (source_ / "studies/gains/paper.json").string();
+  study["multistart"]["optimizers"] = {"nlopt:LN_COBYLA", "nlopt:LN_BOBYQA"};
+  study["multistart"]["conditions"] = "ab";
+  std::ofstream(tmp_ / "ms.json") << study.dump(2);
+  const Outcome bobyqa = Study(Quote(tmp_ / "ms.json"), "--out ms2");
+  EXPECT_EQ(bobyqa.code, 2) << bobyqa.out << bobyqa.err;
+  EXPECT_NE(bobyqa.err.find("study.multistart.optimizers[1]: optimizer: nlopt:LN_BOBYQA does not "
+                            "take hard constraints"),
+            std::string::npos)
+      << bobyqa.err;
+  EXPECT_FALSE(fs::exists(tmp_ / "ms2"));
+}
+
 }  // namespace
 }  // namespace fotune

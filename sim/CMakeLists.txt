@@ -20,5 +20,5 @@ add_library(fotune_sim
   io/json_reader.cc
   io/gain_file.cc
 )
-target_link_libraries(fotune_sim PUBLIC Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json muparser::muparser
+target_link_libraries(fotune_sim PUBLIC fotune_util Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json muparser::muparser
                            PRIVATE PkgConfig::FFTW3)

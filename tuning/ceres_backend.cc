@@ -17,6 +17,7 @@
 #include "tuning/conditions.h"
 #include "tuning/feasibility.h"
 #include "tuning/internal/difference_evaluator.h"
+#include "util/validation.h"
 
 namespace fotune::tuning {
 
@@ -25,11 +26,6 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 std::string Fmt(double v) { return std::isnan(v) ? std::string("n/a") : fmt::format("{:.6g}", v); }
-
-std::string TrimNewlines(std::string s) {
-  while (!s.empty() && s.back() == '\n') s.pop_back();
-  return s;
-}
 
 using internal::DifferenceEvaluator;
 
@@ -106,7 +102,7 @@ void CheckProblem(const BoxLeastSquares& p, const CeresOptions& options) {
       }
     }
   }
-  if (!problems.empty()) throw std::invalid_argument("ceres: " + TrimNewlines(problems));
+  util::ThrowIfProblems(problems, "ceres");
 }
 
 std::vector<double> ClampStart(const BoxLeastSquares& p, std::vector<double> x) {
@@ -403,9 +399,7 @@ CeresSummary RunCeres(const TuningProblem& problem, std::vector<double> x0,
         fmt::format("ceres: the objective must be least squares (terms among {})",
                     fmt::join(LeastSquaresMetricNames(), ", ")));
   }
-  if (std::string problems = options.Validate(); !problems.empty()) {
-    throw std::invalid_argument("ceres: " + TrimNewlines(problems));
-  }
+  util::ThrowIfProblems(options.Validate(), "ceres");
   const auto start = std::chrono::steady_clock::now();
   const int d = problem.dimension();
   std::vector<TuningProblem::Workspace> workspaces(

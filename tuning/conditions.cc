@@ -11,6 +11,8 @@
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
+#include "util/validation.h"
+
 namespace fotune::tuning {
 
 namespace {
@@ -239,10 +241,7 @@ ConditionReport CheckConditions(const model::GainSet& gains, const Eigen::Matrix
   const int n = gains.order();
   model::GainSet copy = gains;
   copy.Q.resize(0, 0);  // the Q in use is the argument
-  if (std::string msg = model::Validate(copy, n); !msg.empty()) {
-    while (!msg.empty() && msg.back() == '\n') msg.pop_back();
-    throw std::invalid_argument("CheckConditions: " + msg);
-  }
+  util::ThrowIfProblems(model::Validate(copy, n), "CheckConditions");
   if (std::string msg = CheckQ(Q, n, "Q"); !msg.empty()) {
     throw std::invalid_argument("CheckConditions: " + msg);
   }

@@ -8,6 +8,8 @@
 #include <limits>
 #include <stdexcept>
 
+#include "util/validation.h"
+
 namespace fotune::tuning {
 
 namespace {
@@ -169,10 +171,7 @@ std::string FeasibilityOptions::Validate() const {
 }
 
 FeasibilityResult SearchFeasibility(const Space& space, const FeasibilityOptions& options) {
-  if (std::string problems = options.Validate(); !problems.empty()) {
-    while (!problems.empty() && problems.back() == '\n') problems.pop_back();
-    throw std::invalid_argument("feasibility search: " + problems);
-  }
+  util::ThrowIfProblems(options.Validate(), "feasibility search");
   const int n = space.order();
   const std::vector<std::string> names = MarginNames(n);
   for (const std::string& c : options.conditions) {

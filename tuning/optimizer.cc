@@ -10,19 +10,11 @@
 #include "tuning/ceres_backend.h"
 #include "tuning/nlopt_backend.h"
 #include "tuning/objective.h"
+#include "util/validation.h"
 
 namespace fotune::tuning {
 
 namespace {
-
-// Validate() strings hold one problem per line; a thrown message holds them joined by "; ".
-std::string OneLine(std::string problems) {
-  while (!problems.empty() && problems.back() == '\n') problems.pop_back();
-  for (size_t at = problems.find('\n'); at != std::string::npos; at = problems.find('\n', at)) {
-    problems.replace(at, 1, "; ");
-  }
-  return problems;
-}
 
 class NloptOptimizer : public Optimizer {
  public:
@@ -32,9 +24,7 @@ class NloptOptimizer : public Optimizer {
     options_.max_evaluations = settings.max_evaluations;
     options_.max_time_s = settings.max_time_s;
     options_.seed = settings.seed;
-    if (const std::string p = options_.Validate(); !p.empty()) {
-      throw std::invalid_argument(OneLine(p));
-    }
+    util::ThrowIfProblems(options_.Validate());
   }
   const std::string& name() const override { return name_; }
   nlohmann::json SettingsJson() const override {
@@ -70,9 +60,7 @@ class CeresOptimizer : public Optimizer {
   explicit CeresOptimizer(const OptimizerSettings& settings) {
     options_.max_evaluations = settings.max_evaluations;
     options_.threads = settings.threads;
-    if (const std::string p = options_.Validate(); !p.empty()) {
-      throw std::invalid_argument(OneLine(p));
-    }
+    util::ThrowIfProblems(options_.Validate());
   }
   const std::string& name() const override { return name_; }
   nlohmann::json SettingsJson() const override {

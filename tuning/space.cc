@@ -11,6 +11,7 @@
 
 #include "sim/io/json_reader.h"
 #include "tuning/conditions.h"
+#include "util/validation.h"
 
 namespace fotune::tuning {
 
@@ -222,10 +223,7 @@ std::vector<double> Space::FromGains(const model::GainSet& gains) const {
     throw std::invalid_argument(fmt::format(
         "Space::FromGains: the gain set has order {}, the space order {}", gains.order(), n));
   }
-  if (std::string problems = model::Validate(gains, n); !problems.empty()) {
-    while (!problems.empty() && problems.back() == '\n') problems.pop_back();
-    throw std::invalid_argument("Space::FromGains: " + problems);
-  }
+  util::ThrowIfProblems(model::Validate(gains, n), "Space::FromGains");
   std::vector<double> real;
   std::vector<std::complex<double>> pairs;
   std::vector<int> real_slot, pair_slot;  // pole slot -> index into real / pairs

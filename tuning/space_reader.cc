@@ -6,6 +6,7 @@
 
 #include "sim/io/json_reader.h"
 #include "tuning/space.h"
+#include "util/validation.h"
 
 // Reading space files: Space::FromJson, Load and the parsing of each entry (space.cc holds
 // the mapping between points and gain sets).
@@ -116,11 +117,7 @@ bool IsDiagonal(const Eigen::MatrixXd& Q) {
 Space Space::FromJson(const nlohmann::json& json, const model::GainSet& base,
                       const std::string& path) {
   const int n = base.order();
-  if (std::string problems = model::Validate(base, n); !problems.empty()) {
-    while (!problems.empty() && problems.back() == '\n') problems.pop_back();
-    throw std::invalid_argument(
-        fmt::format("{}: the base gain set is invalid: {}", path, problems));
-  }
+  util::ThrowIfProblems(model::Validate(base, n), path + ": the base gain set is invalid");
   Space space;
   space.base_ = base;
   const io::JsonReader root(json, path);

@@ -17,18 +17,13 @@
 #include "studies/engine/progress.h"
 #include "studies/engine/tables.h"
 #include "util/atomic_file.h"
+#include "util/validation.h"
 
 namespace fotune::studies {
 
 namespace {
 
 constexpr const char* kJournalName = "trials.jsonl";
-
-void ThrowIfProblems(std::string problems, const std::string& what) {
-  if (problems.empty()) return;
-  while (!problems.empty() && problems.back() == '\n') problems.pop_back();
-  throw std::invalid_argument(what + ": " + problems);
-}
 
 TrialRecord RunOne(const TrialFunction& run, int index, uint64_t seed) {
   const auto start = std::chrono::steady_clock::now();
@@ -103,7 +98,7 @@ std::string EngineOptions::Validate() const {
 }
 
 EngineResult RunTrials(const Study& study, const EngineOptions& options) {
-  ThrowIfProblems(study.Validate() + options.Validate(), "study engine");
+  util::ThrowIfProblems(study.Validate() + options.Validate(), "study engine");
   const auto start = std::chrono::steady_clock::now();
   EngineResult result;
   JournalHeader& header = result.header;

@@ -20,10 +20,13 @@ namespace {
 
 struct CheckArgs {
   std::string gains_file, q, space_file, conditions = "all", out_dir;
-  std::string global_algorithm = "GN_ISRES", local_algorithm = "LN_SBPLX";
+  // Defaults are the search's own (FeasibilityOptions).
+  static inline const tuning::FeasibilityOptions kDefaults{};
+  std::string global_algorithm = kDefaults.global_algorithm,
+              local_algorithm = kDefaults.local_algorithm;
   bool json = false, search = false;
-  unsigned seed = 1;
-  int max_evaluations = 20000;
+  unsigned seed = kDefaults.seed;
+  int max_evaluations = kDefaults.max_evaluations;
   // Options that only make sense with --search.
   std::vector<CLI::Option*> search_only;
 };

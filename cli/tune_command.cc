@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <iostream>
+#include <map>
 
 #include "cli/output.h"
 #include "sim/io/case_file.h"
@@ -17,14 +18,22 @@ namespace fotune::cli {
 
 namespace {
 
+// Defaults are the library's (OptimizerSettings, ConstraintOptions), not restated here.
 struct TuneArgs {
+  static inline const tuning::OptimizerSettings kSettings{};
+  static inline const tuning::ConstraintOptions kConstraints{};
   std::string case_file, gains_file, space_file, objective_file, optimizer = "nlopt:LN_COBYLA";
-  std::string conditions = "none", constraint_mode = "hard", filter = "nonlinear", out_dir;
-  std::string local = "LN_BOBYQA";
-  int max_evals = 200, threads = 0;
-  double max_time_s = 0, final_time_s = 0, penalty_weight = 1e3;
-  unsigned seed = 1;
+  std::string conditions = "none", constraint_mode = tuning::ConstraintModeName(kConstraints.mode),
+              filter = model::FilterKindName(model::FilterKind::kNonlinear), out_dir;
+  std::string local = kSettings.local_algorithm;
+  int max_evals = kSettings.max_evaluations, threads = kSettings.threads;
+  double max_time_s = kSettings.max_time_s, final_time_s = 0,
+         penalty_weight = kConstraints.penalty_weight;
+  unsigned seed = kSettings.seed;
   CLI::Option* T = nullptr;
+  // Flags of optimiser settings by OptimizerSettings field: refused when given to a backend
+  // that does not use them.
+  std::map<std::string, CLI::Option*> flags;
 };
 
 void WriteHistory(const std::filesystem::path& path, const tuning::TuningProblem& problem,
@@ -79,6 +88,12 @@ int RunTune(const TuneArgs& args) {
     optimizer = tuning::MakeOptimizer(args.optimizer, settings);
   } catch (const std::invalid_argument& e) {
     throw UsageError(fmt::format("--{}", e.what()));
+  }
+  for (const auto& [setting, flag] : args.flags) {
+    if (flag->count() > 0 && !optimizer->UsesSetting(setting)) {
+      throw UsageError(fmt::format("{}: {} does not use it (remove the flag)", flag->get_name(),
+                                   args.optimizer));
+    }
   }
   const tuning::TuningProblem problem(spec, space, objective, constraints,
                                       model::FilterKindFromName(args.filter));
@@ -173,8 +188,9 @@ std::function<int()> AddTuneCommand(CLI::App& app) {
   cmd->add_option("--space", args->space_file, "parameter space file (JSON)")->required();
   cmd->add_option("--objective", args->objective_file, "objective file (default: ISE over [0, T])");
   cmd->add_option("--optimizer", args->optimizer, "nlopt:NAME or ceres")->capture_default_str();
-  cmd->add_option("--local", args->local, "local NLopt algorithm for GN_MLSL and AUGLAG")
-      ->capture_default_str();
+  args->flags["local_algorithm"] =
+      cmd->add_option("--local", args->local, "local NLopt algorithm for GN_MLSL and AUGLAG")
+          ->capture_default_str();
   cmd->add_option("--conditions", args->conditions, "none, all, or a list of H, ab, bb, abK, bbK")
       ->capture_default_str();
   cmd->add_option("--constraint-mode", args->constraint_mode, "hard | penalty")
@@ -186,9 +202,12 @@ std::function<int()> AddTuneCommand(CLI::App& app) {
       ->check(CLI::IsMember({"nonlinear", "linear"}))
       ->capture_default_str();
   cmd->add_option("--max-evals", args->max_evals, "simulation budget")->capture_default_str();
-  cmd->add_option("--max-time", args->max_time_s, "time budget [s] (NLopt; 0: none)");
-  cmd->add_option("--threads", args->threads, "threads for Ceres' Jacobian columns (0: all)");
-  cmd->add_option("--seed", args->seed, "NLopt's random seed")->capture_default_str();
+  args->flags["max_time_s"] =
+      cmd->add_option("--max-time", args->max_time_s, "time budget [s] (NLopt; 0: none)");
+  args->flags["threads"] =
+      cmd->add_option("--threads", args->threads, "threads for Ceres' Jacobian columns (0: all)");
+  args->flags["seed"] =
+      cmd->add_option("--seed", args->seed, "NLopt's random seed")->capture_default_str();
   args->T = cmd->add_option("--T", args->final_time_s, "horizon [s] (overrides the case)");
   cmd->add_option("--out", args->out_dir, "output directory")->required();
   return [cmd, args]() { return cmd->parsed() ? RunTune(*args) : -1; };

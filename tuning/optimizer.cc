@@ -35,6 +35,12 @@ class NloptOptimizer : public Optimizer {
             {"xtol_rel", options_.xtol_rel},
             {"ftol_rel", options_.ftol_rel}};
   }
+  bool UsesSetting(const std::string& setting) const override {
+    if (setting == "local_algorithm") {
+      return options_.algorithm == "GN_MLSL" || options_.algorithm == "AUGLAG";
+    }
+    return setting == "max_evaluations" || setting == "max_time_s" || setting == "seed";
+  }
   void CheckProblem(const TuningProblem& problem) const override {
     if (problem.num_hard_constraints() > 0 && !NloptTakesConstraints(options_.algorithm)) {
       throw std::invalid_argument(fmt::format(
@@ -69,6 +75,9 @@ class CeresOptimizer : public Optimizer {
             {"relative_step", options_.relative_step},
             {"derivatives", "central differences, columns in parallel"},
             {"constraints", "penalty residuals"}};
+  }
+  bool UsesSetting(const std::string& setting) const override {
+    return setting == "max_evaluations" || setting == "threads";
   }
   void CheckProblem(const TuningProblem& problem) const override {
     if (!problem.objective().IsLeastSquares()) {

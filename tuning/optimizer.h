@@ -56,6 +56,10 @@ class Optimizer {
   virtual const std::string& name() const = 0;
   // The settings that take effect, as written to provenance and summaries.
   virtual nlohmann::json SettingsJson() const = 0;
+  // Whether the OptimizerSettings field `setting` ("max_evaluations", "max_time_s", "seed",
+  // "local_algorithm", "threads") takes effect with this backend; front ends refuse a setting
+  // given explicitly that does not (no silent no-op).
+  virtual bool UsesSetting(const std::string& setting) const = 0;
   // Throws std::invalid_argument when this backend cannot run `problem` (hard constraints with an
   // NLopt algorithm that takes none; a non-least-squares objective for Ceres), before any
   // simulation. The message says what to use instead.

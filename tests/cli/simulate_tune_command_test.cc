@@ -176,5 +176,28 @@ TEST_F(CommandTest, TuningWhoseBestPointDivergedFails) {
   }
 }
 
+// A flag the chosen optimiser does not use is refused, not ignored; nothing is written.
+TEST_F(CommandTest, TuneRefusesSettingsTheOptimizerDoesNotUse) {
+  const std::string space =
+      " --space " + testing_cli::Quote(source_ / "studies/spaces/paper_core.json");
+  const fs::path out = tmp_ / "tune";
+  for (const auto& [flags, message] : std::vector<std::pair<std::string, std::string>>{
+           {"--optimizer ceres --seed 3", "--seed: ceres does not use it"},
+           {"--optimizer ceres --max-time 5", "--max-time: ceres does not use it"},
+           {"--optimizer nlopt:LN_COBYLA --threads 2",
+            "--threads: nlopt:LN_COBYLA does not use it"},
+           {"--optimizer nlopt:LN_COBYLA --local LN_SBPLX",
+            "--local: nlopt:LN_COBYLA does not use it"}}) {
+    std::string err;
+    EXPECT_EQ(Fotune("tune " + Case() + " " + Gains() + space + " " + flags +
+                         " --max-evals 3 --out " + testing_cli::Quote(out),
+                     &err),
+              2)
+        << flags;
+    EXPECT_NE(err.find(message), std::string::npos) << err;
+    EXPECT_FALSE(fs::exists(out)) << flags;
+  }
+}
+
 }  // namespace
 }  // namespace fotune

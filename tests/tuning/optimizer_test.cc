@@ -68,6 +68,24 @@ TEST(OptimizerRegistry, MakesEveryNamedBackendAndRefusesOthers) {
             std::string::npos);
 }
 
+TEST(OptimizerRegistry, EachBackendDeclaresTheSettingsItUses) {
+  const OptimizerSettings settings;
+  const auto cobyla = MakeOptimizer("nlopt:LN_COBYLA", settings);
+  const auto mlsl = MakeOptimizer("nlopt:GN_MLSL", settings);
+  const auto ceres = MakeOptimizer("ceres", settings);
+  for (const char* s : {"max_evaluations", "max_time_s", "seed"}) {
+    EXPECT_TRUE(cobyla->UsesSetting(s)) << s;
+  }
+  EXPECT_FALSE(cobyla->UsesSetting("threads"));
+  EXPECT_FALSE(cobyla->UsesSetting("local_algorithm"));
+  EXPECT_TRUE(mlsl->UsesSetting("local_algorithm"));
+  EXPECT_TRUE(ceres->UsesSetting("max_evaluations"));
+  EXPECT_TRUE(ceres->UsesSetting("threads"));
+  for (const char* s : {"max_time_s", "seed", "local_algorithm"}) {
+    EXPECT_FALSE(ceres->UsesSetting(s)) << s;
+  }
+}
+
 TEST(OptimizerRegistry, CheckProblemRefusesWhatABackendCannotRun) {
   const OptimizerSettings settings;
   const TuningProblem hard = RProblem("ab");

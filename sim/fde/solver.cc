@@ -90,6 +90,13 @@ FdeSolver::FdeSolver(const FdeOptions& options, int dim) : options_(options), di
   const std::string problems = options.Validate();
   if (!problems.empty()) throw std::invalid_argument(problems);
   if (dim < 1) throw std::invalid_argument(fmt::format("dim: {} must be >= 1", dim));
+  const double values = static_cast<double>(options.NumSteps() + 1) * dim;
+  if (values > kMaxHistoryValues) {
+    throw std::invalid_argument(fmt::format(
+        "T: a run of T/h = {} steps of {} states keeps {:.3g} values ({:.3g} GB) per history, "
+        "more than the limit {:.0e}: shorten T or lengthen h",
+        options.NumSteps(), dim, values, values * 8e-9, kMaxHistoryValues));
+  }
   method_ = MethodFromName(options.method);
   num_steps_ = options.NumSteps();
   MethodKernels kernels = MakeMethodKernels(method_, options.alpha, num_steps_);

@@ -92,9 +92,14 @@ struct SolveSummary {
   std::string FullReport() const;
 };
 
+// The largest run a solver accepts: (N + 1) dim values (8 bytes each) in one history buffer.
+// A larger run is refused before it starts (it would take gigabytes and hours).
+inline constexpr double kMaxHistoryValues = 2e8;
+
 class FdeSolver {
  public:
-  // Throws std::invalid_argument when options.Validate() is not empty or dim < 1.
+  // Throws std::invalid_argument when options.Validate() is not empty, dim < 1, or the run is
+  // larger than kMaxHistoryValues.
   FdeSolver(const FdeOptions& options, int dim);
   ~FdeSolver();
 

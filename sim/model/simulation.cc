@@ -28,11 +28,22 @@ int SampleStride(const fde::FdeOptions& solver_options, const SimulationOptions&
     throw std::invalid_argument(
         fmt::format("sample_dt: {} must be finite and > 0", options.sample_dt_s));
   }
-  const double ratio = options.sample_dt_s / solver_options.step_s;
+  const double h = solver_options.step_s;
+  if (!(options.sample_dt_s <= solver_options.final_time_s)) {
+    throw std::invalid_argument(fmt::format("sample_dt: {} must be <= T = {}", options.sample_dt_s,
+                                            solver_options.final_time_s));
+  }
+  const double ratio = options.sample_dt_s / h;
   const long stride = std::lround(ratio);
   if (stride < 1) {
     throw std::invalid_argument(
-        fmt::format("sample_dt: {} must be >= h = {}", options.sample_dt_s, solver_options.step_s));
+        fmt::format("sample_dt: {} must be >= h = {}", options.sample_dt_s, h));
+  }
+  if (std::abs(ratio - static_cast<double>(stride)) > 1e-9 * ratio) {
+    const long below = static_cast<long>(std::floor(ratio));
+    throw std::invalid_argument(fmt::format(
+        "sample_dt: {} is not a multiple of h = {} (nearest: {} or {})", options.sample_dt_s, h,
+        static_cast<double>(below) * h, static_cast<double>(below + 1) * h));
   }
   return static_cast<int>(stride);
 }

@@ -199,5 +199,30 @@ TEST_F(CommandTest, TuneRefusesSettingsTheOptimizerDoesNotUse) {
   }
 }
 
+// Sampling and size that cannot be honoured are refused before the run (exit 2, nothing
+// written): a sample step that is not a multiple of h (was rounded silently), one beyond T
+// (was SIGFPE), and a horizon whose history would not fit in memory (was run for hours).
+TEST_F(CommandTest, SimulateRefusesSamplingAndSizesItCannotHonour) {
+  const fs::path out = tmp_ / "run";
+  for (const auto& [flags, message] : std::vector<std::pair<std::string, std::string>>{
+           {"--sample-dt 0.0015",
+            "sample_dt: 0.0015 is not a multiple of h = 0.001 (nearest: "
+            "0.001 or 0.002)"},
+           {"--T 2 --sample-dt 4294967.296", "sample_dt: 4294967.296 must be <= T = 2"},
+           {"--T 100000", "T: a run of T/h = 100000000 steps of 28 states"}}) {
+    std::string err;
+    EXPECT_EQ(Fotune("simulate " + Case() + " " + Gains() + " " + flags + " --out " +
+                         testing_cli::Quote(out),
+                     &err),
+              2)
+        << flags;
+    EXPECT_NE(err.find(message), std::string::npos) << err;
+    EXPECT_FALSE(fs::exists(out)) << flags;
+  }
+  EXPECT_EQ(Fotune("simulate " + Case() + " " + Gains() + " --T 0.5 --sample-dt 0.003 --out " +
+                   testing_cli::Quote(out)),
+            0);
+}
+
 }  // namespace
 }  // namespace fotune

@@ -49,18 +49,27 @@ TEST(ParseConditionList, Names) {
   EXPECT_EQ(ParseConditionList(" bb3 , h,ab1,ab1", 3),
             (std::vector<std::string>{"H", "ab1", "bb3"}));
   EXPECT_EQ(ParseConditionList("ab", 2), (std::vector<std::string>{"ab1", "ab2"}));
-  for (const char* bad : {"ab7", "", "ab,,bb", "xyz", "ab0", "HH"}) {
+  // Each bad list, its order, and the part of the message that names the bad entry.
+  struct Bad {
+    const char* list;
+    int n;
+    const char* message_part;
+  };
+  for (const Bad& bad :
+       {Bad{"ab7", 3, "unknown condition 'ab7'"}, Bad{"", 3, "empty item in ''"},
+        Bad{"ab,,bb", 3, "empty item in 'ab,,bb'"}, Bad{"xyz", 3, "unknown condition 'xyz'"},
+        Bad{"ab0", 3, "unknown condition 'ab0'"}, Bad{"HH", 3, "unknown condition 'HH'"},
+        Bad{"ab,ab7", 3, "unknown condition 'ab7'"},
+        Bad{"bb1, bb9 ,H", 3, "unknown condition 'bb9'"},
+        Bad{"ab3", 2, "unknown condition 'ab3'"}}) {
     try {
-      ParseConditionList(bad, 3);
-      ADD_FAILURE() << "accepted '" << bad << "'";
+      ParseConditionList(bad.list, bad.n);
+      ADD_FAILURE() << "accepted '" << bad.list << "' for n = " << bad.n;
     } catch (const std::invalid_argument& e) {
-      EXPECT_NE(std::string(e.what()).find("--conditions"), std::string::npos) << e.what();
+      const std::string what = e.what();
+      EXPECT_TRUE(what.starts_with("--conditions: ")) << what;
+      EXPECT_NE(what.find(bad.message_part), std::string::npos) << "'" << bad.list << "': " << what;
     }
-  }
-  try {
-    ParseConditionList("ab,ab7", 3);
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("'ab7'"), std::string::npos) << e.what();
   }
 }
 

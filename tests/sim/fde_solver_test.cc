@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -292,22 +293,49 @@ TEST(Newton, SimplifiedNewtonReusesTheFactorisationAndAgreesWithFullNewton) {
   for (size_t k = 0; k < a.size(); ++k) EXPECT_NEAR(a[k], b[k], 1e-11) << k;
 }
 
+// pi2-implicit with the system's Jacobian and with finite differences (no Jacobian given): both
+// runs finish, the analytic one calls the Jacobian, the other does not have one and spends rhs
+// evaluations on the differences, and the trajectories agree at every grid point and with the
+// exact solution (max error 3.2e-5 at h = 1/200).
 TEST(Status, FiniteDifferenceJacobianMatchesAnalytic) {
   const VerificationProblem p = MakeVerificationProblem("diethelm", 0.7);
   FdeOptions options;
   options.alpha = 0.7;
   options.method = "pi2-implicit";
   options.step_s = 1.0 / 200;
+  int analytic_calls = 0;
+  FdeSystem with_jacobian = p.system;
+  with_jacobian.jacobian = [&](double t, const Eigen::VectorXd& x, Eigen::MatrixXd& j) {
+    ++analytic_calls;
+    p.system.jacobian(t, x, j);
+  };
   FdeSystem without_jacobian = p.system;
   without_jacobian.jacobian = nullptr;
-  double a = 0, b = 0;
-  FdeSolver(options, 1).Solve(p.system, p.x0, [&](int, double, const Eigen::VectorXd& x) {
-    a = x[0];
-  });
-  FdeSolver(options, 1).Solve(without_jacobian, p.x0, [&](int, double, const Eigen::VectorXd& x) {
-    b = x[0];
-  });
-  EXPECT_NEAR(a, b, 1e-11);
+  std::vector<double> t_grid, a, b;
+  const SolveSummary analytic =
+      FdeSolver(options, 1)
+          .Solve(with_jacobian, p.x0, [&](int, double t, const Eigen::VectorXd& x) {
+            t_grid.push_back(t);
+            a.push_back(x[0]);
+          });
+  const SolveSummary differences =
+      FdeSolver(options, 1)
+          .Solve(without_jacobian, p.x0,
+                 [&](int, double, const Eigen::VectorXd& x) { b.push_back(x[0]); });
+  ASSERT_TRUE(analytic.ok()) << analytic.BriefReport();
+  ASSERT_TRUE(differences.ok()) << differences.BriefReport();
+  ASSERT_EQ(a.size(), 201u);  // t = 0, h, ..., 1
+  ASSERT_EQ(b.size(), a.size());
+  EXPECT_GT(analytic_calls, 0);
+  EXPECT_EQ(analytic.jacobian_evaluations, analytic_calls);
+  EXPECT_GT(differences.jacobian_evaluations, 0);
+  EXPECT_GT(differences.rhs_evaluations, analytic.rhs_evaluations);
+  double max_error = 0.0;
+  for (size_t k = 0; k < a.size(); ++k) {
+    EXPECT_NEAR(a[k], b[k], 1e-11) << "t = " << t_grid[k];
+    max_error = std::max(max_error, std::abs(a[k] - p.exact(t_grid[k])));
+  }
+  EXPECT_LT(max_error, 1e-4) << "both runs are far from the exact solution";
 }
 
 void ExpectInvalid(const FdeOptions& options, const std::string& fragment) {

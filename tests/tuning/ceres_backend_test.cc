@@ -2,16 +2,21 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "sim/io/case_file.h"
 #include "sim/io/gain_file.h"
+#include "sim/model/closed_loop.h"
+#include "sim/model/simulation.h"
+#include "tuning/conditions.h"
 #include "tuning/objective.h"
 #include "tuning/problem.h"
 #include "tuning/space.h"
@@ -362,7 +367,9 @@ TEST(SolveBoxLeastSquares, RejectsInvalidInput) {
 
 // The paper's case over [0, 2 s] with h = 2e-3, in a 3-coordinate space: shared c, zeta, zeta1
 // (b01, for one, does not change the ISE over 2 s at all).
-TuningProblem SmallPaperProblem(ConstraintOptions constraints = {}) {
+// `extra_parameters`: more entries of the space's "parameters" array (JSON text, leading comma).
+TuningProblem SmallPaperProblem(ConstraintOptions constraints = {},
+                                const std::string& extra_parameters = "") {
   const char* root = std::getenv("FOTUNE_SOURCE_DIR");
   const std::string dir = root != nullptr ? root : ".";
   io::CaseSpec spec = io::LoadCaseFile(dir + "/studies/cases/paper_chua.json");
@@ -372,44 +379,104 @@ TuningProblem SmallPaperProblem(ConstraintOptions constraints = {}) {
   const Space space = Space::FromJson(nlohmann::json::parse(R"({"parameters": [
       {"name": "c", "shared": true, "lower": 0.5, "upper": 20, "scale": "log"},
       {"name": "zeta", "shared": true, "lower": 0.005, "upper": 0.5, "scale": "log"},
-      {"name": "zeta1", "shared": true, "lower": 0.1, "upper": 10, "scale": "log"}]})"),
+      {"name": "zeta1", "shared": true, "lower": 0.1, "upper": 10, "scale": "log"})" +
+                                                            extra_parameters + "]}"),
                                       gains);
   return TuningProblem(spec, space, Objective(), std::move(constraints));
 }
 
-TEST(EvaluateWithResiduals, MatchesEvaluateAndResidualsBitForBit) {
+// The ab_i and bb_i margins of `gains` computed here from CheckConditions' raw margins and the
+// normalisation of feasibility.h, m / (2 G - m) with G = a_i for ab_i and etab_i / (2 eta_i) for
+// bb_i, in the order ab1..abn, bb1..bbn.
+std::vector<std::pair<std::string, double>> AbBbMargins(const model::GainSet& gains) {
+  const ConditionReport report = CheckConditions(gains);
+  std::vector<std::pair<std::string, double>> out;
+  for (size_t i = 0; i < report.ab.size(); ++i) {
+    const double g = gains.a[i], m = report.ab[i];
+    out.emplace_back("ab" + std::to_string(i + 1), m / (2.0 * g - m));
+  }
+  for (size_t i = 0; i < report.bb.size(); ++i) {
+    const double g = gains.etab[i] / (2.0 * gains.eta[i]), m = report.bb[i];
+    out.emplace_back("bb" + std::to_string(i + 1), m / (2.0 * g - m));
+  }
+  return out;
+}
+
+// EvaluateWithResiduals against a separate model::Simulate of the same gains and the conditions
+// module: ISE residuals sqrt(w_k) S_1(t_k) with trapezoidal weights (h/2 at both ends, h between)
+// whose squares sum to the run's metrics.ise, then one residual sqrt(penalty_weight) min(0, m)
+// per condition; cost, margins, constraints and feasibility from the same margins.
+TEST(EvaluateWithResiduals, AgreesWithASeparateSimulationAndTheConditions) {
   for (ConstraintMode mode : {ConstraintMode::kHard, ConstraintMode::kPenalty}) {
+    SCOPED_TRACE(ConstraintModeName(mode));
     ConstraintOptions c;
     c.conditions = {"ab1", "ab2", "ab3", "bb1", "bb2", "bb3"};
     c.mode = mode;
     const TuningProblem problem = SmallPaperProblem(c);
+    const io::CaseSpec& spec = problem.spec();
+    const int steps = spec.solver.NumSteps();
+    const double h = spec.solver.step_s;
+    ASSERT_EQ(problem.ResidualCount(), steps + 1 + 6);
     TuningProblem::Workspace ws;
     for (const std::vector<double>& x :
          {problem.space().FromGains(problem.space().base()),
           std::vector<double>{std::log(0.6), std::log(0.4), std::log(5.0)}}) {
-      std::vector<double> r1(static_cast<size_t>(problem.ResidualCount()));
-      std::vector<double> r2(r1.size());
+      std::vector<double> r(static_cast<size_t>(problem.ResidualCount()), std::nan(""));
       bool ok = false;
-      const Evaluation a = EvaluateWithResiduals(problem, x, ws, r1.data(), ok);
-      const Evaluation b = problem.Evaluate(x, ws);
-      ASSERT_EQ(ok, problem.Residuals(x, ws, r2.data()));
-      EXPECT_EQ(r1, r2);
-      EXPECT_EQ(a.x, b.x);
-      EXPECT_EQ(a.cost, b.cost);
-      EXPECT_EQ(a.objective, b.objective);
-      EXPECT_EQ(a.parts, b.parts);
-      EXPECT_EQ(a.margins, b.margins);
-      EXPECT_EQ(a.constraints, b.constraints);
-      EXPECT_EQ(a.feasible, b.feasible);
-      EXPECT_EQ(a.failed, b.failed);
-      EXPECT_EQ(a.failure, b.failure);
-      EXPECT_EQ(a.rhs_evals, b.rhs_evals);
-      if (ok) {
-        double sum = 0.0;
-        for (double v : r1) sum += v * v;
-        double penalty = 0.0;
-        for (const auto& [name, m] : a.margins) penalty += std::min(0.0, m) * std::min(0.0, m);
-        EXPECT_NEAR(sum, a.objective + c.penalty_weight * penalty, 1e-9 * (1.0 + sum));
+      const Evaluation e = EvaluateWithResiduals(problem, x, ws, r.data(), ok);
+      ASSERT_TRUE(ok);
+      ASSERT_FALSE(e.failed) << e.failure;
+
+      const model::GainSet gains = problem.space().ToGains(x);
+      const model::ClosedLoop loop(spec.plant, gains, spec.reference, spec.alpha,
+                                   model::FilterKind::kNonlinear);
+      model::SimulationOptions no_trace;
+      no_trace.record_trace = false;
+      const model::SimulationResult run = model::Simulate(loop, spec.x0, spec.solver, no_trace);
+      ASSERT_TRUE(run.solve.ok()) << run.solve.BriefReport();
+      const std::vector<double>& s1 = run.series.s1;
+      ASSERT_EQ(s1.size(), static_cast<size_t>(steps) + 1);
+      const double ise = run.metrics.ise;
+      ASSERT_GT(ise, 0.0);
+      double sum = 0.0;
+      for (int k = 0; k <= steps; ++k) {
+        const double weight = (k == 0 || k == steps) ? 0.5 * h : h;
+        const double expected = std::sqrt(weight) * s1[static_cast<size_t>(k)];
+        EXPECT_NEAR(r[static_cast<size_t>(k)], expected, 1e-14 * (1.0 + std::abs(expected)))
+            << "k = " << k;
+        sum += r[static_cast<size_t>(k)] * r[static_cast<size_t>(k)];
+      }
+      EXPECT_NEAR(sum, ise, 1e-12 * ise);
+      EXPECT_NEAR(e.objective, ise, 1e-12 * ise);
+      ASSERT_EQ(e.parts.size(), 1u);
+      EXPECT_EQ(e.parts[0].first, "ise");
+      EXPECT_NEAR(e.parts[0].second, ise, 1e-12 * ise);
+
+      const auto margins = AbBbMargins(gains);
+      ASSERT_EQ(e.margins.size(), margins.size());
+      double penalty = 0.0;
+      bool all_hold = true;
+      for (size_t k = 0; k < margins.size(); ++k) {
+        const auto& [name, m] = margins[k];
+        EXPECT_EQ(e.margins[k].first, name);
+        EXPECT_NEAR(e.margins[k].second, m, 1e-14) << name;
+        EXPECT_NEAR(r[static_cast<size_t>(steps) + 1 + k],
+                    std::sqrt(c.penalty_weight) * std::min(0.0, m), 1e-12)
+            << name;
+        penalty += std::min(0.0, m) * std::min(0.0, m);
+        all_hold = all_hold && m > 0.0;
+      }
+      ASSERT_GT(penalty, 0.0);  // the paper's bb_i fail (MODEL.md 6), so the penalty is not void
+      EXPECT_EQ(e.feasible, all_hold);
+      if (mode == ConstraintMode::kPenalty) {
+        EXPECT_NEAR(e.cost, ise + c.penalty_weight * penalty, 1e-12 * e.cost);
+        EXPECT_TRUE(e.constraints.empty());
+      } else {
+        EXPECT_NEAR(e.cost, ise, 1e-12 * ise);
+        ASSERT_EQ(e.constraints.size(), margins.size());
+        for (size_t k = 0; k < margins.size(); ++k) {
+          EXPECT_NEAR(e.constraints[k], -margins[k].second, 1e-14) << margins[k].first;
+        }
       }
     }
   }
@@ -426,11 +493,9 @@ TEST(RunCeres, SmallPaperProblemDecreasesTheCost) {
   o.threads = 2;
   Tracker tracker;
   const CeresSummary s = RunCeres(problem, x0, o, tracker);
-  std::printf("start cost %.8g\n%s\n%s", start.cost, s.BriefReport().c_str(),
-              s.FullReport().c_str());
   EXPECT_NEAR(s.initial_cost, start.cost, 1e-9 * start.cost);
   EXPECT_LT(s.best.cost, start.cost);
-  EXPECT_LT(s.best.cost, 0.9 * start.cost);
+  EXPECT_LT(s.best.cost, 0.9 * start.cost) << s.FullReport();
   EXPECT_LT(s.final_cost, start.cost);
   EXPECT_TRUE(s.feasible);  // no constraints
   EXPECT_LE(s.iterations, 4);
@@ -466,27 +531,49 @@ TEST(RunCeres, SameRunAtAnyThreadCount) {
   }
 }
 
-// With the stability conditions ab, bb as penalties: margins are reported and feasibility is
-// TuningProblem::Evaluate's verdict at the best point.
+// With the stability conditions ab, bb as penalties and b01 (which moves bb_i only) free: the
+// reported margins are those of the conditions module at the reported point (gains rebuilt from
+// the natural values in s.point, not through the space), and feasibility is their sign.
 TEST(RunCeres, ReportsMarginsAndFeasibilityHonestly) {
   ConstraintOptions c;
   c.conditions = {"ab1", "ab2", "ab3", "bb1", "bb2", "bb3"};
-  const TuningProblem problem = SmallPaperProblem(c);
+  const TuningProblem problem =
+      SmallPaperProblem(c, R"(, {"name": "b01", "lower": 1, "upper": 100, "scale": "log"})");
   CeresOptions o;
   o.max_iterations = 2;
   o.threads = 2;
   Tracker tracker;
   const CeresSummary s =
       RunCeres(problem, problem.space().FromGains(problem.space().base()), o, tracker);
-  ASSERT_EQ(s.best.margins.size(), 6u);
-  TuningProblem::Workspace ws;
-  const Evaluation check = problem.Evaluate(s.best.x, ws);
-  EXPECT_EQ(check.cost, s.best.cost);
-  EXPECT_EQ(check.margins, s.best.margins);
-  EXPECT_EQ(s.feasible, check.feasible);
-  bool all_positive = !check.failed;
-  for (const auto& [name, m] : check.margins) all_positive = all_positive && m > 0.0;
-  EXPECT_EQ(s.feasible, all_positive);
+  ASSERT_FALSE(s.best.failed) << s.best.failure;
+  ASSERT_EQ(s.point.size(), 4u);
+  model::GainSet gains = problem.space().base();
+  for (const auto& [label, value] : s.point) {
+    if (label == "c[*]") {
+      gains.c.assign(gains.c.size(), value);
+    } else if (label == "zeta[*]") {
+      gains.zeta.assign(gains.zeta.size(), value);
+    } else if (label == "zeta1[*]") {
+      gains.zeta1.assign(gains.zeta1.size(), value);
+    } else if (label == "b01") {
+      gains.b01 = value;
+    } else {
+      ADD_FAILURE() << "unexpected coordinate " << label;
+    }
+  }
+  EXPECT_NE(gains.b01, problem.space().base().b01);  // the penalty on bb_i moved it
+  const auto margins = AbBbMargins(gains);
+  ASSERT_EQ(s.best.margins.size(), margins.size());
+  bool all_hold = true;
+  double smallest = margins[0].second;
+  for (size_t k = 0; k < margins.size(); ++k) {
+    EXPECT_EQ(s.best.margins[k].first, margins[k].first);
+    EXPECT_NEAR(s.best.margins[k].second, margins[k].second, 1e-9) << margins[k].first;
+    all_hold = all_hold && margins[k].second > 0.0;
+    smallest = std::min(smallest, margins[k].second);
+  }
+  EXPECT_EQ(s.feasible, all_hold);
+  EXPECT_EQ(s.best.feasible, all_hold);
   EXPECT_NE(s.FullReport().find("ab1"), std::string::npos);
   EXPECT_NE(s.BriefReport().find("smallest margin"), std::string::npos);
 }

@@ -17,7 +17,8 @@ double Reference::FractionalDerivative(double t, double alpha) const {
     return amplitude * std::pow(w, alpha) *
            std::cos(w * t + phase_rad + alpha * std::numbers::pi / 2.0);
   }
-  if (t <= 0.0) return 0.0;
+  // The t -> 0+ limit: t^(1-a) -> 0 for a < 1; at a = 1 the ordinary derivative -A w sin(p).
+  if (t <= 0.0) return alpha < 1.0 ? 0.0 : -amplitude * w * std::sin(phase_rad);
   const double z = -w * w * t * t;
   const double d_cos = -w * w * std::pow(t, 2.0 - alpha) * fde::MittagLeffler(2.0, 3.0 - alpha, z);
   const double d_sin = w * std::pow(t, 1.0 - alpha) * fde::MittagLeffler(2.0, 2.0 - alpha, z);

@@ -19,6 +19,7 @@ struct Reference {
   // D^alpha y_d(t), 0 < alpha <= 1. The Caputo form uses
   //   D^a cos(w t) = -w^2 t^(2-a) E_{2,3-a}(-w^2 t^2),  D^a sin(w t) = w t^(1-a) E_{2,2-a}(-w^2
   //   t^2).
+  // At t <= 0 the Caputo form is its t -> 0+ limit: 0 for alpha < 1, -A w sin(p) at alpha = 1.
   double FractionalDerivative(double t, double alpha) const;
 };
 

@@ -14,6 +14,8 @@ fotune_add_test(fde_solver_test SOURCES sim/weights_test.cc sim/fde_solver_test.
 fotune_add_test(exponential_sum_test SOURCES sim/exponential_sum_test.cc LIBS fotune_sim)
 fotune_add_test(conditions_test SOURCES tuning/conditions_test.cc LIBS fotune_tuning)
 fotune_add_test(closed_loop_test SOURCES sim/closed_loop_test.cc LIBS fotune_sim)
+fotune_add_test(reference_metrics_test SOURCES sim/reference_test.cc sim/metrics_test.cc
+                LIBS fotune_sim)
 fotune_add_test(case_files_test SOURCES sim/case_files_test.cc LIBS fotune_sim)
 fotune_add_test(space_test SOURCES tuning/space_test.cc LIBS fotune_tuning)
 fotune_add_test(feasibility_test SOURCES tuning/feasibility_test.cc LIBS fotune_tuning)

@@ -261,6 +261,7 @@ ConditionReport CheckConditions(const model::GainSet& gains, const Eigen::Matrix
   rep.hurwitz = IsHurwitzPolynomial(gains.r);
   rep.lambda_min_Q = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(Qs).eigenvalues().minCoeff();
 
+  // MODEL.md 6: ab_1, ab_k (1 < k < n), ab_n as in the printed list of conditions.
   const double b02 = gains.b02;
   rep.ab.resize(static_cast<size_t>(n));
   for (int i = 0; i < n; ++i) {
@@ -275,6 +276,7 @@ ConditionReport CheckConditions(const model::GainSet& gains, const Eigen::Matrix
     }
     rep.ab[static_cast<size_t>(i)] = at(gains.a, i) - loss - 2.0 * b02;
   }
+  // MODEL.md 6 ("cannot all hold at once"): H < b_02/n - 4 (n-1) b_02 once every ab_i > 0.
   rep.H_upper_bound = b02 / n - 4.0 * (n - 1) * b02;
 
   rep.P = Eigen::MatrixXd::Constant(n, n, kNaN);
@@ -282,7 +284,7 @@ ConditionReport CheckConditions(const model::GainSet& gains, const Eigen::Matrix
   rep.bb.assign(static_cast<size_t>(n), kNaN);
   if (rep.hurwitz) {
     try {
-      rep.P = SolveLyapunov(A, Qs);
+      rep.P = SolveLyapunov(A, Qs);  // MODEL.md (14): A^T P + P A = -Q
     } catch (const std::invalid_argument&) {
       // Numerically singular at the edge of the Hurwitz region: P stays NaN.
     }
@@ -293,6 +295,7 @@ ConditionReport CheckConditions(const model::GainSet& gains, const Eigen::Matrix
     rep.norm_P =
         Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(P).eigenvalues().cwiseAbs().maxCoeff();
     const double p2 = rep.norm_P * rep.norm_P;
+    // MODEL.md 6: H0, H1 (the a-terms of (40)), H.
     rep.H0 = rep.lambda_min_Q - 2.0 * n / gains.b01 - n * p2 / b02;
     double h1 = rep.H0 - (1.0 + at(gains.a, 0)) / (2.0 * gains.b16);
     double sum_a2 = 0.0;
@@ -303,7 +306,7 @@ ConditionReport CheckConditions(const model::GainSet& gains, const Eigen::Matrix
     }
     rep.H1 = h1;
     rep.H = h1 - 2.0 * b02 * sum_a2;
-    for (int i = 0; i < n; ++i) {
+    for (int i = 0; i < n; ++i) {  // MODEL.md 6: bb_i
       rep.bb[static_cast<size_t>(i)] =
           at(gains.etab, i) / (2.0 * at(gains.eta, i)) -
           (gains.b01 * p2 + 1.0 / (2.0 * at(gains.b3, i)) + 1.0 / (2.0 * at(gains.b4, i)));

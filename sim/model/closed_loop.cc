@@ -46,6 +46,7 @@ ClosedLoop::ClosedLoop(Plant plant, GainSet gains, Reference reference, double a
         fmt::format("alpha: {} is outside the allowed range (0, 1]", alpha));
   }
   const auto& g = gains_;
+  // MODEL.md (24): the S_1 gain of tau_1 beyond c_1.
   tau1_gain_ = 1.0 / (2.0 * g.b1[0]) + (g.b4[0] + g.b15 + g.b16 * (1.0 + g.a[0])) / 2.0;
   psi_.resize(n, layout_.rules);
   logw_.resize(static_cast<size_t>(layout_.rules));
@@ -100,6 +101,8 @@ void ClosedLoop::Compute(double t, const double* X, double* dX, Signals* out) co
   const double dy_d = reference_.FractionalDerivative(t, alpha_);
   S_[0] = y - y_d;
   for (int i = 1; i < n; ++i) S_[i] = xh[i] - theta[i - 1];
+  // MODEL.md (20)/(25): the filter rate D^a theta_i = -vt_i/zeta_i [- S_i - Mh_i^2 vt_i /
+  // sqrt(Mh_i^2 vt_i^2 + omega^2) when nonlinear, MODEL.md 3.5].
   auto filter = [&](int i) {
     const double v = vt_[i];
     double rate = -v / g.zeta[i];
@@ -109,9 +112,12 @@ void ClosedLoop::Compute(double t, const double* X, double* dX, Signals* out) co
     }
     return rate;
   };
+  // MODEL.md (24): tau_1 = -c_1 S_1 - fh_1 - Dh_1 + D^a y_d - tau1_gain_ S_1.
   tau_[0] = -g.c[0] * S_[0] - fh_[0] - Dh_[0] + dy_d - tau1_gain_ * S_[0];
   for (int i = 0; i < n; ++i) {
     if (i > 0) {
+      // MODEL.md (24): tau_i = -c_i S_i - r_i ey - S_{i-1} - fh_i - Dh_i - b_i4/(2 a_i^2) S_i
+      // + D^a theta_{i-1}.
       tau_[i] = -g.c[i] * S_[i] - g.r[i] * ey - S_[i - 1] - fh_[i] - Dh_[i] -
                 g.b4[i] / (2.0 * g.a[i] * g.a[i]) * S_[i] + dtheta_[i - 1];
     }
@@ -120,7 +126,7 @@ void ClosedLoop::Compute(double t, const double* X, double* dX, Signals* out) co
       dtheta_[i] = filter(i);
     }
   }
-  const double u = tau_[n - 1];
+  const double u = tau_[n - 1];  // MODEL.md (24): u = tau_n
 
   if (dX != nullptr) {
     plant_.Nonlinearities(x, f_.data());

@@ -179,11 +179,9 @@ CeresSummary SolveBoxLeastSquares(const BoxLeastSquares& problem, std::vector<do
                                   const CeresOptions& options);
 
 // The Evaluation of TuningProblem::Evaluate and the residuals of TuningProblem::Residuals at x from
-// one simulation (Evaluate and Residuals would simulate twice). `residuals_ok` receives what
-// Residuals would return; `residuals` needs problem.ResidualCount() entries. Requires a
-// least-squares objective (throws std::invalid_argument otherwise). It repeats the assembly of
-// TuningProblem::Evaluate (and its private ConditionMargins); the test checks both bit for bit. A
-// TuningProblem method returning both would replace it.
+// one simulation (Evaluate and Residuals would simulate twice): TuningProblem::Evaluate with a
+// residual buffer. `residuals_ok` receives what Residuals would return; `residuals` needs
+// problem.ResidualCount() entries. Requires a least-squares objective.
 Evaluation EvaluateWithResiduals(const TuningProblem& problem, const std::vector<double>& x,
                                  TuningProblem::Workspace& workspace, double* residuals,
                                  bool& residuals_ok);

@@ -150,9 +150,11 @@ int RunTune(const TuneArgs& args) {
   WriteFileAtomically(out / "summary.json", [&](std::ostream& o) { o << summary.dump(2) << "\n"; });
 
   fmt::print("{}\n{}", brief, full);
-  fmt::print("start cost {:.6g} -> best cost {:.6g} ({:+.1f}%), {} evaluations ({} failed)\n",
-             start.cost, best.cost, -100.0 * (start.cost > 0 ? 1.0 - best.cost / start.cost : 0.0),
-             tracker.count(), tracker.failures());
+  fmt::print(
+      "start cost {:.6g} -> best cost {:.6g} ({:+.1f}%), {} evaluations in all: the start and "
+      "{} by the optimiser ({} failed)\n",
+      start.cost, best.cost, -100.0 * (start.cost > 0 ? 1.0 - best.cost / start.cost : 0.0),
+      tracker.count(), tracker.count() - 1, tracker.failures());
   if (judged == tuning::Verdict::kFailed) {
     fmt::print(
         "FAILED: no evaluated point ran to T ({}); the written gains are the start's and "

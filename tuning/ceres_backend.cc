@@ -151,6 +151,15 @@ std::string CeresOptions::Validate() const {
   return out;
 }
 
+std::string CeresBudgetProblem(const CeresOptions& options, int dimension) {
+  const int first = 2 * dimension + 1;
+  if (options.max_evaluations >= first) return "";
+  return fmt::format(
+      "max_evaluations: {} is below the {} simulations of the first Jacobian (2 D + 1, D = {} "
+      "coordinates)\n",
+      options.max_evaluations, first, dimension);
+}
+
 int CeresThreadCount(const CeresOptions& options, int dimension) {
   const int wanted =
       options.threads > 0 ? options.threads : oneapi::tbb::info::default_concurrency();
@@ -227,6 +236,7 @@ bool DifferenceJacobian(const BoxLeastSquares& problem, const std::vector<double
 CeresSummary SolveBoxLeastSquares(const BoxLeastSquares& problem, std::vector<double> x0,
                                   const CeresOptions& options) {
   CheckProblem(problem, options);
+  util::ThrowIfProblems(CeresBudgetProblem(options, problem.dimension));
   x0 = ClampStart(problem, std::move(x0));
   const auto start = std::chrono::steady_clock::now();
   const int d = problem.dimension;
@@ -427,8 +437,7 @@ CeresSummary RunCeres(const TuningProblem& problem, std::vector<double> x0,
 
   Evaluation best;
   if (run_tracker.Best(best)) {
-    s.best = problem.Evaluate(best.x, workspaces[0]);
-    ++s.simulations;
+    s.best = best;  // as TuningProblem::Evaluate gives it: no simulation beyond the budget
     s.feasible = s.best.feasible;
   } else {
     s.feasible = false;

@@ -67,7 +67,8 @@
 // Budget. Ceres cannot count simulations; an IterationCallback ends the run (termination "BUDGET")
 // when another iteration (one trial point and a Jacobian: up to 2 D + 1 simulations) could exceed
 // max_evaluations, or when the active-set check (up to 2 D) could. The first Jacobian is always
-// computed, so a run takes at least 2 D + 1.
+// computed, so a budget below 2 D + 1 is refused (CeresBudgetProblem): a run never simulates
+// more than max_evaluations times.
 //
 // Exceptions. Nothing may cross Ceres: an exception from the residual function (or the observer)
 // is caught where it happens (also inside parallel probes), the evaluation returns false, the
@@ -96,6 +97,10 @@ struct CeresOptions {
   // Every problem, one per line, naming the field and the allowed range (empty when valid).
   std::string Validate() const;
 };
+
+// Empty when the budget can pay for the first Jacobian (2 D + 1 simulations, always computed),
+// else the problem naming max_evaluations: a run never uses more than max_evaluations.
+std::string CeresBudgetProblem(const CeresOptions& options, int dimension);
 
 // The number of threads (and of workspaces) a run uses for a problem of `dimension` coordinates:
 // CeresOptions::threads, or every core for 0 (tbb::info::default_concurrency), at most 2 D.
@@ -137,7 +142,7 @@ struct CeresSummary {
   int phases = 1;           // Ceres solves (active-set changes + 1)
   int successful_iterations = 0;
   int unsuccessful_iterations = 0;
-  int simulations = 0;           // residual evaluations (RunCeres: + 1 final Evaluate)
+  int simulations = 0;           // residual evaluations
   int failed_simulations = 0;    // of those, returned false (or non-finite residuals)
   int jacobian_evaluations = 0;  // Jacobians that needed at least one probe
   int threads = 1;

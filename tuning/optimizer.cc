@@ -80,6 +80,7 @@ class CeresOptimizer : public Optimizer {
     return setting == "max_evaluations" || setting == "threads";
   }
   void CheckProblem(const TuningProblem& problem) const override {
+    util::ThrowIfProblems(CeresBudgetProblem(options_, problem.dimension()), "optimizer ceres");
     if (!problem.objective().IsLeastSquares()) {
       throw std::invalid_argument(
           fmt::format("optimizer ceres: the objective must be a sum of squares (terms among {})",

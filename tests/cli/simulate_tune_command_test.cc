@@ -183,6 +183,8 @@ TEST_F(CommandTest, TuneRefusesSettingsTheOptimizerDoesNotUse) {
   const fs::path out = tmp_ / "tune";
   for (const auto& [flags, message] : std::vector<std::pair<std::string, std::string>>{
            {"--optimizer ceres --seed 3", "--seed: ceres does not use it"},
+           {"--optimizer ceres",
+            "max_evaluations: 3 is below the 39 simulations of the first Jacobian"},
            {"--optimizer ceres --max-time 5", "--max-time: ceres does not use it"},
            {"--optimizer nlopt:LN_COBYLA --threads 2",
             "--threads: nlopt:LN_COBYLA does not use it"},

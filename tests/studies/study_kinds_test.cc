@@ -307,7 +307,7 @@ TEST_F(StudyFiles, MultistartTrialsImproveOnTheirStartsAndReproduceTheirCosts) {
              {"horizon_s", 1.0},
              {"space", Source("studies/spaces/paper_core.json")},
              {"multistart",
-              {{"starts", 2}, {"optimizers", {"nlopt:LN_COBYLA", "ceres"}}, {"max_evals", 12}}}});
+              {{"starts", 2}, {"optimizers", {"nlopt:LN_COBYLA", "ceres"}}, {"max_evals", 40}}}});
   const EngineResult r = Run(f, 2, "ms");
   ASSERT_TRUE(r.trials[0] && r.trials[0]->ok) << (r.trials[0] ? r.trials[0]->error : "missing");
   ASSERT_TRUE(r.trials[1] && r.trials[1]->ok) << (r.trials[1] ? r.trials[1]->error : "missing");

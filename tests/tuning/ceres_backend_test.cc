@@ -500,7 +500,8 @@ TEST(RunCeres, SmallPaperProblemDecreasesTheCost) {
   EXPECT_TRUE(s.feasible);  // no constraints
   EXPECT_LE(s.iterations, 4);
   EXPECT_GT(s.successful_iterations, 0);
-  EXPECT_EQ(tracker.count(), s.simulations - 1);  // + the final Evaluate of the best point
+  EXPECT_EQ(tracker.count(), s.simulations);  // every simulation recorded, none beyond
+  EXPECT_LE(s.simulations, o.max_evaluations);
   Evaluation tracked;
   ASSERT_TRUE(tracker.Best(tracked));
   EXPECT_EQ(tracked.x, s.best.x);

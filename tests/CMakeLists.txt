@@ -45,3 +45,4 @@ fotune_add_test(study_command_test SOURCES cli/study_command_test.cc
 target_compile_definitions(study_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
 add_dependencies(study_command_test fotune)
 fotune_add_test(validation_test SOURCES util/validation_test.cc LIBS fotune_util)
+fotune_add_test(files_doc_test SOURCES docs/files_doc_test.cc LIBS fotune_study_kinds)

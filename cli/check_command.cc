@@ -24,7 +24,7 @@ struct CheckArgs {
   static inline const tuning::FeasibilityOptions kDefaults{};
   std::string global_algorithm = kDefaults.global_algorithm,
               local_algorithm = kDefaults.local_algorithm;
-  bool json = false, search = false;
+  bool json = false, search = false, force = false;
   unsigned seed = kDefaults.seed;
   int max_evaluations = kDefaults.max_evaluations;
   // Options that only make sense with --search.
@@ -56,7 +56,7 @@ int RunSearch(const CheckArgs& args, const model::GainSet& base) {
   }
   if (!args.out_dir.empty()) {
     const std::filesystem::path out(args.out_dir);
-    std::filesystem::create_directories(out);
+    ClaimOutputDir(out, args.force);
     nlohmann::json search = result.ToJson();
     search["gains"] = args.gains_file;
     search["space"] = args.space_file;
@@ -125,6 +125,8 @@ std::function<int()> AddCheckCommand(CLI::App& app) {
                       "conditions to satisfy: all | H | ab | bb | abK | bbK, comma-separated")
           ->capture_default_str(),
       cmd->add_option("--out", args->out_dir, "write DIR/search.json and DIR/best_gains.json"),
+      cmd->add_flag("--force", args->force,
+                    "write into --out even if it holds files of another command line"),
       cmd->add_option("--seed", args->seed, "NLopt random seed")->capture_default_str(),
       cmd->add_option("--max-evals", args->max_evaluations,
                       "evaluation budget, both phases (>= 10)")

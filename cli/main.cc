@@ -37,6 +37,7 @@ int main(int argc, char** argv) {
   commands.push_back(AddTuneCommand(app));
   commands.push_back(AddStudyCommand(app));
   commands.push_back(AddMergeCommand(app));
+  SetCommandLine(argc, argv);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

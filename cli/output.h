@@ -23,6 +23,17 @@ class UsageError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// The command line of this process (set once by main), for the output marker below.
+void SetCommandLine(int argc, char** argv);
+
+// Makes `dir` ready to receive the outputs of this command: creates it, and refuses (UsageError
+// naming --out) an empty path, a path that is a file, a directory that cannot be created or
+// written, and, unless `force`, a directory that already holds files written by another command
+// line or by something else (files of different runs must not mix). Subdirectories are other
+// runs' business and do not count. A marker file, .fotune-out.json, records the command line
+// that owns the directory; running the same command line again reuses it.
+void ClaimOutputDir(const std::filesystem::path& dir, bool force);
+
 // Writes `path` atomically (util::WriteFileAtomically: a temporary file renamed over it) with
 // what `write` produces; if `write` throws, nothing is written. A file that cannot be written is
 // a UsageError naming it.

@@ -17,7 +17,7 @@ namespace {
 
 struct SimulateArgs {
   std::string case_file, gains_file, out_dir, filter = "nonlinear", method, history;
-  bool free = false, plot = false;
+  bool free = false, plot = false, force = false;
   double final_time_s = 0, step_s = 0, sample_dt_s = 0.01;
   CLI::Option* T = nullptr;
   CLI::Option* h = nullptr;
@@ -67,7 +67,7 @@ nlohmann::json RunOne(const SimulateArgs& args, const io::CaseSpec& spec, const 
     for (const std::string& key : model::MetricNames()) metrics.erase(key);
     metrics.erase("max_obs_err_tail");
   }
-  std::filesystem::create_directories(out);
+  ClaimOutputDir(out, args.force);
   WriteTrace(out / "trace.csv", result);
   WriteFileAtomically(out / "metrics.json", [&](std::ostream& o) { o << metrics.dump(2) << "\n"; });
   fmt::print("{} ({} filter): {}\n", spec.name, args.free ? "free plant, no" : filter,
@@ -128,6 +128,7 @@ int RunSimulate(const SimulateArgs& args) {
   if (args.filter == "both" && !args.free) {
     const nlohmann::json a = RunOne(args, spec, "nonlinear", out / "nonlinear", ok);
     const nlohmann::json b = RunOne(args, spec, "linear", out / "linear", ok);
+    ClaimOutputDir(out, args.force);
     WriteComparison(out, a, b);
   } else {
     RunOne(args, spec, args.filter == "both" ? "nonlinear" : args.filter, out, ok);
@@ -159,6 +160,8 @@ std::function<int()> AddSimulateCommand(CLI::App& app) {
   cmd->add_option("--sample-dt", args->sample_dt_s, "trace sampling [s], a multiple of h")
       ->capture_default_str();
   cmd->add_flag("--plot", args->plot, "render the paper's figures as PNG with gnuplot");
+  cmd->add_flag("--force", args->force,
+                "write into --out even if it holds files of another command line");
   return [cmd, args]() { return cmd->parsed() ? RunSimulate(*args) : -1; };
 }
 

@@ -30,6 +30,7 @@ struct TuneArgs {
   double max_time_s = kSettings.max_time_s, final_time_s = 0,
          penalty_weight = kConstraints.penalty_weight;
   unsigned seed = kSettings.seed;
+  bool force = false;
   CLI::Option* T = nullptr;
   // Flags of optimiser settings by OptimizerSettings field: refused when given to a backend
   // that does not use them.
@@ -123,7 +124,7 @@ int RunTune(const TuneArgs& args) {
   const std::string verdict = tuning::VerdictName(judged);
 
   const std::filesystem::path out(args.out_dir);
-  std::filesystem::create_directories(out);
+  ClaimOutputDir(out, args.force);
   tuning::Provenance provenance{args.case_file, args.optimizer, settings_json, tracker.count(),
                                 wall,           args.seed,      verdict};
   const nlohmann::json gains_json = tuning::BestGainsJson(problem, best, provenance);
@@ -212,6 +213,8 @@ std::function<int()> AddTuneCommand(CLI::App& app) {
       cmd->add_option("--seed", args->seed, "NLopt's random seed")->capture_default_str();
   args->T = cmd->add_option("--T", args->final_time_s, "horizon [s] (overrides the case)");
   cmd->add_option("--out", args->out_dir, "output directory")->required();
+  cmd->add_flag("--force", args->force,
+                "write into --out even if it holds files of another command line");
   return [cmd, args]() { return cmd->parsed() ? RunTune(*args) : -1; };
 }
 

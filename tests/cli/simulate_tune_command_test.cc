@@ -160,8 +160,9 @@ TEST_F(CommandTest, TuningWhoseBestPointDivergedFails) {
   std::ofstream(tmp_ / "bad_gains.json") << g.dump();
   std::ofstream(tmp_ / "space.json")
       << R"({"parameters": [{"name": "c", "lower": 0.5, "upper": 20, "scale": "log"}]})";
-  const fs::path out = tmp_ / "tune";
+
   for (const char* optimizer : {"nlopt:LN_BOBYQA", "nlopt:LN_COBYLA"}) {
+    const fs::path out = tmp_ / optimizer;
     EXPECT_EQ(Fotune("tune " + Case() + " --gains " + testing_cli::Quote(tmp_ / "bad_gains.json") +
                      " --space " + testing_cli::Quote(tmp_ / "space.json") + " --optimizer " +
                      optimizer + " --max-evals 4 --out " + testing_cli::Quote(out)),
@@ -224,6 +225,36 @@ TEST_F(CommandTest, SimulateRefusesSamplingAndSizesItCannotHonour) {
   EXPECT_EQ(Fotune("simulate " + Case() + " " + Gains() + " --T 0.5 --sample-dt 0.003 --out " +
                    testing_cli::Quote(out)),
             0);
+}
+
+// --out never mixes the files of two runs: a directory holding another command line's files
+// (or files fotune did not write) is refused unless --force; the same command line again reuses
+// it; a path that is a file is refused.
+TEST_F(CommandTest, OutputDirectoriesDoNotMixRuns) {
+  const std::string out = testing_cli::Quote(tmp_ / "out");
+  const std::string simulate = "simulate " + Case() + " " + Gains() + " --T 0.2 --out " + out;
+  ASSERT_EQ(Fotune(simulate), 0);
+  EXPECT_EQ(Fotune(simulate), 0);  // the same command line: the directory is its own
+  std::string err;
+  EXPECT_EQ(Fotune("simulate " + Case() + " " + Gains() + " --T 0.3 --out " + out, &err), 2);
+  EXPECT_NE(err.find("holds files written by another command line (fotune simulate"),
+            std::string::npos)
+      << err;
+  EXPECT_EQ(Fotune("simulate " + Case() + " " + Gains() + " --T 0.3 --force --out " + out), 0);
+  fs::create_directories(tmp_ / "theirs");
+  std::ofstream(tmp_ / "theirs" / "notes.txt") << "not fotune's";
+  EXPECT_EQ(Fotune("simulate " + Case() + " " + Gains() + " --T 0.2 --out " +
+                       testing_cli::Quote(tmp_ / "theirs"),
+                   &err),
+            2);
+  EXPECT_NE(err.find("not written by fotune"), std::string::npos) << err;
+  EXPECT_FALSE(fs::exists(tmp_ / "theirs" / "trace.csv"));
+  std::ofstream(tmp_ / "a_file") << "x";
+  EXPECT_EQ(Fotune("simulate " + Case() + " " + Gains() + " --T 0.2 --out " +
+                       testing_cli::Quote(tmp_ / "a_file"),
+                   &err),
+            2);
+  EXPECT_NE(err.find("is a file, not a directory"), std::string::npos) << err;
 }
 
 }  // namespace

@@ -46,3 +46,7 @@ target_compile_definitions(study_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FI
 add_dependencies(study_command_test fotune)
 fotune_add_test(validation_test SOURCES util/validation_test.cc LIBS fotune_util)
 fotune_add_test(files_doc_test SOURCES docs/files_doc_test.cc LIBS fotune_study_kinds)
+# A bounded fuzz of every input file kind through the binary (about a minute).
+fotune_add_test(fuzz_inputs_test SOURCES cli/fuzz_inputs_test.cc LIBS nlohmann_json::nlohmann_json)
+target_compile_definitions(fuzz_inputs_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
+add_dependencies(fuzz_inputs_test fotune)

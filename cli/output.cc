@@ -32,7 +32,7 @@ void SetCommandLine(int argc, char** argv) {
   }
 }
 
-void ClaimOutputDir(const std::filesystem::path& dir, bool force) {
+void CreateOutputDir(const std::filesystem::path& dir) {
   namespace fs = std::filesystem;
   if (dir.empty()) throw UsageError("--out: must not be empty");
   std::error_code ec;
@@ -43,6 +43,12 @@ void ClaimOutputDir(const std::filesystem::path& dir, bool force) {
   if (ec) {
     throw UsageError(fmt::format("--out '{}': cannot create it: {}", dir.string(), ec.message()));
   }
+}
+
+void ClaimOutputDir(const std::filesystem::path& dir, bool force) {
+  namespace fs = std::filesystem;
+  CreateOutputDir(dir);
+  std::error_code ec;
   const nlohmann::json mine = {{"fotune_out", 1}, {"command_line", CommandLine()}};
   std::vector<std::string> files;
   for (const auto& entry : fs::directory_iterator(dir, ec)) {

@@ -26,6 +26,10 @@ class UsageError : public std::runtime_error {
 // The command line of this process (set once by main), for the output marker below.
 void SetCommandLine(int argc, char** argv);
 
+// Creates `dir` (and its parents) for outputs; refuses (UsageError naming --out) an empty path,
+// a path that is a file and a directory that cannot be created.
+void CreateOutputDir(const std::filesystem::path& dir);
+
 // Makes `dir` ready to receive the outputs of this command: creates it, and refuses (UsageError
 // naming --out) an empty path, a path that is a file, a directory that cannot be created or
 // written, and, unless `force`, a directory that already holds files written by another command

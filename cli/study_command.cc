@@ -19,6 +19,7 @@ struct StudyArgs {
   std::string file, out_dir, shard = "0/1";
   int threads = 0;
   bool resume = false, retry_failed = false, quiet = false, plot = true;
+  CLI::Option* out_option = nullptr;
 };
 
 // Renders the kind's figures (if any) in `out`: writes its script as plots.gp and runs gnuplot
@@ -45,6 +46,9 @@ int RunStudy(const StudyArgs& args) {
   options.shard = studies::ParseShard(args.shard);
   options.quiet = args.quiet;
   if (const std::string p = options.Validate(); !p.empty()) throw UsageError(p);
+  if (args.out_option->count() > 0 && args.out_dir.empty())
+    throw UsageError("--out: must not be empty");
+  CreateOutputDir(options.out_dir);
   const studies::EngineResult r = studies::RunStudy(loaded.study, options);
   const std::filesystem::path out(options.out_dir);
   // This shard's finished trials (all of them when unsharded).
@@ -92,7 +96,8 @@ std::function<int()> AddStudyCommand(CLI::App& app) {
   cmd->add_flag("--retry-failed", args->retry_failed, "with --resume: run failed trials again");
   cmd->add_option("--shard", args->shard, "run the slice i/N (trials with index % N == i)")
       ->capture_default_str();
-  cmd->add_option("--out", args->out_dir, "output directory (default results/<study name>)");
+  args->out_option =
+      cmd->add_option("--out", args->out_dir, "output directory (default results/<study name>)");
   cmd->add_flag("--quiet", args->quiet, "no progress on stderr");
   cmd->add_flag("!--no-plot", args->plot, "do not render the figures");
   return [cmd, args]() { return cmd->parsed() ? RunStudy(*args) : -1; };

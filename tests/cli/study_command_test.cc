@@ -7,6 +7,8 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "tests/cli/fotune_runner.h"
 
@@ -184,6 +186,20 @@ TEST_F(StudyCommandTest, MultistartWithoutAFeasibleTrialFails) {
             std::string::npos)
       << bobyqa.err;
   EXPECT_FALSE(fs::exists(tmp_ / "ms2"));
+}
+
+// An --out that cannot hold a study is bad input (exit 2 naming --out), not an internal error.
+TEST_F(StudyCommandTest, UnusableOutputDirectoriesAreBadInput) {
+  const std::string file = WriteStudy();
+  std::ofstream(tmp_ / "a_file") << "x";
+  for (const auto& [out, message] : std::vector<std::pair<std::string, std::string>>{
+           {Quote(tmp_ / "a_file"), "is a file, not a directory"},
+           {"''", "--out: must not be empty"},
+           {Quote(tmp_ / "a_file" / "below"), "cannot create it"}}) {
+    const Outcome r = Study(file, "--out " + out);
+    EXPECT_EQ(r.code, 2) << out << r.err;
+    EXPECT_NE(r.err.find(message), std::string::npos) << r.err;
+  }
 }
 
 }  // namespace

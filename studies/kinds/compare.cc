@@ -89,10 +89,16 @@ LoadedStudy LoadCompare(const StudyInputs& c, const io::JsonReader& in) {
   s.summary_lines = [](const json& result) {
     std::vector<std::string> lines;
     for (const auto& [name, v] : result.items()) {
-      if (v.contains("yield")) {
-        lines.push_back(fmt::format("{}: {}, median ISE {:.6g}", name, YieldText(v),
-                                    v["metrics"]["ise"]["median"].get<double>()));
+      if (!v.contains("yield")) continue;
+      const json* median = nullptr;
+      if (v.contains("metrics") && v["metrics"].contains("ise") &&
+          v["metrics"]["ise"].contains("median") && v["metrics"]["ise"]["median"].is_number()) {
+        median = &v["metrics"]["ise"]["median"];
       }
+      lines.push_back(
+          median
+              ? fmt::format("{}: {}, median ISE {:.6g}", name, YieldText(v), median->get<double>())
+              : fmt::format("{}: {}, median ISE n/a (no sample reached T)", name, YieldText(v)));
     }
     return lines;
   };

@@ -202,5 +202,26 @@ TEST_F(StudyCommandTest, UnusableOutputDirectoriesAreBadInput) {
   }
 }
 
+// A compare whose every sample diverges still summarises (yield 0, no median): no internal
+// error after the results were written.
+TEST_F(StudyCommandTest, CompareWithoutASampleThatReachesTSummarises) {
+  json gains = json::parse(ReadFile(source_ / "studies/gains/paper.json"));
+  gains["r"] = {-5, 30, 60};
+  std::ofstream(tmp_ / "bad_gains.json") << gains.dump();
+  const json study = {{"name", "cmp_div"},
+                      {"kind", "compare"},
+                      {"case", (source_ / "studies/cases/paper_chua.json").string()},
+                      {"gains", (tmp_ / "bad_gains.json").string()},
+                      {"compare",
+                       {{"samples", 2},
+                        {"uncertainty", {{"x0_abs", 0.1}}},
+                        {"variants", {{{"name", "a"}}, {{"name", "b"}, {"filter", "linear"}}}}}}};
+  std::ofstream(tmp_ / "cmp.json") << study.dump(2);
+  const Outcome r = Study(Quote(tmp_ / "cmp.json"), "--out cmp");
+  EXPECT_EQ(r.code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("a: yield 0.0000"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("median ISE n/a (no sample reached T)"), std::string::npos) << r.out;
+}
+
 }  // namespace
 }  // namespace fotune

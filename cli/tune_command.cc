@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <cmath>
 #include <filesystem>
 #include <iostream>
 #include <map>
@@ -9,6 +10,7 @@
 #include "cli/output.h"
 #include "sim/io/case_file.h"
 #include "sim/io/gain_file.h"
+#include "sim/model/metrics.h"
 #include "tuning/export.h"
 #include "tuning/feasibility.h"
 #include "tuning/optimizer.h"
@@ -44,6 +46,9 @@ void WriteHistory(const std::filesystem::path& path, const tuning::TuningProblem
       for (const auto& [name, v] : history.front().margins) out << ",margin_" << name;
     }
     for (const auto& c : problem.space().coordinates()) out << "," << c.label;
+    // Then every metric of the table over the objective's window (nan when the run failed).
+    const std::vector<std::string> metrics = model::MetricNames();
+    for (const auto& name : metrics) out << "," << name;
     out << "\n";
     for (size_t k = 0; k < history.size(); ++k) {
       const auto& e = history[k];
@@ -51,6 +56,10 @@ void WriteHistory(const std::filesystem::path& path, const tuning::TuningProblem
                          e.failed ? 1 : 0);
       for (const auto& [name, v] : e.margins) out << fmt::format(",{:.10g}", v);
       for (double v : problem.space().NaturalValues(e.x)) out << fmt::format(",{:.17g}", v);
+      for (size_t i = 0; i < metrics.size(); ++i) {
+        const bool known = i < e.metrics.size() && e.metrics[i].first == metrics[i] && !e.failed;
+        out << fmt::format(",{:.17g}", known ? e.metrics[i].second : NAN);
+      }
       out << "\n";
     }
   });

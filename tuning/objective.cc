@@ -1,12 +1,14 @@
 #include "tuning/objective.h"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
 #include "sim/io/json_reader.h"
+#include "util/validation.h"
 
 namespace fotune::tuning {
 
@@ -27,7 +29,11 @@ const std::vector<std::string>& LeastSquaresMetricNames() {
 }
 
 const std::vector<std::string>& ObjectiveLimitNames() {
-  static const std::vector<std::string> names = {"max_abs_u", "tail_abs_s1"};
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> out = model::MetricNames();
+    out.emplace_back("tail_abs_s1");
+    return out;
+  }();
   return names;
 }
 
@@ -42,6 +48,41 @@ double MetricValue(const model::Metrics& m, const std::string& name) {
   const model::MetricInfo* info = model::FindMetric(name);
   if (info == nullptr) throw std::logic_error("unknown metric " + name);
   return m.*(info->member);
+}
+
+// The "limits" of an objective file: a list [{"metric", "max"}, ...] or an object {name: max}.
+std::vector<ObjectiveLimit> ReadLimits(const nlohmann::json& limits, const std::string& path) {
+  std::vector<ObjectiveLimit> out;
+  if (limits.is_object()) {
+    const io::JsonReader l(limits, path);
+    for (const auto& name : ObjectiveLimitNames()) {
+      if (l.Has(name)) out.push_back({name, l.Positive(name)});
+    }
+    l.Finish();
+    return out;
+  }
+  if (!limits.is_array()) {
+    throw std::invalid_argument(fmt::format(
+        "{}: must be an array of {{\"metric\", \"max\"}} or an object {{metric: max}}", path));
+  }
+  for (size_t k = 0; k < limits.size(); ++k) {
+    const io::JsonReader item(limits[k], fmt::format("{}[{}]", path, k));
+    const std::string name = item.String("metric");
+    const auto& valid = ObjectiveLimitNames();
+    if (std::find(valid.begin(), valid.end(), name) == valid.end()) {
+      throw std::invalid_argument(fmt::format("{}: unknown metric '{}' (valid: {})",
+                                              item.PathOf("metric"), name, fmt::join(valid, ", ")));
+    }
+    for (size_t j = 0; j < out.size(); ++j) {
+      if (out[j].name == name) {
+        throw std::invalid_argument(fmt::format("{}: duplicate limit on '{}' (also {}[{}])",
+                                                item.PathOf("metric"), name, path, j));
+      }
+    }
+    out.push_back({name, item.Positive("max")});
+    item.Finish();
+  }
+  return out;
 }
 
 // Grid indices k with t_k = k h in [begin, end].
@@ -91,13 +132,21 @@ Objective Objective::FromJson(const nlohmann::json& json, const std::string& pat
     t.Finish();
     o.terms_.push_back(term);
   }
-  if (in.Has("limits")) {
-    const nlohmann::json& limits = in.Raw("limits");
-    const io::JsonReader l(limits, in.PathOf("limits"));
-    for (const auto& name : ObjectiveLimitNames()) {
-      if (l.Has(name)) o.limits_.push_back({name, l.Positive(name)});
+  if (in.Has("limits")) o.limits_ = ReadLimits(in.Raw("limits"), in.PathOf("limits"));
+  if (in.Has("metric_options")) {
+    const io::JsonReader mo(in.Raw("metric_options"), in.PathOf("metric_options"));
+    model::MetricOptions& opt = o.metric_options_;
+    opt.settle_time_s = mo.Number("settle_time_s", opt.settle_time_s);
+    opt.settle_band = mo.Number("settle_band", opt.settle_band);
+    mo.Finish();
+    std::string problems;
+    for (std::string rest = opt.Validate(); !rest.empty();) {
+      const size_t end = rest.find('\n');
+      problems += mo.path() + "." + rest.substr(0, end) + "\n";
+      rest = end == std::string::npos ? "" : rest.substr(end + 1);
     }
-    l.Finish();
+    util::ThrowIfProblems(problems);
+    o.metric_options_given_ = true;
   }
   o.divergence_penalty_ = in.Number("divergence_penalty", 1e6);
   if (!(o.divergence_penalty_ > 0)) {
@@ -120,6 +169,33 @@ double Objective::WindowEnd(double horizon_s) const {
   return end_s_ < 0 ? horizon_s : std::min(end_s_, horizon_s);
 }
 
+void Objective::CheckHorizon(double horizon_s) const {
+  const double slack = 1e-9 * horizon_s;
+  if (!(begin_s_ < horizon_s - slack)) {
+    throw std::invalid_argument(
+        fmt::format("objective.window.begin_s: {} must be < T = {} s (the case's horizon)",
+                    begin_s_, horizon_s));
+  }
+  if (end_s_ > horizon_s + slack) {
+    throw std::invalid_argument(fmt::format(
+        "objective.window.end_s: {} must be <= T = {} s (the case's horizon; omit end_s for T)",
+        end_s_, horizon_s));
+  }
+  const auto uses = [this](const std::string& metric) {
+    return std::any_of(terms_.begin(), terms_.end(),
+                       [&](const ObjectiveTerm& t) { return t.metric == metric; }) ||
+           std::any_of(limits_.begin(), limits_.end(),
+                       [&](const ObjectiveLimit& l) { return l.name == metric; });
+  };
+  const double end = WindowEnd(horizon_s);
+  if (uses("max_abs_s1_after") && !(metric_options_.settle_time_s < end)) {
+    throw std::invalid_argument(
+        fmt::format("objective.metric_options.settle_time_s: {} must be < the window's end {} s "
+                    "(max_abs_s1_after would be 0)",
+                    metric_options_.settle_time_s, end));
+  }
+}
+
 nlohmann::json Objective::ToJson() const {
   nlohmann::json j;
   j["description"] = description_;
@@ -130,6 +206,10 @@ nlohmann::json Objective::ToJson() const {
   if (!limits_.empty()) {
     j["limits"] = nlohmann::json::object();
     for (const auto& l : limits_) j["limits"][l.name] = l.bound;
+  }
+  if (metric_options_given_) {
+    j["metric_options"] = {{"settle_time_s", metric_options_.settle_time_s},
+                           {"settle_band", metric_options_.settle_band}};
   }
   j["divergence_penalty"] = divergence_penalty_;
   return j;
@@ -145,6 +225,8 @@ ObjectiveValue Objective::Evaluate(const model::SimulationResult& run, double ho
     v.cost = divergence_penalty_ * (2.0 - reached);
     for (const auto& t : terms_) v.parts.emplace_back(t.metric, NAN);
     for (const auto& l : limits_) v.limit_margins.emplace_back(l.name, -1.0);
+    for (const model::MetricInfo& info : model::MetricTable())
+      v.metrics.emplace_back(info.name, NAN);
     return v;
   }
   // The window's slice of the grid series.
@@ -159,18 +241,22 @@ ObjectiveValue Objective::Evaluate(const model::SimulationResult& run, double ho
     w.t.push_back(t);
     w.s1.push_back(s.s1[k]);
     w.u.push_back(s.u[k]);
+    if (!s.y_d.empty()) w.y_d.push_back(s.y_d[k]);
     for (size_t i = 0; i < s.observer_error.size(); ++i) {
       w.observer_error[i].push_back(s.observer_error[i][k]);
     }
   }
-  const model::Metrics m = model::ComputeMetrics(w, horizon_s);
+  const model::Metrics m = model::ComputeMetrics(w, horizon_s, metric_options_);
+  for (const model::MetricInfo& info : model::MetricTable()) {
+    v.metrics.emplace_back(info.name, m.*(info.member));
+  }
   for (const auto& t : terms_) {
     const double value = MetricValue(m, t.metric);
     v.parts.emplace_back(t.metric, value);
     v.cost += t.weight * value;
   }
   for (const auto& l : limits_) {
-    const double value = l.name == "max_abs_u" ? m.max_abs_u : tail_s1;
+    const double value = l.name == "tail_abs_s1" ? tail_s1 : MetricValue(m, l.name);
     v.limit_margins.emplace_back(l.name, (l.bound - value) / l.bound);
   }
   if (!std::isfinite(v.cost)) {

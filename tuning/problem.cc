@@ -37,6 +37,7 @@ TuningProblem::TuningProblem(io::CaseSpec spec, Space space, Objective objective
   if (!(constraints_.penalty_weight > 0)) {
     throw std::invalid_argument("penalty_weight: must be > 0");
   }
+  objective_.CheckHorizon(spec_.solver.final_time_s);
   for (const auto& c : constraints_.conditions) hard_names_.push_back(c);
   for (const auto& l : objective_.limits()) hard_names_.push_back(l.name);
   if (constraints_.mode == ConstraintMode::kPenalty) hard_names_.clear();
@@ -97,6 +98,7 @@ Evaluation TuningProblem::Evaluate(const std::vector<double>& x, Workspace& work
   const ObjectiveValue v = objective_.Evaluate(run, spec_.solver.final_time_s);
   e.objective = v.cost;
   e.parts = v.parts;
+  e.metrics = v.metrics;
   e.failed = v.failed;
   e.failure = v.failure;
   e.rhs_evals = run.solve.rhs_evaluations;

@@ -42,7 +42,10 @@ struct Evaluation {
   std::vector<double> x;
   double cost = 0.0;       // objective (+ penalties in penalty mode); always finite
   double objective = 0.0;  // the objective's cost alone
-  std::vector<std::pair<std::string, double>> parts;    // objective metrics
+  std::vector<std::pair<std::string, double>> parts;  // objective metrics
+  // Every metric of the table over the objective's window (ObjectiveValue::metrics), table
+  // order; NaN when the run failed.
+  std::vector<std::pair<std::string, double>> metrics;
   std::vector<std::pair<std::string, double>> margins;  // chosen conditions and limits, normalised
   std::vector<double> constraints;  // hard constraints c_k <= 0 (empty in penalty mode)
   bool feasible = true;             // every chosen margin > 0 and the run finished
@@ -62,6 +65,9 @@ class TuningProblem {
     const TuningProblem* loop_owner = nullptr;  // the problem `loop` was built for
   };
 
+  // Throws std::invalid_argument naming the field when the pieces do not fit: the space's order
+  // differs from the case's, penalty_weight <= 0, or the objective's window is not inside the
+  // case's [0, T] (Objective::CheckHorizon: "objective.window.end_s: ...").
   TuningProblem(io::CaseSpec spec, Space space, Objective objective, ConstraintOptions constraints,
                 model::FilterKind filter = model::FilterKind::kNonlinear);
 

@@ -1,7 +1,10 @@
 #include "sim/model/metrics.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 namespace fotune::model {
 
@@ -15,6 +18,16 @@ const std::vector<MetricInfo>& MetricTable() {
       {"observer_error_ise", "integral of sum_i (x_i - xh_i)^2", "x^2 s",
        &Metrics::observer_error_ise, true, false},
       {"max_abs_u", "max abs u", "u", &Metrics::max_abs_u, false, false},
+      {"tv_u", "total variation of u, sum abs(u_k - u_{k-1}) (chatter)", "u", &Metrics::tv_u, false,
+       false},
+      {"max_abs_du_dt", "max abs (u_k - u_{k-1}) / dt", "u/s", &Metrics::max_abs_du_dt, false,
+       false},
+      {"overshoot", "(max y - max y_d) / max abs y_d, at least 0", "1", &Metrics::overshoot, false,
+       false},
+      {"max_abs_s1_after", "max abs S1 over t >= settle_time_s", "y", &Metrics::max_abs_s1_after,
+       false, false},
+      {"settling_time_s", "first t after which abs S1 <= settle_band (T if never)", "s",
+       &Metrics::settling_time_s, false, false},
       {"rms_s1_tail", "RMS of S1 on [T/2, T]", "y", &Metrics::rms_s1_tail, false, true},
       {"max_abs_s1_tail", "max abs S1 on [T/2, T]", "y", &Metrics::max_abs_s1_tail, false, true},
       {"rms_u_tail", "RMS of u on [T/2, T]", "u", &Metrics::rms_u_tail, false, true},
@@ -35,6 +48,17 @@ std::vector<std::string> MetricNames() {
   return names;
 }
 
+std::string MetricOptions::Validate() const {
+  std::string problems;
+  if (!(settle_time_s >= 0.0) || !std::isfinite(settle_time_s)) {
+    problems += fmt::format("settle_time_s: {} must be finite and >= 0\n", settle_time_s);
+  }
+  if (!(settle_band > 0.0) || !std::isfinite(settle_band)) {
+    problems += fmt::format("settle_band: {} must be finite and > 0\n", settle_band);
+  }
+  return problems;
+}
+
 nlohmann::json Metrics::ToJson() const {
   nlohmann::json j;
   for (const MetricInfo& m : MetricTable()) j[m.name] = this->*m.member;
@@ -49,16 +73,33 @@ nlohmann::json Metrics::ToJson() const {
   return j;
 }
 
-Metrics ComputeMetrics(const GridSeries& s, double horizon_s) {
+Metrics ComputeMetrics(const GridSeries& s, double horizon_s, const MetricOptions& options) {
+  if (const std::string problems = options.Validate(); !problems.empty()) {
+    throw std::invalid_argument("metric options: " + problems);
+  }
   Metrics m;
   const size_t count = s.t.size();
+  if (!s.y_d.empty() && s.y_d.size() != count) {
+    throw std::invalid_argument(
+        fmt::format("GridSeries: y_d has {} points, t has {}", s.y_d.size(), count));
+  }
+  double max_y = -INFINITY, max_y_d = -INFINITY, max_abs_y_d = 0;
+  size_t settled_from = 0;  // first index of the final run of points inside the band
   const size_t n = s.observer_error.size();
   m.max_obs_err_tail.assign(n, 0.0);
   const double tail_start = horizon_s / 2.0 - 1e-9 * horizon_s;
   double tail_s1 = 0, tail_u = 0, tail_length = 0;
   for (size_t k = 0; k < count; ++k) {
     const double e = s.s1[k], u = s.u[k];
+    const double y_d = s.y_d.empty() ? 0.0 : s.y_d[k];
     m.max_abs_u = std::max(m.max_abs_u, std::abs(u));
+    max_y = std::max(max_y, e + y_d);
+    max_y_d = std::max(max_y_d, y_d);
+    max_abs_y_d = std::max(max_abs_y_d, std::abs(y_d));
+    if (s.t[k] >= options.settle_time_s) {
+      m.max_abs_s1_after = std::max(m.max_abs_s1_after, std::abs(e));
+    }
+    if (!(std::abs(e) <= options.settle_band)) settled_from = k + 1;
     if (s.t[k] >= tail_start) {
       m.max_abs_s1_tail = std::max(m.max_abs_s1_tail, std::abs(e));
       for (size_t i = 0; i < n; ++i) {
@@ -74,6 +115,8 @@ Metrics ComputeMetrics(const GridSeries& s, double horizon_s) {
     m.itae += trap(t0 * std::abs(e0), t1 * std::abs(e));
     m.itse += trap(t0 * e0 * e0, t1 * e * e);
     m.control_energy += trap(u0 * u0, u * u);
+    m.tv_u += std::abs(u - u0);
+    if (dt > 0) m.max_abs_du_dt = std::max(m.max_abs_du_dt, std::abs(u - u0) / dt);
     double o0 = 0, o1 = 0;
     for (size_t i = 0; i < n; ++i) {
       o0 += s.observer_error[i][k - 1] * s.observer_error[i][k - 1];
@@ -85,6 +128,11 @@ Metrics ComputeMetrics(const GridSeries& s, double horizon_s) {
       tail_u += trap(u0 * u0, u * u);
       tail_length += dt;
     }
+  }
+  if (count > 0) {
+    m.overshoot =
+        max_abs_y_d > 0 ? std::max(0.0, (max_y - max_y_d) / max_abs_y_d) : std::max(0.0, max_y);
+    m.settling_time_s = settled_from < count ? s.t[settled_from] : horizon_s;
   }
   if (tail_length > 0) {
     m.rms_s1_tail = std::sqrt(tail_s1 / tail_length);

@@ -4,7 +4,8 @@
 //
 // Every metric is computed on the solver grid t_k (the accepted steps), integrals by the
 // trapezoidal rule. S_1 = y - y_d is the tracking error. "Tail" metrics are measured on
-// [T/2, T], T the horizon of the run.
+// [T/2, T], T the horizon of the run. The settling metrics (max_abs_s1_after, settling_time_s)
+// depend on MetricOptions; every other metric depends on the series alone.
 //
 // Adding a metric: a member of Metrics, its row in MetricTable() (metrics.cc) and its
 // computation in ComputeMetrics. Everything that lists metrics reads the table.
@@ -19,7 +20,21 @@ namespace fotune::model {
 // Signals at every accepted grid point t_n (the corrected state), for integrals and objectives.
 struct GridSeries {
   std::vector<double> t, s1, u;
+  // The reference y_d(t_n), so that y = s1 + y_d (overshoot). Empty is read as y_d = 0.
+  std::vector<double> y_d;
   std::vector<std::vector<double>> observer_error;  // per block i: x_i - xh_i
+};
+
+// What the settling metrics measure against. Plain value type; defaults are the ones of
+// metrics.json (fotune simulate) and of objectives without "metric_options".
+struct MetricOptions {
+  // max_abs_s1_after is the peak |S_1| over t >= settle_time_s (absolute time, s; >= 0).
+  double settle_time_s = 5.0;
+  // settling_time_s is the first grid time after which |S_1| <= settle_band (units of y; > 0).
+  double settle_band = 0.05;
+  // Empty if valid, else one problem per line naming the field and its allowed range.
+  std::string Validate() const;
+  bool operator==(const MetricOptions&) const = default;
 };
 
 struct Metrics {
@@ -28,6 +43,15 @@ struct Metrics {
   double control_energy = 0;                    // integral of u^2
   double observer_error_ise = 0;                // integral of sum_i (x_i - xh_i)^2
   double max_abs_u = 0;
+  // Total variation of u, sum_k |u_k - u_{k-1}| (chatter), and max_k |u_k - u_{k-1}| / dt_k.
+  double tv_u = 0, max_abs_du_dt = 0;
+  // (max_k y_k - max_k y_d,k) / max_k |y_d,k|, at least 0 (y = S_1 + y_d); the absolute excess
+  // max(0, max_k y_k) when y_d = 0 throughout.
+  double overshoot = 0;
+  // Settling (MetricOptions): peak |S_1| over t_k >= settle_time_s (0 when no grid point is
+  // there), and the first t_k from which |S_1| <= settle_band to the end of the series (the
+  // horizon T when the last point is outside the band; 0 for an empty series).
+  double max_abs_s1_after = 0, settling_time_s = 0;
   // Over the tail [T/2, T].
   double rms_s1_tail = 0, max_abs_s1_tail = 0, rms_u_tail = 0;
   std::vector<double> max_obs_err_tail;  // per block, max |x_i - xh_i|
@@ -64,6 +88,8 @@ const MetricInfo* FindMetric(const std::string& name);
 std::vector<std::string> MetricNames();
 
 // Metrics of `series` for a run of horizon T (tail = [T/2, T]); status fields are left default.
-Metrics ComputeMetrics(const GridSeries& series, double horizon_s);
+// `options` must be valid (Validate() empty; throws std::invalid_argument otherwise).
+Metrics ComputeMetrics(const GridSeries& series, double horizon_s,
+                       const MetricOptions& options = {});
 
 }  // namespace fotune::model

@@ -81,6 +81,7 @@ SimulationResult Simulate(const ClosedLoop& loop, const Eigen::VectorXd& x0,
   r.series.t.reserve(expected);
   r.series.s1.reserve(expected);
   r.series.u.reserve(expected);
+  r.series.y_d.reserve(expected);
   r.series.observer_error.assign(static_cast<size_t>(n), {});
   for (auto& v : r.series.observer_error) v.reserve(expected);
   if (options.record_trace) r.trace_columns = TraceColumns(n);
@@ -92,6 +93,7 @@ SimulationResult Simulate(const ClosedLoop& loop, const Eigen::VectorXd& x0,
     r.series.t.push_back(t);
     r.series.s1.push_back(s.S[0]);
     r.series.u.push_back(s.u);
+    r.series.y_d.push_back(s.y_d);
     for (int i = 0; i < n; ++i) {
       r.series.observer_error[static_cast<size_t>(i)].push_back(X[L.x + i] - X[L.xh + i]);
     }

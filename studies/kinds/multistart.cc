@@ -1,6 +1,7 @@
 // The multistart kind: every trial is one tuning (NLopt or Ceres, optimizers[i % k]) from a
-// random start drawn with the trial's seed; the summary is the best feasible trial and the spread
-// of the costs, and best_gains.json its gain set.
+// random start drawn with the trial's seed; the summary is the best feasible trial, the spread
+// of the feasible trials' costs with the infeasible trials counted (and spread) apart, and
+// best_gains.json the best trial's gain set.
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
@@ -97,23 +98,29 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
                 {"x", best.x},
                 {"parameters", space.PointToJson(best.x)}};
   };
+  // Feasible and infeasible trials apart: one infeasible trial (a huge penalised or diverged
+  // cost) would otherwise dominate the mean and the upper quantiles of the feasible ones.
   s.study.summarize = [](const TrialRecords& trials) {
-    std::vector<double> costs;
-    int best = -1, feasible = 0;
+    std::vector<double> feasible_costs, infeasible_costs;
+    int best = -1;
     double best_cost = INFINITY;
     for (const auto& t : trials) {
       if (!t || !t->ok) continue;
       const double cost = t->result["cost"].get<double>();
-      costs.push_back(cost);
-      if (t->result["feasible"].get<bool>()) {
-        ++feasible;
-        if (cost < best_cost) {
-          best_cost = cost;
-          best = t->trial;
-        }
+      if (!t->result["feasible"].get<bool>()) {
+        infeasible_costs.push_back(cost);
+        continue;
+      }
+      feasible_costs.push_back(cost);
+      if (cost < best_cost) {
+        best_cost = cost;
+        best = t->trial;
       }
     }
-    json out = {{"feasible_trials", feasible}, {"cost", Spread(costs)}};
+    json out = {{"feasible_trials", feasible_costs.size()},
+                {"infeasible_trials", infeasible_costs.size()},
+                {"cost_of_feasible_trials", Spread(feasible_costs)},
+                {"cost_of_infeasible_trials", Spread(infeasible_costs)}};
     out["best_trial"] = best >= 0 ? json(best) : json(nullptr);
     if (best >= 0) out["best"] = trials[static_cast<size_t>(best)]->result;
     return out;
@@ -140,13 +147,18 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
   };
   s.summary_lines = [](const json& result) {
     std::vector<std::string> lines;
+    const int feasible = result.value("feasible_trials", 0);
+    const int total = feasible + result.value("infeasible_trials", 0);
     if (result.contains("best_trial") && !result["best_trial"].is_null()) {
+      const json& c = result["cost_of_feasible_trials"];
       lines.push_back(fmt::format(
-          "best trial {} ({}): cost {:.6g}; costs over trials: median {:.6g}, min {:.6g}, "
-          "max {:.6g}",
+          "best trial {} ({}): cost {:.6g}; {} feasible of {} trials, their costs: median {:.6g}, "
+          "min {:.6g}, max {:.6g}",
           result["best_trial"].get<int>(), result["best"]["optimizer"].get<std::string>(),
-          result["best"]["cost"].get<double>(), result["cost"]["median"].get<double>(),
-          result["cost"]["min"].get<double>(), result["cost"]["max"].get<double>()));
+          result["best"]["cost"].get<double>(), feasible, total, c["median"].get<double>(),
+          c["min"].get<double>(), c["max"].get<double>()));
+    } else {
+      lines.push_back(fmt::format("0 feasible of {} trials", total));
     }
     return lines;
   };

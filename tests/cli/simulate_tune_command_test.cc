@@ -5,7 +5,10 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <string>
+#include <tuple>
+#include <vector>
 
 #include "tests/cli/fotune_runner.h"
 
@@ -173,6 +176,124 @@ TEST_F(CommandTest, TuningWhoseBestPointDivergedFails) {
     EXPECT_EQ(best["provenance"]["verdict"], "failed");
     EXPECT_NE(ReadFile(tmp_ / "stdout.txt").find("FAILED: no evaluated point ran to T"),
               std::string::npos);
+  }
+}
+
+std::vector<std::string> SplitCsv(const std::string& line) {
+  std::vector<std::string> cells;
+  std::stringstream in(line);
+  for (std::string cell; std::getline(in, cell, ',');) cells.push_back(cell);
+  return cells;
+}
+
+// history.csv: cost, feasibility, margins and coordinates, then one column per metric of the
+// table for every evaluation (over the objective's window); a limit's margin column agrees with
+// its metric's column, and a diverged evaluation has failed = 1 and nan metrics.
+TEST_F(CommandTest, HistoryHasEveryMetricOfEveryEvaluation) {
+  const std::vector<std::string> metrics = {"ise",
+                                            "iae",
+                                            "itae",
+                                            "itse",
+                                            "control_energy",
+                                            "observer_error_ise",
+                                            "max_abs_u",
+                                            "tv_u",
+                                            "max_abs_du_dt",
+                                            "overshoot",
+                                            "max_abs_s1_after",
+                                            "settling_time_s",
+                                            "rms_s1_tail",
+                                            "max_abs_s1_tail",
+                                            "rms_u_tail"};
+  std::ofstream(tmp_ / "objective.json") << R"({"terms": [{"metric": "ise"}],
+      "limits": [{"metric": "max_abs_u", "max": 150}, {"metric": "tv_u", "max": 5000}],
+      "metric_options": {"settle_time_s": 1}})";
+  std::ofstream(tmp_ / "space.json") << R"({"parameters": [
+      {"name": "r", "index": 0, "lower": -50, "upper": 50},
+      {"name": "c", "shared": true, "lower": 0.5, "upper": 20, "scale": "log"}]})";
+  const fs::path out = tmp_ / "tune";
+  ASSERT_EQ(
+      Fotune("tune " + Case() + " " + Gains() + " --space " +
+             testing_cli::Quote(tmp_ / "space.json") + " --objective " +
+             testing_cli::Quote(tmp_ / "objective.json") +
+             " --optimizer nlopt:LN_COBYLA --max-evals 6 --T 2 --out " + testing_cli::Quote(out)),
+      0);
+  std::ifstream history(out / "history.csv");
+  std::string line;
+  std::getline(history, line);
+  std::vector<std::string> header = {"evaluation",  "cost",   "objective",
+                                     "feasible",    "failed", "margin_max_abs_u",
+                                     "margin_tv_u", "r[0]",   "c[*]"};
+  header.insert(header.end(), metrics.begin(), metrics.end());
+  ASSERT_EQ(SplitCsv(line), header) << line;
+  int rows = 0, ran = 0;
+  for (; std::getline(history, line); ++rows) {
+    const std::vector<std::string> cells = SplitCsv(line);
+    ASSERT_EQ(cells.size(), header.size()) << line;
+    if (cells[4] == "1") {  // COBYLA's first steps in r_1 reach r_1 < 0: diverged
+      EXPECT_EQ(cells[3], "0") << line;
+      for (size_t k = 9; k < cells.size(); ++k) EXPECT_EQ(cells[k], "nan") << header[k];
+      continue;
+    }
+    ++ran;
+    const double objective = std::stod(cells[2]), ise = std::stod(cells[9]);
+    EXPECT_EQ(ise, objective) << line;
+    const double max_u = std::stod(cells[9 + 6]), tv = std::stod(cells[9 + 7]);
+    EXPECT_NEAR(std::stod(cells[5]), (150 - max_u) / 150, 1e-9) << line;
+    EXPECT_NEAR(std::stod(cells[6]), (5000 - tv) / 5000, 1e-9) << line;
+    EXPECT_EQ(cells[3], max_u < 150 && tv < 5000 ? "1" : "0") << line;
+    for (size_t k = 9; k < cells.size(); ++k) EXPECT_TRUE(std::isfinite(std::stod(cells[k])));
+  }
+  EXPECT_GE(ran, 1);  // the start (the paper's gains) runs to T
+  EXPECT_EQ(rows, json::parse(ReadFile(out / "summary.json"))["evaluations"].get<int>());
+  EXPECT_GE(rows, 6);
+
+  // A start that diverges (r_1 = -5, before the case's T = 20 s): its row is failed, its
+  // metrics nan.
+  json g = json::parse(ReadFile(source_ / "studies/gains/paper.json"));
+  g["r"] = {-5, 30, 60};
+  std::ofstream(tmp_ / "bad_gains.json") << g.dump();
+  const fs::path bad = tmp_ / "tune_bad";
+  Fotune("tune " + Case() + " --gains " + testing_cli::Quote(tmp_ / "bad_gains.json") +
+         " --space " + testing_cli::Quote(tmp_ / "space.json") + " --objective " +
+         testing_cli::Quote(tmp_ / "objective.json") +
+         " --optimizer nlopt:LN_COBYLA --max-evals 2 --out " + testing_cli::Quote(bad));
+  std::ifstream failed(bad / "history.csv");
+  std::getline(failed, line);
+  ASSERT_EQ(SplitCsv(line), header);
+  ASSERT_TRUE(std::getline(failed, line));
+  const std::vector<std::string> cells = SplitCsv(line);
+  ASSERT_EQ(cells.size(), header.size()) << line;
+  EXPECT_EQ(cells[4], "1") << line;
+  for (size_t k = 9; k < cells.size(); ++k) EXPECT_EQ(cells[k], "nan") << header[k];
+}
+
+// An objective window beyond the case's horizon (was: cost 0 and "feasible") and a limit on a
+// metric that does not exist are refused: exit 2 naming the JSON path, nothing written.
+TEST_F(CommandTest, TuneRefusesAWindowBeyondTAndUnknownLimits) {
+  const std::string space =
+      " --space " + testing_cli::Quote(source_ / "studies/spaces/paper_core.json");
+  const fs::path out = tmp_ / "tune";
+  for (const auto& [objective, T, message] :
+       std::vector<std::tuple<std::string, std::string, std::string>>{
+           {R"({"window": {"begin_s": 5, "end_s": 30}, "terms": [{"metric": "ise"}]})", "3",
+            "objective.window.begin_s: 5 must be < T = 3 s"},
+           {R"({"window": {"end_s": 30}, "terms": [{"metric": "ise"}]})", "3",
+            "objective.window.end_s: 30 must be <= T = 3 s"},
+           {R"({"window": {"end_s": 21}, "terms": [{"metric": "ise"}]})", "20",
+            "objective.window.end_s: 21 must be <= T = 20 s"},
+           {R"({"terms": [{"metric": "ise"}], "limits": [{"metric": "chatter", "max": 3}]})", "3",
+            "objective.limits[0].metric: unknown metric 'chatter' (valid: ise, iae"}}) {
+    std::ofstream(tmp_ / "objective.json") << objective;
+    std::string err;
+    EXPECT_EQ(Fotune("tune " + Case() + " " + Gains() + space + " --objective " +
+                         testing_cli::Quote(tmp_ / "objective.json") + " --T " + T +
+                         " --max-evals 3 --out " + testing_cli::Quote(out),
+                     &err),
+              2)
+        << objective;
+    EXPECT_NE(err.find(message), std::string::npos) << err;
+    EXPECT_FALSE(fs::exists(out)) << objective;
   }
 }
 

@@ -338,6 +338,58 @@ TEST_F(StudyFiles, MultistartTrialsImproveOnTheirStartsAndReproduceTheirCosts) {
   EXPECT_EQ(r.summary["result"]["best_trial"].get<int>(), best);
 }
 
+// The multistart summary keeps feasible and infeasible trials apart: the cost spread is over
+// the feasible ones (an infeasible 1431.85 among costs near 0.005 must not reach their mean or
+// q95), the infeasible ones are counted and spread beside them, a failed trial is in neither,
+// and the summary line says "N feasible of M".
+TEST_F(StudyFiles, MultistartSummaryKeepsFeasibleAndInfeasibleTrialsApart) {
+  const LoadedStudy s =
+      LoadStudy(Write("ms.json", {{"kind", "multistart"},
+                                  {"horizon_s", 1.0},
+                                  {"space", Source("studies/spaces/paper_core.json")},
+                                  {"multistart", {{"starts", 5}, {"max_evals", 2}}}}));
+  TrialRecords trials(6);
+  const std::vector<std::pair<double, bool>> outcomes = {
+      {0.006, true}, {1431.85, false}, {0.004, true}, {0.005, true}, {7.0, false}};
+  for (size_t k = 0; k < outcomes.size(); ++k) {
+    TrialRecord t;
+    t.trial = static_cast<int>(k);
+    t.ok = true;
+    t.result = {{"cost", outcomes[k].first},
+                {"feasible", outcomes[k].second},
+                {"optimizer", "nlopt:LN_COBYLA"}};
+    trials[k] = t;
+  }
+  TrialRecord failed;
+  failed.trial = 5;
+  failed.ok = false;
+  trials[5] = failed;
+  const nlohmann::json r = s.study.summarize(trials);
+  EXPECT_EQ(r["feasible_trials"].get<int>(), 3);
+  EXPECT_EQ(r["infeasible_trials"].get<int>(), 2);
+  EXPECT_EQ(r["best_trial"].get<int>(), 2);
+  const nlohmann::json& c = r["cost_of_feasible_trials"];
+  EXPECT_EQ(c["count"].get<int>(), 3);
+  EXPECT_EQ(c["min"].get<double>(), 0.004);
+  EXPECT_EQ(c["max"].get<double>(), 0.006);
+  EXPECT_NEAR(c["mean"].get<double>(), 0.005, 1e-15);
+  EXPECT_NEAR(c["q95"].get<double>(), 0.0059, 1e-15);
+  EXPECT_EQ(r["cost_of_infeasible_trials"]["count"].get<int>(), 2);
+  EXPECT_EQ(r["cost_of_infeasible_trials"]["max"].get<double>(), 1431.85);
+  EXPECT_FALSE(r.contains("cost"));  // the old spread over all trials mixed both
+  const std::vector<std::string> lines = s.summary_lines(r);
+  ASSERT_EQ(lines.size(), 1u);
+  EXPECT_NE(lines[0].find("best trial 2 (nlopt:LN_COBYLA): cost 0.004; 3 feasible of 5 trials"),
+            std::string::npos)
+      << lines[0];
+  // No feasible trial: no best, the count still printed.
+  for (size_t k : {0u, 2u, 3u}) trials[k]->result["feasible"] = false;
+  const nlohmann::json none = s.study.summarize(trials);
+  EXPECT_TRUE(none["best_trial"].is_null());
+  EXPECT_TRUE(none["cost_of_feasible_trials"].is_null());
+  EXPECT_EQ(s.summary_lines(none), std::vector<std::string>{"0 feasible of 5 trials"});
+}
+
 TEST_F(StudyFiles, MalformedStudiesAreRejectedWithTheirJsonPath) {
   auto expect = [&](nlohmann::json j, const std::string& fragment) {
     try {

@@ -18,6 +18,7 @@
 #include "sim/model/simulation.h"
 #include "tuning/conditions.h"
 #include "tuning/objective.h"
+#include "tuning/optimizer.h"
 #include "tuning/problem.h"
 #include "tuning/space.h"
 
@@ -576,6 +577,48 @@ TEST(RunCeres, ReportsMarginsAndFeasibilityHonestly) {
   EXPECT_EQ(s.best.feasible, all_hold);
   EXPECT_NE(s.FullReport().find("ab1"), std::string::npos);
   EXPECT_NE(s.BriefReport().find("smallest margin"), std::string::npos);
+}
+
+// Limits on any metric (here max |u|, not a least-squares metric) reach Ceres as penalty
+// residuals sqrt(w) min(0, margin) after the objective's residuals, and the verdict judges them:
+// max |u| <= 1 is out of reach (infeasible), max |u| <= 1e5 holds (feasible).
+TEST(RunCeres, TakesLimitsAsPenaltyResidualsAndTheVerdictJudgesThem) {
+  const TuningProblem base = SmallPaperProblem();
+  for (const double bound : {1.0, 1e5}) {
+    SCOPED_TRACE(bound);
+    nlohmann::json objective = nlohmann::json::parse(R"({"terms": [{"metric": "ise"}]})");
+    objective["limits"] = {{{"metric", "max_abs_u"}, {"max", bound}}};
+    const TuningProblem problem(base.spec(), base.space(), Objective::FromJson(objective), {});
+    const int steps = problem.spec().solver.NumSteps();
+    ASSERT_EQ(problem.ResidualCount(), steps + 1 + 1);
+    ASSERT_EQ(problem.hard_constraint_names(), std::vector<std::string>{"max_abs_u"});
+    const std::vector<double> x0 = problem.space().FromGains(problem.space().base());
+    TuningProblem::Workspace ws;
+    std::vector<double> r(static_cast<size_t>(problem.ResidualCount()));
+    bool ok = false;
+    const Evaluation e = problem.Evaluate(x0, ws, r.data(), &ok);
+    ASSERT_TRUE(ok);
+    double max_u = NAN;
+    for (const auto& [name, v] : e.metrics) {
+      if (name == "max_abs_u") max_u = v;
+    }
+    ASSERT_GT(max_u, 1.0);
+    ASSERT_EQ(e.margins.size(), 1u);
+    EXPECT_EQ(e.margins[0].second, (bound - max_u) / bound);
+    EXPECT_EQ(r.back(),
+              std::sqrt(ConstraintOptions{}.penalty_weight) * std::min(0.0, e.margins[0].second));
+    CeresOptions o;
+    o.max_iterations = 2;
+    o.threads = 2;
+    Tracker tracker;
+    const CeresSummary s = RunCeres(problem, x0, o, tracker);
+    ASSERT_FALSE(s.best.failed) << s.best.failure;
+    const bool reachable = bound > 1.0;
+    EXPECT_EQ(s.feasible, reachable);
+    EXPECT_EQ(s.best.feasible, reachable);
+    EXPECT_EQ(JudgeTuning(problem, s.best), reachable ? Verdict::kFeasible : Verdict::kInfeasible);
+    EXPECT_NE(s.FullReport().find("max_abs_u"), std::string::npos) << s.FullReport();
+  }
 }
 
 TEST(RunCeres, RejectsANonLeastSquaresObjective) {

@@ -1,7 +1,9 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <map>
 #include <stdexcept>
 #include <string>
 
@@ -105,7 +107,10 @@ TEST(Objective, EveryMetricOfTheTableIsATerm) {
     const ObjectiveValue v = o.Evaluate(run, spec.solver.final_time_s);
     ASSERT_EQ(v.parts.size(), 1u);
     EXPECT_EQ(v.parts[0].second, metrics[m.name].get<double>());
-    EXPECT_GT(v.parts[0].second, 0.0);
+    // On this 2 s run y stays below y_d's peak (no overshoot) and no point is after the
+    // default settle_time_s = 5 s; every other metric is positive.
+    const std::string name = m.name;
+    if (name != "overshoot" && name != "max_abs_s1_after") EXPECT_GT(v.parts[0].second, 0.0);
     EXPECT_EQ(v.cost, 2.0 * v.parts[0].second);
     EXPECT_EQ(o.IsLeastSquares(), m.least_squares);
     if (!m.least_squares) continue;
@@ -133,11 +138,14 @@ TEST(Objective, UnknownKeyErrorsListEveryAcceptedKey) {
   };
   EXPECT_NE(message(R"({"terms": [{"metric": "ise"}], "limit": 1})")
                 .find("objective.limit: unknown key (allowed: description, divergence_penalty, "
-                      "limits, terms, window)"),
+                      "limits, metric_options, terms, window)"),
             std::string::npos)
       << message(R"({"terms": [{"metric": "ise"}], "limit": 1})");
   EXPECT_NE(message(R"({"terms": [{"metric": "ise"}], "limits": {"max_u": 3}})")
-                .find("objective.limits.max_u: unknown key (allowed: max_abs_u, tail_abs_s1)"),
+                .find("objective.limits.max_u: unknown key (allowed: control_energy, iae, ise, "
+                      "itae, itse, max_abs_du_dt, max_abs_s1_after, max_abs_s1_tail, max_abs_u, "
+                      "observer_error_ise, overshoot, rms_s1_tail, rms_u_tail, settling_time_s, "
+                      "tail_abs_s1, tv_u)"),
             std::string::npos)
       << message(R"({"terms": [{"metric": "ise"}], "limits": {"max_u": 3}})");
   EXPECT_NE(message(R"({"terms": [{"metric": "ise"}], "window": {"start": 1}})")
@@ -169,6 +177,191 @@ TEST(Objective, BadFilesNameTheirJsonPath) {
   EXPECT_NO_THROW(Objective::Load(Source("studies/objectives/ise.json")));
 }
 
+// The paper's gains on the short case (T = 2 s), for limit and window tests.
+model::SimulationResult ShortPaperRun() {
+  const io::CaseSpec spec = ShortPaperCase();
+  const model::ClosedLoop loop(spec.plant, io::LoadGainFile(Source("studies/gains/paper.json")),
+                               spec.reference, spec.alpha, model::FilterKind::kNonlinear);
+  model::SimulationOptions so;
+  so.record_trace = false;
+  return model::Simulate(loop, spec.x0, spec.solver, so);
+}
+
+// Limits on any metric: the list form and the object form give the same limits and margins,
+// each margin (max - value) / max with the value of the metric over the window; the legacy
+// tail_abs_s1 stays max |S_1| on [T/2, T] of the whole run.
+TEST(Objective, LimitsOnAnyMetricInListAndObjectForm) {
+  const auto run = ShortPaperRun();
+  const nlohmann::json metrics = run.metrics.ToJson();
+  const Objective list = Objective::FromJson(nlohmann::json::parse(R"({"terms": [{"metric": "ise"}],
+      "limits": [{"metric": "tv_u", "max": 2000}, {"metric": "tail_abs_s1", "max": 0.2},
+                 {"metric": "max_abs_u", "max": 85}, {"metric": "settling_time_s", "max": 1.5}]})"));
+  const Objective object =
+      Objective::FromJson(nlohmann::json::parse(R"({"terms": [{"metric": "ise"}],
+      "limits": {"tail_abs_s1": 0.2, "settling_time_s": 1.5, "tv_u": 2000, "max_abs_u": 85}})"));
+  const ObjectiveValue a = list.Evaluate(run, 2.0), b = object.Evaluate(run, 2.0);
+  // The list keeps its order; the object is read in table order (tail_abs_s1 last).
+  const std::vector<std::string> list_order = {"tv_u", "tail_abs_s1", "max_abs_u",
+                                               "settling_time_s"};
+  const std::vector<std::string> table_order = {"max_abs_u", "tv_u", "settling_time_s",
+                                                "tail_abs_s1"};
+  ASSERT_EQ(a.limit_margins.size(), 4u);
+  ASSERT_EQ(b.limit_margins.size(), 4u);
+  std::map<std::string, double> from_list, from_object;
+  for (size_t k = 0; k < 4; ++k) {
+    EXPECT_EQ(a.limit_margins[k].first, list_order[k]);
+    EXPECT_EQ(b.limit_margins[k].first, table_order[k]);
+    from_list[a.limit_margins[k].first] = a.limit_margins[k].second;
+    from_object[b.limit_margins[k].first] = b.limit_margins[k].second;
+  }
+  EXPECT_EQ(from_list, from_object);
+  const double max_u = metrics["max_abs_u"].get<double>(), tv = metrics["tv_u"].get<double>();
+  const double settle = metrics["settling_time_s"].get<double>();
+  EXPECT_EQ(from_list["max_abs_u"], (85.0 - max_u) / 85.0);
+  EXPECT_EQ(from_list["tv_u"], (2000.0 - tv) / 2000.0);
+  EXPECT_EQ(from_list["settling_time_s"], (1.5 - settle) / 1.5);
+  EXPECT_EQ(from_list["tail_abs_s1"], (0.2 - metrics["max_abs_s1_tail"].get<double>()) / 0.2);
+  ASSERT_GT(tv, 0.0);
+  // The written form reads back to the same limits.
+  const Objective again = Objective::FromJson(list.ToJson());
+  ASSERT_EQ(again.limits().size(), 4u);
+  EXPECT_EQ(again.Evaluate(run, 2.0).limit_margins, b.limit_margins);
+  // Every metric of the table is reported over the window, in table order.
+  ASSERT_EQ(a.metrics.size(), model::MetricTable().size());
+  for (size_t k = 0; k < a.metrics.size(); ++k) {
+    EXPECT_EQ(a.metrics[k].first, model::MetricTable()[k].name);
+    EXPECT_EQ(a.metrics[k].second, metrics[a.metrics[k].first].get<double>()) << k;
+  }
+}
+
+TEST(Objective, BadLimitsAndMetricOptionsNameTheirJsonPath) {
+  auto message = [](const std::string& limits) {
+    try {
+      Objective::FromJson(
+          nlohmann::json::parse(R"({"terms": [{"metric": "ise"}], )" + limits + "}"));
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("(accepted)");
+  };
+  const std::string unknown = message(R"("limits": [{"metric": "max_u", "max": 3}])");
+  EXPECT_EQ(
+      unknown.rfind("objective.limits[0].metric: unknown metric 'max_u' (valid: ise, iae, ", 0), 0u)
+      << unknown;
+  EXPECT_NE(unknown.find("tv_u, max_abs_du_dt, overshoot"), std::string::npos) << unknown;
+  const std::string twice =
+      message(R"("limits": [{"metric": "tv_u", "max": 3}, {"metric": "iae", "max": 1},
+                            {"metric": "tv_u", "max": 5}])");
+  EXPECT_NE(twice.find("objective.limits[2].metric: duplicate limit on 'tv_u' (also "
+                       "objective.limits[0])"),
+            std::string::npos)
+      << twice;
+  EXPECT_NE(message(R"("limits": [{"metric": "tv_u", "max": 0}])")
+                .find("objective.limits[0].max: must be > 0"),
+            std::string::npos);
+  EXPECT_NE(message(R"("limits": [{"metric": "tv_u", "max": -2}])")
+                .find("objective.limits[0].max: must be > 0"),
+            std::string::npos);
+  EXPECT_NE(message(R"("limits": [{"metric": "tv_u"}])").find("objective.limits[0].max"),
+            std::string::npos);
+  EXPECT_NE(message(R"("limits": [{"metric": "tv_u", "max": 1, "min": 0}])")
+                .find("objective.limits[0].min: unknown key"),
+            std::string::npos);
+  EXPECT_NE(
+      message(R"("limits": {"overshoot": -1})").find("objective.limits.overshoot: must be > 0"),
+      std::string::npos);
+  EXPECT_NE(message(R"("limits": 85)").find("objective.limits: must be an array of"),
+            std::string::npos);
+  EXPECT_NE(message(R"("metric_options": {"settle_band": 0})")
+                .find("objective.metric_options.settle_band: 0 must be finite and > 0"),
+            std::string::npos);
+  EXPECT_NE(message(R"("metric_options": {"settle_time": 1})")
+                .find("objective.metric_options.settle_time: unknown key"),
+            std::string::npos);
+  EXPECT_EQ(message(R"("limits": [], "metric_options": {"settle_time_s": 0.5})"), "(accepted)");
+}
+
+// metric_options reach the settling metrics of an objective, and are written back.
+TEST(Objective, MetricOptionsSetTheSettlingMetrics) {
+  const auto run = ShortPaperRun();
+  const Objective late = Objective::FromJson(nlohmann::json::parse(
+      R"({"terms": [{"metric": "max_abs_s1_after"}], "metric_options": {"settle_time_s": 1.5}})"));
+  double expected = 0;
+  for (size_t k = 0; k < run.series.t.size(); ++k) {
+    if (run.series.t[k] >= 1.5) expected = std::max(expected, std::abs(run.series.s1[k]));
+  }
+  ASSERT_GT(expected, 0.0);
+  EXPECT_EQ(late.Evaluate(run, 2.0).cost, expected);
+  EXPECT_EQ(late.ToJson()["metric_options"]["settle_time_s"].get<double>(), 1.5);
+  EXPECT_FALSE(Objective().ToJson().contains("metric_options"));
+}
+
+// The window must lie in [0, T] of the case: beyond it the objective would silently measure
+// nothing (cost 0, "feasible"). The problem refuses it, naming the JSON path.
+TEST(Problem, RefusesAWindowOutsideTheHorizon) {
+  const model::GainSet base = io::LoadGainFile(Source("studies/gains/paper.json"));
+  auto message = [&](const char* objective) {
+    try {
+      const TuningProblem problem(ShortPaperCase(), SmallSpace(base),
+                                  Objective::FromJson(nlohmann::json::parse(objective)),
+                                  ConstraintOptions{});
+      (void)problem;
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("(accepted)");
+  };
+  EXPECT_EQ(message(R"({"window": {"end_s": 3}, "terms": [{"metric": "ise"}]})"),
+            "objective.window.end_s: 3 must be <= T = 2 s (the case's horizon; omit end_s for T)");
+  EXPECT_NE(message(R"({"window": {"begin_s": 2}, "terms": [{"metric": "ise"}]})")
+                .find("objective.window.begin_s: 2 must be < T = 2 s"),
+            std::string::npos);
+  EXPECT_NE(message(R"({"window": {"begin_s": 5, "end_s": 6}, "terms": [{"metric": "ise"}]})")
+                .find("objective.window.begin_s"),
+            std::string::npos);
+  EXPECT_NE(message(R"({"terms": [{"metric": "max_abs_s1_after"}]})")
+                .find("objective.metric_options.settle_time_s: 5 must be < the window's end 2 s"),
+            std::string::npos);
+  EXPECT_EQ(message(R"({"window": {"begin_s": 1, "end_s": 2}, "terms": [{"metric": "ise"}]})"),
+            "(accepted)");
+  EXPECT_EQ(message(R"({"terms": [{"metric": "max_abs_s1_after"}],
+                        "metric_options": {"settle_time_s": 1}})"),
+            "(accepted)");
+}
+
+// An evaluation carries every metric of its run over the window; a diverged one carries NaN.
+TEST(Problem, EvaluationsCarryTheWindowMetrics) {
+  const model::GainSet base = io::LoadGainFile(Source("studies/gains/paper.json"));
+  const Space space = Space::FromJson(nlohmann::json::parse(R"({"parameters": [
+      {"name": "r", "index": 0, "lower": -50, "upper": 50}]})"),
+                                      base);
+  const TuningProblem problem(ShortPaperCase(), space,
+                              Objective::FromJson(nlohmann::json::parse(
+                                  R"({"window": {"begin_s": 1}, "terms": [{"metric": "ise"}],
+              "limits": [{"metric": "max_abs_u", "max": 1e4}]})")),
+                              ConstraintOptions{});
+  TuningProblem::Workspace ws;
+  const Evaluation good = problem.Evaluate(problem.space().FromGains(base), ws);
+  ASSERT_FALSE(good.failed);
+  ASSERT_EQ(good.metrics.size(), model::MetricTable().size());
+  const auto run = ShortPaperRun();
+  EXPECT_EQ(good.metrics[0].first, "ise");
+  EXPECT_EQ(good.metrics[0].second, good.objective);
+  EXPECT_LT(good.metrics[0].second, run.metrics.ise);  // over [1, 2] only
+  const auto max_u = std::find_if(good.metrics.begin(), good.metrics.end(),
+                                  [](const auto& m) { return m.first == "max_abs_u"; });
+  ASSERT_NE(max_u, good.metrics.end());
+  EXPECT_LT(max_u->second, run.metrics.max_abs_u);  // the peak at t = 0 is outside the window
+  EXPECT_EQ(good.margins.back().second, (1e4 - max_u->second) / 1e4);
+  // r_1 < 0: A is not Hurwitz and the loop blows up before t = 20 s.
+  const TuningProblem long_problem(ShortPaperCase(20.0), space, problem.objective(),
+                                   ConstraintOptions{});
+  const Evaluation bad = long_problem.Evaluate({-5.0}, ws);
+  ASSERT_TRUE(bad.failed);
+  ASSERT_EQ(bad.metrics.size(), model::MetricTable().size());
+  for (const auto& [name, v] : bad.metrics) EXPECT_TRUE(std::isnan(v)) << name;
+}
+
 TEST(Problem, DivergedRunGetsAFinitePenaltyAndIsCounted) {
   const model::GainSet base = io::LoadGainFile(Source("studies/gains/paper.json"));
   const Space space = Space::FromJson(nlohmann::json::parse(R"({"parameters": [
@@ -177,7 +370,10 @@ TEST(Problem, DivergedRunGetsAFinitePenaltyAndIsCounted) {
   const TuningProblem problem(ShortPaperCase(20.0), space, Objective(), ConstraintOptions{});
   TuningProblem::Workspace ws;
   Tracker tracker;
-  const Evaluation bad = problem.Evaluate({-5.0}, ws);  // r_1 < 0: A not Hurwitz, blows up
+  // r_1 < 0: A is not Hurwitz and the loop blows up before t = 20 s.
+  const TuningProblem long_problem(ShortPaperCase(20.0), space, problem.objective(),
+                                   ConstraintOptions{});
+  const Evaluation bad = long_problem.Evaluate({-5.0}, ws);  // r_1 < 0: A not Hurwitz, blows up
   tracker.Record(bad);
   EXPECT_TRUE(bad.failed);
   EXPECT_TRUE(std::isfinite(bad.cost));

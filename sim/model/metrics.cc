@@ -6,6 +6,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "util/validation.h"
+
 namespace fotune::model {
 
 const std::vector<MetricInfo>& MetricTable() {
@@ -74,9 +76,7 @@ nlohmann::json Metrics::ToJson() const {
 }
 
 Metrics ComputeMetrics(const GridSeries& s, double horizon_s, const MetricOptions& options) {
-  if (const std::string problems = options.Validate(); !problems.empty()) {
-    throw std::invalid_argument("metric options: " + problems);
-  }
+  util::ThrowIfProblems(options.Validate(), "metric options");
   Metrics m;
   const size_t count = s.t.size();
   if (!s.y_d.empty() && s.y_d.size() != count) {

@@ -110,7 +110,9 @@ TEST(Objective, EveryMetricOfTheTableIsATerm) {
     // On this 2 s run y stays below y_d's peak (no overshoot) and no point is after the
     // default settle_time_s = 5 s; every other metric is positive.
     const std::string name = m.name;
-    if (name != "overshoot" && name != "max_abs_s1_after") EXPECT_GT(v.parts[0].second, 0.0);
+    if (name != "overshoot" && name != "max_abs_s1_after") {
+      EXPECT_GT(v.parts[0].second, 0.0);
+    }
     EXPECT_EQ(v.cost, 2.0 * v.parts[0].second);
     EXPECT_EQ(o.IsLeastSquares(), m.least_squares);
     if (!m.least_squares) continue;

@@ -19,6 +19,15 @@ model::DisturbanceTerm ReadDisturbance(const nlohmann::json& v, const std::strin
     return d;
   }
   const JsonReader in(v, path);
+  if (in.Has("expression")) {
+    d.expression = in.String("expression");
+    if (d.expression.empty()) {
+      throw std::invalid_argument(fmt::format("{}: is empty", in.PathOf("expression")));
+    }
+    d.amplitude = in.Number("amplitude", 1.0);
+    in.Finish();
+    return d;
+  }
   d.amplitude = in.Number("amplitude");
   d.frequency_rad_s = in.Number("frequency_rad_s");
   d.phase_rad = in.Number("phase_rad", 0.0);
@@ -82,7 +91,18 @@ CaseSpec CaseSpecFromJson(const nlohmann::json& json, const std::string& name,
       }
       f.push_back(fj[i].get<std::string>());
     }
-    return model::Plant::FromExpressions(f, disturbances, plant.path());
+    std::vector<model::PlantParameter> parameters;
+    if (plant.Has("parameters")) {
+      const nlohmann::json& pj = plant.Raw("parameters");
+      if (!pj.is_object()) {
+        throw std::invalid_argument(fmt::format(
+            "{}: must be an object of named numbers ({{\"k\": 0.5}})", plant.PathOf("parameters")));
+      }
+      const JsonReader named(pj, plant.PathOf("parameters"));
+      for (const auto& [key, value] : pj.items()) parameters.push_back({key, named.Number(key)});
+      named.Finish();
+    }
+    return model::Plant::FromExpressions(f, disturbances, parameters, plant.path());
   };
   model::Plant built = build_plant();
   plant.Finish();

@@ -5,11 +5,15 @@
 //     "name": "paper_chua",                      optional (default: the file's stem)
 //     "description": "...",                      optional
 //     "plant": {"kind": "chua-hartley", "parameters": [10/7, 10, 1, 100/7]}   parameters optional
-//           | {"kind": "expression", "f": ["10/7*(x1 - x1^3)", "10*x1 - x2", "-100/7*x2"]},
+//           | {"kind": "expression", "f": ["a*(x1 - x1^3)", "10*x1 - x2", "-100/7*x2"],
+//              "parameters": {"a": 1.4285714285714286}},  parameters optional: named numbers,
+//                                     muparser variables of f and d, each used by some expression
 //     "alpha": 0.98,                             in (0, 1]
 //     "x0": [0.8, -2, 1],                        n entries
 //     "disturbances": [{"amplitude": 1, "frequency_rad_s": 1, "phase_rad": 0, "offset": 0}
-//                      | "expression of t", ...],          n entries: d_i = A sin(w t + p) + offset
+//                      | "expression of t"                 d_i = that expression
+//                      | {"expression": "sin(t)", "amplitude": 2},   d_i = A * expression (A: 1)
+//                      , ...],                   n entries: d_i = A sin(w t + p) + offset
 //     "reference": {"amplitude": 1, "frequency_rad_s": 2, "phase_rad": 0, "offset": 0,
 //                   "derivative": "weyl" | "caputo"},     y_d = A cos(w t + p) + offset
 //     "horizon_s": 20, "step_s": 0.001,

@@ -3,7 +3,10 @@
 #include <fmt/format.h>
 #include <muParser.h>
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
+#include <set>
 #include <stdexcept>
 
 namespace fotune::model {
@@ -11,6 +14,7 @@ namespace fotune::model {
 struct Plant::Expressions {
   std::vector<double> x;  // variable slots x1..xn
   double t = 0.0;
+  std::vector<double> parameters;  // slots of the named parameters
   std::vector<mu::Parser> f;
   std::vector<mu::Parser> d;  // empty parser where the disturbance is a sinusoid
   std::vector<bool> d_is_expression;
@@ -34,8 +38,35 @@ Plant Plant::ChuaHartley(std::vector<DisturbanceTerm> disturbances,
   return p;
 }
 
+namespace {
+
+bool IsStateName(const std::string& name) {
+  return name.size() > 1 && name[0] == 'x' &&
+         name.find_first_not_of("0123456789", 1) == std::string::npos;
+}
+
+void CheckParameterName(const std::string& name, const std::string& where) {
+  const bool identifier = !name.empty() &&
+                          (std::isalpha(static_cast<unsigned char>(name[0])) || name[0] == '_') &&
+                          name.find_first_not_of(
+                              "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
+                              "0123456789_") == std::string::npos;
+  if (!identifier) {
+    throw std::invalid_argument(
+        fmt::format("{}: '{}' is not a name ([A-Za-z_][A-Za-z0-9_]*)", where, name));
+  }
+  const mu::Parser builtins;
+  if (name == "t" || IsStateName(name) || builtins.GetFunDef().count(name) > 0 ||
+      builtins.GetConst().count(name) > 0) {
+    throw std::invalid_argument(fmt::format(
+        "{}: '{}' is taken (t, x1..xn, muparser's functions and constants)", where, name));
+  }
+}
+
+}  // namespace
+
 Plant Plant::FromExpressions(std::vector<std::string> f, std::vector<DisturbanceTerm> disturbances,
-                             const std::string& path) {
+                             std::vector<PlantParameter> parameters, const std::string& path) {
   Plant p;
   p.order_ = static_cast<int>(f.size());
   if (p.order_ < 2) {
@@ -45,6 +76,18 @@ Plant Plant::FromExpressions(std::vector<std::string> f, std::vector<Disturbance
   if (disturbances.size() != f.size()) {
     throw std::invalid_argument(fmt::format("case.disturbances: has {} entries, must have {} (n)",
                                             disturbances.size(), f.size()));
+  }
+  for (size_t k = 0; k < parameters.size(); ++k) {
+    const std::string where = fmt::format("{}.parameters.{}", path, parameters[k].name);
+    CheckParameterName(parameters[k].name, where);
+    for (size_t j = 0; j < k; ++j) {
+      if (parameters[j].name == parameters[k].name)
+        throw std::invalid_argument(where + ": is declared twice");
+    }
+    if (!std::isfinite(parameters[k].value))
+      throw std::invalid_argument(where + ": must be a finite number");
+    p.parameter_names_.push_back(parameters[k].name);
+    p.parameters_.push_back(parameters[k].value);
   }
   p.f_expressions_ = std::move(f);
   p.disturbances_ = std::move(disturbances);
@@ -57,22 +100,36 @@ void Plant::Compile(const std::string& path) {
   auto e = std::make_unique<Expressions>();
   const int n = order_;
   e->x.assign(static_cast<size_t>(n), 0.0);
+  e->parameters = parameters_;
+  std::set<std::string> used;  // parameter names some expression uses
+  auto define_parameters = [&](mu::Parser& parser) {
+    for (size_t k = 0; k < parameter_names_.size(); ++k)
+      parser.DefineVar(parameter_names_[k], &e->parameters[k]);
+  };
+  auto is_parameter = [&](const std::string& name) {
+    for (const auto& p : parameter_names_) {
+      if (p == name) return true;
+    }
+    return false;
+  };
   e->f.resize(f_expressions_.size());
   for (size_t i = 0; i < f_expressions_.size(); ++i) {
     const std::string where = fmt::format("{}.f[{}]", path, i);
     mu::Parser& parser = e->f[i];
     try {
       for (int k = 0; k < n; ++k) parser.DefineVar(fmt::format("x{}", k + 1), &e->x[k]);
+      define_parameters(parser);
       parser.SetExpr(f_expressions_[i]);
       for (const auto& [name, ptr] : parser.GetUsedVar()) {
-        int index = 0;
-        if (name.size() > 1 && name[0] == 'x' &&
-            name.find_first_not_of("0123456789", 1) == std::string::npos) {
-          index = std::stoi(name.substr(1));
+        if (is_parameter(name)) {
+          used.insert(name);
+          continue;
         }
+        const int index = IsStateName(name) ? std::stoi(name.substr(1)) : 0;
         if (index < 1 || index > n) {
-          throw std::invalid_argument(fmt::format(
-              "{}: uses unknown variable '{}' (variables: x1..x{})", where, name, i + 1));
+          throw std::invalid_argument(
+              fmt::format("{}: uses unknown variable '{}' (variables: x1..x{} and the parameters)",
+                          where, name, i + 1));
         }
         if (index > static_cast<int>(i) + 1) {
           throw std::invalid_argument(
@@ -82,8 +139,9 @@ void Plant::Compile(const std::string& path) {
       }
       parser.Eval();
     } catch (const mu::Parser::exception_type& ex) {
-      throw std::invalid_argument(fmt::format("{}: cannot parse '{}': {} (variables: x1..x{})",
-                                              where, f_expressions_[i], ex.GetMsg(), i + 1));
+      throw std::invalid_argument(
+          fmt::format("{}: cannot parse '{}': {} (variables: x1..x{} and the parameters)", where,
+                      f_expressions_[i], ex.GetMsg(), i + 1));
     }
   }
   e->d.resize(disturbances_.size());
@@ -94,13 +152,23 @@ void Plant::Compile(const std::string& path) {
     e->d_is_expression[i] = true;
     try {
       e->d[i].DefineVar("t", &e->t);
+      define_parameters(e->d[i]);
       e->d[i].SetExpr(term.expression);
+      for (const auto& [name, ptr] : e->d[i].GetUsedVar()) {
+        if (is_parameter(name)) used.insert(name);
+      }
       e->d[i].Eval();
     } catch (const mu::Parser::exception_type& ex) {
       throw std::invalid_argument(
           fmt::format("case.disturbances[{}]: cannot parse '{}': {} "
-                      "(variable: t)",
+                      "(variables: t and the plant's parameters)",
                       i, term.expression, ex.GetMsg()));
+    }
+  }
+  for (const auto& name : parameter_names_) {
+    if (used.count(name) == 0) {
+      throw std::invalid_argument(fmt::format(
+          "{}.parameters.{}: is not used by any f or disturbance expression", path, name));
     }
   }
   compiled_ = std::move(e);
@@ -109,6 +177,7 @@ void Plant::Compile(const std::string& path) {
 Plant::Plant(const Plant& other)
     : order_(other.order_),
       parameters_(other.parameters_),
+      parameter_names_(other.parameter_names_),
       f_expressions_(other.f_expressions_),
       disturbances_(other.disturbances_),
       path_(other.path_) {
@@ -127,6 +196,16 @@ Plant::Plant(Plant&&) noexcept = default;
 Plant& Plant::operator=(Plant&&) noexcept = default;
 Plant::~Plant() = default;
 
+void Plant::SetParameters(const std::vector<double>& values) {
+  if (values.size() != parameters_.size()) {
+    throw std::invalid_argument(fmt::format("{}.parameters: {} values given, the plant has {}",
+                                            path_, values.size(), parameters_.size()));
+  }
+  parameters_ = values;
+  // In place: the parsers hold the slots' addresses.
+  if (compiled_) std::copy(values.begin(), values.end(), compiled_->parameters.begin());
+}
+
 void Plant::Nonlinearities(const double* x, double* f) const {
   if (f_expressions_.empty()) {
     const auto& p = parameters_;
@@ -144,7 +223,7 @@ void Plant::Disturbances(double t, double* d) const {
   for (int i = 0; i < order_; ++i) {
     const DisturbanceTerm& term = disturbances_[static_cast<size_t>(i)];
     d[i] = compiled_->d_is_expression[static_cast<size_t>(i)]
-               ? compiled_->d[static_cast<size_t>(i)].Eval()
+               ? term.amplitude * compiled_->d[static_cast<size_t>(i)].Eval()
                : term.amplitude * std::sin(term.frequency_rad_s * t + term.phase_rad) + term.offset;
   }
 }

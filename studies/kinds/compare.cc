@@ -50,7 +50,7 @@ std::vector<Variant> ReadVariants(const StudyInputs& c, const io::JsonReader& m)
 
 LoadedStudy LoadCompare(const StudyInputs& c, const io::JsonReader& in) {
   const io::JsonReader m(in.Raw("compare"), in.PathOf("compare"));
-  const SamplingSpec spec = ReadSamplingSpec(m, 64);
+  const SamplingSpec spec = ReadSamplingSpec(m, 64, c.spec());
   const std::vector<Variant> variants = ReadVariants(c, m);
   m.Finish();
   const double envelope_dt = spec.envelope_dt_s;

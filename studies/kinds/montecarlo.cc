@@ -12,7 +12,7 @@ using nlohmann::json;
 
 LoadedStudy LoadMonteCarlo(const StudyInputs& c, const io::JsonReader& in) {
   const io::JsonReader m(in.Raw("montecarlo"), in.PathOf("montecarlo"));
-  const SamplingSpec spec = ReadSamplingSpec(m, 256);
+  const SamplingSpec spec = ReadSamplingSpec(m, 256, c.spec());
   m.Finish();
   const double envelope_dt = spec.envelope_dt_s;
   LoadedStudy s;

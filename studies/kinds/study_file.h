@@ -21,9 +21,12 @@
 //                 "variants": [{"name": "nonlinear", "filter": "nonlinear"},
 //                              {"name": "linear", "filter": "linear", "gains": "gains/x.json"}]}
 //   }
-// Uncertainty (every entry optional, uniform draws): "plant_parameters_pct" (built-in plant's
-// coefficients times 1 +- p/100), "disturbance_amplitude_pct", "disturbance_frequency_pct",
-// "disturbance_phase_rad" (+- range), "x0_abs" (+- range on each x_i(0)), "alpha": [lo, hi].
+// Uncertainty (every entry optional, uniform draws; sampling.h): "plant_parameters_pct" (the
+// plant's parameters times 1 +- p/100: built-in p0..p3 or an expression plant's named ones),
+// "disturbance_amplitude_pct" (sinusoid and expression terms), "disturbance_frequency_pct",
+// "disturbance_phase_rad" (+- range; sinusoidal terms), "x0_abs" (+- range on each x_i(0)),
+// "alpha": [lo, hi], "reference_amplitude_pct", "reference_frequency_pct". An entry that cannot
+// change the case is an error naming its path.
 // Pass spec (every entry optional): upper bounds on metrics.json keys ("max_abs_s1_tail",
 // "rms_s1_tail", "max_abs_u", "ise", ...); a diverged run never passes.
 //

@@ -2,11 +2,13 @@
 // Monte Carlo study: shards merged and resumed must give the bytes of a one-process run.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "tests/cli/fotune_runner.h"
 
@@ -121,6 +123,59 @@ TEST_F(StudyCommandTest, MergingDifferentStudiesIsRefusedWithExitCode2) {
   EXPECT_EQ(merged.code, 2) << merged.err;
   EXPECT_NE(merged.err.find("fingerprint"), std::string::npos) << merged.err;
   EXPECT_FALSE(fs::exists(tmp_ / "merged/trials.jsonl"));
+}
+
+// plant_parameters_pct on an expression plant: drawn when the plant declares parameters (the
+// trials differ and trials.csv has the drawn values), refused with exit 2 and its JSON path
+// before any trial when it declares none.
+TEST_F(StudyCommandTest, PlantUncertaintyOfAnExpressionPlantNeedsItsParameters) {
+  json study = {{"name", "chain"},
+                {"kind", "montecarlo"},
+                {"seed", 11},
+                {"case", (source_ / "studies/cases/chain_expression.json").string()},
+                {"gains", (source_ / "studies/gains/paper.json").string()},
+                {"horizon_s", 0.5},
+                {"montecarlo",
+                 {{"samples", 3},
+                  {"uncertainty", {{"plant_parameters_pct", 20}}},
+                  {"pass", {{"max_abs_u", 1e9}}}}}};
+  std::ofstream(tmp_ / "chain.json") << study.dump(2);
+  const Outcome ok = Study(Quote(tmp_ / "chain.json"), "--out chain");
+  ASSERT_EQ(ok.code, 0) << ok.out << ok.err;
+  const std::string csv = ReadFile(tmp_ / "chain/trials.csv");
+  EXPECT_NE(csv.find("sample.plant_parameters.a,sample.plant_parameters.b"), std::string::npos)
+      << csv;
+  // Column by name: the drawn a and the ISE differ between the rows.
+  std::istringstream rows(csv);
+  std::vector<std::vector<std::string>> table;
+  for (std::string line; std::getline(rows, line);) {
+    std::vector<std::string> cells;
+    std::istringstream cells_in(line);
+    for (std::string cell; std::getline(cells_in, cell, ',');) cells.push_back(cell);
+    table.push_back(cells);
+  }
+  ASSERT_EQ(table.size(), 4u) << csv;
+  for (const char* column : {"sample.plant_parameters.a", "metrics.ise"}) {
+    const auto at = std::find(table[0].begin(), table[0].end(), column);
+    ASSERT_NE(at, table[0].end()) << column;
+    const size_t c = static_cast<size_t>(at - table[0].begin());
+    EXPECT_NE(table[1][c], table[2][c]) << column;
+    EXPECT_NE(table[2][c], table[3][c]) << column;
+  }
+
+  json bare = json::parse(ReadFile(source_ / "studies/cases/chain_expression.json"));
+  bare["plant"].erase("parameters");
+  bare["plant"]["f"] = {"-x1 + 0.5 * sin(x1)", "x1 - x2", "-2 * x3"};
+  std::ofstream(tmp_ / "bare_case.json") << bare.dump(2);
+  study["case"] = (tmp_ / "bare_case.json").string();
+  std::ofstream(tmp_ / "bare.json") << study.dump(2);
+  const Outcome refused = Study(Quote(tmp_ / "bare.json"), "--out bare");
+  EXPECT_EQ(refused.code, 2) << refused.out << refused.err;
+  EXPECT_NE(refused.err.find("study.montecarlo.uncertainty.plant_parameters_pct: 20 would change "
+                             "nothing: the expression plant declares no parameters"),
+            std::string::npos)
+      << refused.err;
+  EXPECT_FALSE(fs::exists(tmp_ / "bare"));
 }
 
 TEST_F(StudyCommandTest, UnknownKindIsExitCode2ListingTheRegisteredKinds) {

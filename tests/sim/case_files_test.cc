@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <vector>
 
 #include "sim/io/case_file.h"
 #include "sim/io/gain_file.h"
@@ -127,6 +128,71 @@ TEST(CaseFile, ExpressionPlantOfOrderTwo) {
   c.plant.Disturbances(1.0, d);
   EXPECT_NEAR(d[0], 0.1 * std::sin(1.0), 1e-15);
   EXPECT_NEAR(d[1], 0.2 * std::sin(3.0), 1e-15);
+}
+
+// Named parameters are muparser variables of f and d; SetParameters changes what f gives
+// without re-parsing, and a copy keeps the values.
+TEST(CaseFile, ExpressionPlantParametersEnterFAndD) {
+  const CaseSpec c = LoadCaseFile(Source("studies/cases/chain_expression.json"));
+  ASSERT_EQ(c.plant.parameter_names(), (std::vector<std::string>{"a", "b", "c"}));
+  EXPECT_EQ(c.plant.parameters(), (std::vector<double>{1.0, 0.5, 2.0}));
+  const double x[3] = {0.3, -0.4, 0.7};
+  double f[3];
+  c.plant.Nonlinearities(x, f);
+  EXPECT_NEAR(f[0], -0.3 + 0.5 * std::sin(0.3), 1e-15);
+  EXPECT_NEAR(f[2], -2.0 * 0.7, 1e-15);
+  model::Plant changed = c.plant;
+  changed.SetParameters({2.0, 0.0, 3.0});
+  const model::Plant copy = changed;
+  for (const model::Plant* p : std::vector<const model::Plant*>{&changed, &copy}) {
+    p->Nonlinearities(x, f);
+    EXPECT_NEAR(f[0], -0.6, 1e-15);
+    EXPECT_NEAR(f[1], 0.6 + 0.4, 1e-15);
+    EXPECT_NEAR(f[2], -2.1, 1e-15);
+  }
+  EXPECT_THROW(changed.SetParameters({1.0}), std::invalid_argument);
+  // The amplitude factor of a string disturbance: d_2 = 0.3 cos(2t).
+  double d[3];
+  c.plant.Disturbances(0.4, d);
+  EXPECT_NEAR(d[1], 0.3 * std::cos(0.8), 1e-15);
+  EXPECT_NEAR(d[0], 0.2 * std::sin(0.4), 1e-15);
+  // A parameter in a disturbance counts as used.
+  nlohmann::json j = ReadJsonFile(Source("studies/cases/chain_expression.json"), "case");
+  j["plant"]["parameters"]["w"] = 3;
+  j["disturbances"][2] = "0.1 * sin(w * t)";
+  const CaseSpec w = CaseSpecFromJson(j);
+  w.plant.Disturbances(0.4, d);
+  EXPECT_NEAR(d[2], 0.1 * std::sin(1.2), 1e-15);
+}
+
+TEST(CaseFile, BadExpressionParametersNameTheirJsonPath) {
+  const nlohmann::json base = ReadJsonFile(Source("studies/cases/chain_expression.json"), "case");
+  nlohmann::json j = base;
+  j["plant"]["parameters"]["unused"] = 1;
+  ExpectCaseError(j, "case.plant.parameters.unused: is not used by any f or disturbance");
+  j = base;
+  j["plant"]["parameters"]["b"] = "half";
+  ExpectCaseError(j, "case.plant.parameters.b: must be a finite number");
+  j = base;
+  j["plant"]["parameters"] = {1, 2};
+  ExpectCaseError(j, "case.plant.parameters: must be an object of named numbers");
+  for (const char* taken : {"t", "x2", "sin", "_pi"}) {
+    j = base;
+    j["plant"]["parameters"][taken] = 1;
+    ExpectCaseError(j, fmt::format("case.plant.parameters.{}: '{}' is taken", taken, taken));
+  }
+  j = base;
+  j["plant"]["parameters"]["2k"] = 1;
+  ExpectCaseError(j, "case.plant.parameters.2k: '2k' is not a name");
+  j = base;
+  j["plant"]["f"][0] = "-k * x1";
+  ExpectCaseError(j, "case.plant.f[0]: uses unknown variable 'k'");
+  j = base;
+  j["disturbances"][1] = {{"expression", "cos(t)"}, {"frequency_rad_s", 2}};
+  ExpectCaseError(j, "case.disturbances[1].frequency_rad_s: unknown key");
+  j = base;
+  j["disturbances"][1] = {{"expression", ""}};
+  ExpectCaseError(j, "case.disturbances[1].expression: is empty");
 }
 
 TEST(GainFile, ShippedPaperGainsEqualModelSection5) {

@@ -42,7 +42,7 @@ GainSet OrderTwoGains() {
 
 Plant OrderTwoPlant() {
   return Plant::FromExpressions({"-x1 + 0.5*sin(x1)", "x1*x2 - x2^3"},
-                                {{0.3, 1.5, 0.2, 0.0, ""}, {0.0, 0.0, 0.0, 0.0, "0.1*cos(3*t)"}});
+                                {{0.3, 1.5, 0.2, 0.0, ""}, {1.0, 0.0, 0.0, 0.0, "0.1*cos(3*t)"}});
 }
 
 // MODEL.md section 3 written out a second time, in the product-ratio form of the fuzzy basis and
@@ -258,7 +258,7 @@ TEST(ClosedLoop, ExpressionPlantReproducesBuiltInChuaHartley) {
   const Plant builtin = Plant::ChuaHartley(PaperDisturbances());
   const Plant expr = Plant::FromExpressions(
       {"10/7*(x1 - x1^3)", "10*x1 - x2", "-100/7*x2"},
-      {{0, 0, 0, 0, "sin(t)"}, {0, 0, 0, 0, "sin(0.5*t)"}, {0, 0, 0, 0, "sin(2*t)"}});
+      {{1, 0, 0, 0, "sin(t)"}, {1, 0, 0, 0, "sin(0.5*t)"}, {1, 0, 0, 0, "sin(2*t)"}});
   fde::FdeOptions o;
   o.alpha = 0.98;
   o.final_time_s = 5.0;
@@ -302,7 +302,7 @@ TEST(ClosedLoop, PlantExpressionsAreCheckedForStrictFeedback) {
     EXPECT_NE(std::string(e.what()).find("case.plant.f[1]: cannot parse"), std::string::npos)
         << e.what();
   }
-  EXPECT_THROW(Plant::FromExpressions({"x1", "x2"}, {{}, {0, 0, 0, 0, "x1*t"}}),
+  EXPECT_THROW(Plant::FromExpressions({"x1", "x2"}, {{}, {1, 0, 0, 0, "x1*t"}}),
                std::invalid_argument);
 }
 

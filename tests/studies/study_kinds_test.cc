@@ -26,6 +26,10 @@ std::string Source(const std::string& relative) {
   return std::string(root ? root : ".") + "/" + relative;
 }
 
+nlohmann::json ReadJsonFileForTest(const std::string& file) {
+  return nlohmann::json::parse(std::ifstream(file));
+}
+
 // A study file in a temporary folder that refers to the shipped case and gains.
 class StudyFiles : public testing::Test {
  protected:
@@ -144,6 +148,112 @@ TEST_F(StudyFiles, MonteCarloIsBitwiseEqualAtOneAndTwoThreads) {
   }
   // The draws differ between samples.
   EXPECT_NE(a.trials[0]->result["sample"]["alpha"], a.trials[1]->result["sample"]["alpha"]);
+}
+
+// A Monte Carlo study of the shipped expression plant with named parameters (chain_expression:
+// a, b, c; string disturbances, d_2 with amplitude 0.3) over 1 s.
+nlohmann::json ChainMonteCarlo(nlohmann::json uncertainty) {
+  return {
+      {"name", "chain"},
+      {"kind", "montecarlo"},
+      {"seed", 5},
+      {"horizon_s", 1.0},
+      {"case", Source("studies/cases/chain_expression.json")},
+      {"montecarlo",
+       {{"samples", 4}, {"uncertainty", std::move(uncertainty)}, {"pass", {{"max_abs_u", 1e9}}}}}};
+}
+
+// plant_parameters_pct draws each named parameter of an expression plant (each its own factor);
+// disturbance_amplitude_pct the amplitude of string disturbances; reference_*_pct the reference.
+// Every drawn value is in the trial's sample and changes the run.
+TEST_F(StudyFiles, ExpressionPlantUncertaintyIsDrawnAndChangesTheRuns) {
+  const EngineResult nominal =
+      Run(Write("nominal.json", ChainMonteCarlo(nlohmann::json::object())), 2, "nominal");
+  const double nominal_ise = nominal.trials[0]->result["metrics"]["ise"].get<double>();
+  EXPECT_EQ(nominal.trials[1]->result["metrics"]["ise"].get<double>(), nominal_ise);
+  const nlohmann::json& nominal_sample = nominal.trials[0]->result["sample"];
+  EXPECT_EQ(nominal_sample["plant_parameters"],
+            nlohmann::json({{"a", 1.0}, {"b", 0.5}, {"c", 2.0}}));
+  EXPECT_EQ(nominal_sample["disturbances"]["amplitude"], nlohmann::json({1.0, 0.3, 1.0}));
+  EXPECT_TRUE(nominal_sample["disturbances"]["frequency_rad_s"][1].is_null());
+
+  struct Entry {
+    const char* key;
+    const char* sample_field;  // a JSON pointer into the trial's sample
+  };
+  for (const Entry& e : {Entry{"plant_parameters_pct", "/plant_parameters/a"},
+                         Entry{"disturbance_amplitude_pct", "/disturbances/amplitude/1"},
+                         Entry{"reference_amplitude_pct", "/reference/amplitude"},
+                         Entry{"reference_frequency_pct", "/reference/frequency_rad_s"}}) {
+    const EngineResult r =
+        Run(Write(std::string(e.key) + ".json", ChainMonteCarlo({{e.key, 20}})), 2, e.key);
+    const nlohmann::json::json_pointer field(e.sample_field);
+    const double nominal_value = nominal_sample[field].get<double>();
+    for (size_t k = 0; k < r.trials.size(); ++k) {
+      ASSERT_TRUE(r.trials[k] && r.trials[k]->ok) << e.key << " " << k;
+      const nlohmann::json& t = r.trials[k]->result;
+      const double drawn = t["sample"][field].get<double>();
+      EXPECT_NE(drawn, nominal_value) << e.key << " " << k;
+      EXPECT_LE(std::abs(drawn / nominal_value - 1), 0.2) << e.key << " " << k;
+      EXPECT_NE(t["metrics"]["ise"].get<double>(), nominal_ise) << e.key << " " << k;
+    }
+    EXPECT_NE(r.trials[0]->result["sample"][field], r.trials[1]->result["sample"][field]) << e.key;
+  }
+  // Each parameter has its own factor.
+  const EngineResult p =
+      Run(Write("p.json", ChainMonteCarlo({{"plant_parameters_pct", 20}})), 2, "p");
+  const nlohmann::json& drawn = p.trials[0]->result["sample"]["plant_parameters"];
+  EXPECT_NE(drawn["a"].get<double>() / 1.0, drawn["b"].get<double>() / 0.5);
+}
+
+TEST_F(StudyFiles, ExpressionPlantMonteCarloIsBitwiseEqualAtOneAndTwoThreads) {
+  const std::string f = Write("chain.json", ChainMonteCarlo({{"plant_parameters_pct", 10},
+                                                             {"disturbance_amplitude_pct", 30},
+                                                             {"reference_frequency_pct", 5},
+                                                             {"x0_abs", 0.1}}));
+  const EngineResult a = Run(f, 1, "one"), b = Run(f, 2, "two");
+  EXPECT_EQ(a.summary.dump(), b.summary.dump());
+  for (size_t k = 0; k < a.trials.size(); ++k) {
+    EXPECT_EQ(a.trials[k]->result.dump(), b.trials[k]->result.dump()) << k;
+  }
+}
+
+// An uncertainty entry that cannot change the case is refused when the study is loaded, naming
+// its JSON path.
+TEST_F(StudyFiles, UncertaintyThatCannotApplyIsRefusedWithItsJsonPath) {
+  nlohmann::json bare = ReadJsonFileForTest(Source("studies/cases/chain_expression.json"));
+  bare["plant"].erase("parameters");
+  bare["plant"]["f"] = {"-x1 + 0.5 * sin(x1)", "x1 - x2", "-2 * x3"};
+  const fs::path bare_case = dir_ / "bare.json";
+  std::ofstream(bare_case) << bare.dump(2);
+  struct Refusal {
+    nlohmann::json study;
+    std::string message;
+  };
+  nlohmann::json no_parameters = ChainMonteCarlo({{"plant_parameters_pct", 10}});
+  no_parameters["case"] = bare_case.string();
+  nlohmann::json compare = Compare({{{"name", "a"}}, {{"name", "b"}}});
+  compare["compare"]["uncertainty"] = {{"disturbance_phase_rad", 1}};
+  compare["case"] = Source("studies/cases/chain_expression.json");
+  for (const Refusal& r : {
+           Refusal{no_parameters,
+                   "study.montecarlo.uncertainty.plant_parameters_pct: 10 would change nothing: "
+                   "the expression plant declares no parameters"},
+           Refusal{ChainMonteCarlo({{"disturbance_frequency_pct", 10}}),
+                   "study.montecarlo.uncertainty.disturbance_frequency_pct: 10 would change "
+                   "nothing: no disturbance is a sinusoid"},
+           Refusal{compare, "study.compare.uncertainty.disturbance_phase_rad: 1 would change"},
+       }) {
+    try {
+      LoadStudy(Write("refused.json", r.study));
+      ADD_FAILURE() << "accepted: " << r.message;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(r.message), std::string::npos) << e.what();
+    }
+  }
+  // Zero entries are no uncertainty, not an error.
+  EXPECT_NO_THROW(
+      LoadStudy(Write("zero.json", ChainMonteCarlo({{"disturbance_frequency_pct", 0}}))));
 }
 
 // The kind's summary line is the yield with its Wilson interval; null or partial results give none.

@@ -13,6 +13,7 @@
 #include "tuning/feasibility.h"
 #include "tuning/optimizer.h"
 #include "tuning/problem.h"
+#include "tuning/step_check.h"
 
 namespace fotune::cli {
 
@@ -22,13 +23,14 @@ namespace {
 struct TuneArgs {
   static inline const tuning::OptimizerSettings kSettings{};
   static inline const tuning::ConstraintOptions kConstraints{};
+  static inline const tuning::StepCheckOptions kStepCheck{};
   std::string case_file, gains_file, space_file, objective_file, optimizer = "nlopt:LN_COBYLA";
   std::string conditions = "none", constraint_mode = tuning::ConstraintModeName(kConstraints.mode),
               filter = model::FilterKindName(model::FilterKind::kNonlinear), out_dir;
   std::string local = kSettings.local_algorithm;
   int max_evals = kSettings.max_evaluations, threads = kSettings.threads;
   double max_time_s = kSettings.max_time_s, final_time_s = 0,
-         penalty_weight = kConstraints.penalty_weight;
+         penalty_weight = kConstraints.penalty_weight, step_check_tol = kStepCheck.tolerance;
   unsigned seed = kSettings.seed;
   CLI::Option* T = nullptr;
   // Flags of optimiser settings by OptimizerSettings field: refused when given to a backend
@@ -95,6 +97,11 @@ int RunTune(const TuneArgs& args) {
                                    args.optimizer));
     }
   }
+  tuning::StepCheckOptions step_check_options;
+  step_check_options.tolerance = args.step_check_tol;
+  if (const std::string p = step_check_options.Validate(); !p.empty()) {
+    throw UsageError("--step-check-tol: " + p);
+  }
   const tuning::TuningProblem problem(spec, space, objective, constraints,
                                       model::FilterKindFromName(args.filter));
   try {
@@ -120,12 +127,13 @@ int RunTune(const TuneArgs& args) {
   tuning::Evaluation best;
   tracker.Best(best);
   const tuning::Verdict judged = tuning::JudgeTuning(problem, best);
-  const std::string verdict = tuning::VerdictName(judged);
+  const tuning::StepCheck step_check = tuning::CheckStep(problem, best.x, step_check_options);
+  const std::string verdict = tuning::VerdictWithStepCheck(tuning::VerdictName(judged), step_check);
 
   const std::filesystem::path out(args.out_dir);
   std::filesystem::create_directories(out);
   tuning::Provenance provenance{args.case_file, args.optimizer, settings_json, tracker.count(),
-                                wall,           args.seed,      verdict};
+                                wall,           args.seed,      verdict,       step_check.ToJson()};
   const nlohmann::json gains_json = tuning::BestGainsJson(problem, best, provenance);
   WriteFileAtomically(out / "best_gains.json",
                       [&](std::ostream& o) { o << gains_json.dump(2) << "\n"; });
@@ -153,6 +161,7 @@ int RunTune(const TuneArgs& args) {
   fmt::print("start cost {:.6g} -> best cost {:.6g} ({:+.1f}%), {} evaluations ({} failed)\n",
              start.cost, best.cost, -100.0 * (start.cost > 0 ? 1.0 - best.cost / start.cost : 0.0),
              tracker.count(), tracker.failures());
+  fmt::print("{}\n", step_check.Summary());
   if (judged == tuning::Verdict::kFailed) {
     fmt::print(
         "FAILED: no evaluated point ran to T ({}); the written gains are the start's and "
@@ -208,6 +217,9 @@ std::function<int()> AddTuneCommand(CLI::App& app) {
       cmd->add_option("--threads", args->threads, "threads for Ceres' Jacobian columns (0: all)");
   args->flags["seed"] =
       cmd->add_option("--seed", args->seed, "NLopt's random seed")->capture_default_str();
+  cmd->add_option("--step-check-tol", args->step_check_tol,
+                  "step check of the best gains at h/2: largest relative change, > 0")
+      ->capture_default_str();
   args->T = cmd->add_option("--T", args->final_time_s, "horizon [s] (overrides the case)");
   cmd->add_option("--out", args->out_dir, "output directory")->required();
   return [cmd, args]() { return cmd->parsed() ? RunTune(*args) : -1; };

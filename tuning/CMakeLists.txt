@@ -13,6 +13,7 @@ add_library(fotune_tuning
   problem.cc
   nlopt_backend.cc
   export.cc
+  step_check.cc
   ceres_backend.cc
   optimizer.cc
 )

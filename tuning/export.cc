@@ -53,6 +53,7 @@ nlohmann::json BestGainsJson(const TuningProblem& problem, const Evaluation& bes
                      {"seed", p.seed},
                      {"fotune", {{"version", FotuneVersion()}, {"git_commit", FotuneGitCommit()}}},
                      {"created_utc", stamp}};
+  if (!p.step_check.is_null()) j["provenance"]["step_check"] = p.step_check;
   return j;
 }
 

@@ -3,6 +3,9 @@
 //   provenance.case            {name, file, T, h, method, history, filter}
 //   provenance.objective       {definition, value, parts {metric: value}}
 //   provenance.margins         {name: normalised margin}, provenance.verdict "feasible" | ...
+//                              (", step_unresolved" appended when the step check fails)
+//   provenance.step_check      {h, h_half, metrics {name: [at_h, at_h_half, rel_change]},
+//                              u_peak_rel_diff, tolerance, resolved} (step_check.h), when given
 //   provenance.optimizer       {name, settings}, provenance.evaluations, wall_time_s, seed
 //   provenance.fotune          {version, git_commit}, provenance.created_utc
 #pragma once
@@ -26,7 +29,8 @@ struct Provenance {
   int evaluations = 0;
   double wall_time_s = 0.0;
   unsigned seed = 0;
-  std::string verdict;  // "feasible" | "infeasible" | "unconstrained"
+  std::string verdict;        // "feasible" | "infeasible" | "unconstrained" (+ ", step_unresolved")
+  nlohmann::json step_check;  // StepCheck::ToJson(); null: no step check block
 };
 
 // The gain file of `best` (a point of problem's space) with its provenance block.

@@ -13,6 +13,7 @@
 #include "tuning/export.h"
 #include "tuning/feasibility.h"
 #include "tuning/optimizer.h"
+#include "tuning/step_check.h"
 #include "util/atomic_file.h"
 
 namespace fotune::studies {
@@ -126,13 +127,16 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
     tuning::TuningProblem::Workspace ws;
     const tuning::Evaluation best =
         problem->Evaluate(result["best"]["x"].get<std::vector<double>>(), ws);
+    const tuning::StepCheck step_check = tuning::CheckStep(*problem, best.x);
     tuning::Provenance p{case_file,
                          "multistart: " + result["best"]["optimizer"].get<std::string>(),
                          json::object(),
                          result["best"]["evaluations"].get<int>(),
                          0.0,
                          0,
-                         tuning::VerdictName(tuning::JudgeTuning(*problem, best))};
+                         tuning::VerdictWithStepCheck(
+                             tuning::VerdictName(tuning::JudgeTuning(*problem, best)), step_check),
+                         step_check.ToJson()};
     const json gains = tuning::BestGainsJson(*problem, best, p);
     util::WriteFileAtomically(out / "best_gains.json", gains.dump(2) + "\n");
     files.push_back((out / "best_gains.json").string());

@@ -112,8 +112,20 @@ TEST_F(CommandTest, TunedGainsReproduceTheirReportedCost) {
                    out.string() + "'"),
             0);
   const json best = json::parse(ReadFile(out / "best_gains.json"));
-  EXPECT_EQ(best["provenance"]["verdict"], "feasible");
   const double ise = best["provenance"]["objective"]["parts"]["ise"].get<double>();
+  // The step check of the exported gains: ISE at h is the reported one; the verdict and the
+  // printed line follow the record.
+  const json& step = best["provenance"]["step_check"];
+  EXPECT_EQ(step["h"].get<double>(), 1e-3);
+  EXPECT_EQ(step["h_half"].get<double>(), 5e-4);
+  EXPECT_EQ(step["tolerance"].get<double>(), 0.01);
+  EXPECT_EQ(step["metrics"]["ise"][0].get<double>(), ise);
+  const bool resolved = step["resolved"].get<bool>();
+  EXPECT_EQ(best["provenance"]["verdict"], resolved ? "feasible" : "feasible, step_unresolved");
+  EXPECT_NE(ReadFile(tmp_ / "stdout.txt")
+                .find(resolved ? "step check (h = 0.001 against h/2 = 0.0005): resolved"
+                               : "STEP UNRESOLVED (h = 0.001 against h/2 = 0.0005)"),
+            std::string::npos);
   // The exported file is a gain file that simulate and check accept as is.
   const fs::path again = tmp_ / "again";
   ASSERT_EQ(Fotune("simulate " + Case() + " --gains '" + (out / "best_gains.json").string() +
@@ -124,7 +136,7 @@ TEST_F(CommandTest, TunedGainsReproduceTheirReportedCost) {
   EXPECT_EQ(Fotune("check --gains '" + (out / "best_gains.json").string() + "'"), 1);  // H fails
   const json summary = json::parse(ReadFile(out / "summary.json"));
   // The paper's gains (the start) fail bb, so the best feasible point may cost more than the start.
-  EXPECT_EQ(summary["verdict"], "feasible");
+  EXPECT_EQ(summary["verdict"], best["provenance"]["verdict"]);
   EXPECT_DOUBLE_EQ(summary["best_cost"].get<double>(), ise);
   for (const auto& [name, margin] : best["provenance"]["margins"].items()) {
     EXPECT_GT(margin.get<double>(), 0.0) << name;
@@ -187,7 +199,9 @@ TEST_F(CommandTest, TuneRefusesSettingsTheOptimizerDoesNotUse) {
            {"--optimizer nlopt:LN_COBYLA --threads 2",
             "--threads: nlopt:LN_COBYLA does not use it"},
            {"--optimizer nlopt:LN_COBYLA --local LN_SBPLX",
-            "--local: nlopt:LN_COBYLA does not use it"}}) {
+            "--local: nlopt:LN_COBYLA does not use it"},
+           {"--step-check-tol 0",
+            "--step-check-tol: step_check.tolerance: 0 must be finite and > 0"}}) {
     std::string err;
     EXPECT_EQ(Fotune("tune " + Case() + " " + Gains() + space + " " + flags +
                          " --max-evals 3 --out " + testing_cli::Quote(out),

@@ -350,8 +350,14 @@ TEST(NloptBackend, TuningImprovesThePaperCaseWithAbBbHard) {
   EXPECT_LT(s.best.cost, start.cost);
   for (const auto& [name, m] : s.best.margins) EXPECT_GT(m, 0.0) << name;
   // Export: a complete gain file, its provenance, and the same cost when re-simulated.
-  Provenance p{"paper_chua.json", "nlopt:LN_COBYLA", {}, tracker.count(), s.wall_time_s, 1,
-               "feasible"};
+  Provenance p{"paper_chua.json",
+               "nlopt:LN_COBYLA",
+               {},
+               tracker.count(),
+               s.wall_time_s,
+               1,
+               "feasible",
+               nullptr};
   const nlohmann::json file = BestGainsJson(problem, s.best, p);
   const model::GainSet back = io::GainSetFromJson(nlohmann::json::parse(file.dump()));
   const model::GainSet expected = space.ToGains(s.best.x);

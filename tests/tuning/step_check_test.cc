@@ -1,0 +1,156 @@
+#include "tuning/step_check.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <string>
+
+#include "sim/io/case_file.h"
+#include "sim/io/gain_file.h"
+#include "sim/model/simulation.h"
+#include "tuning/export.h"
+
+namespace fotune::tuning {
+namespace {
+
+std::string Source(const std::string& relative) {
+  const char* root = std::getenv("FOTUNE_SOURCE_DIR");
+  return std::string(root ? root : ".") + "/" + relative;
+}
+
+// The paper's case over T with step h, the paper's gains, an objective of ISE and control
+// energy over [0, T].
+struct PaperRun {
+  model::GainSet gains;
+  TuningProblem problem;
+  std::vector<double> x;
+};
+
+model::GainSet PaperGains() { return io::LoadGainFile(Source("studies/gains/paper.json")); }
+
+PaperRun PaperSetup(double T, double h, const model::GainSet& gains = PaperGains()) {
+  io::CaseSpec spec = io::LoadCaseFile(Source("studies/cases/paper_chua.json"));
+  spec.solver.final_time_s = T;
+  spec.solver.step_s = h;
+  const Space space = Space::FromJson(nlohmann::json::parse(R"({"parameters": [
+      {"name": "c", "lower": 0.5, "upper": 20, "scale": "log"}]})"),
+                                      gains);
+  const Objective objective = Objective::FromJson(nlohmann::json::parse(
+      R"({"terms": [{"metric": "ise"}, {"metric": "control_energy", "weight": 1e-4}]})"));
+  TuningProblem problem(spec, space, objective, ConstraintOptions{});
+  std::vector<double> x = problem.space().FromGains(gains);
+  return {gains, std::move(problem), std::move(x)};
+}
+
+model::SimulationResult Direct(const TuningProblem& problem, const model::GainSet& gains,
+                               double h) {
+  fde::FdeOptions solver = problem.spec().solver;
+  solver.step_s = h;
+  const model::ClosedLoop loop(problem.spec().plant, gains, problem.spec().reference,
+                               problem.spec().alpha, model::FilterKind::kNonlinear);
+  model::SimulationOptions so;
+  so.record_trace = false;
+  return model::Simulate(loop, problem.spec().x0, solver, so);
+}
+
+// The record's numbers against a direct pair of simulations at h and h/2 (the closed loop built
+// here, the metrics from the runs' own metric table, u compared at t = k h by hand).
+void ExpectRecordMatchesDirectRuns(const PaperRun& s, const StepCheck& c) {
+  const double h = s.problem.spec().solver.step_s;
+  EXPECT_EQ(c.h, h);
+  EXPECT_EQ(c.h_half, h / 2);
+  const model::SimulationResult a = Direct(s.problem, s.gains, h);
+  const model::SimulationResult b = Direct(s.problem, s.gains, h / 2);
+  ASSERT_EQ(c.metrics.size(), 2u);
+  EXPECT_EQ(c.metrics[0].name, "ise");
+  EXPECT_EQ(c.metrics[1].name, "control_energy");
+  const double direct[2][2] = {{a.metrics.ise, b.metrics.ise},
+                               {a.metrics.control_energy, b.metrics.control_energy}};
+  for (int k = 0; k < 2; ++k) {
+    EXPECT_NEAR(c.metrics[k].at_h, direct[k][0], 1e-12 * direct[k][0]) << k;
+    EXPECT_NEAR(c.metrics[k].at_h_half, direct[k][1], 1e-12 * direct[k][1]) << k;
+    EXPECT_NEAR(c.metrics[k].rel_change, std::abs(direct[k][0] - direct[k][1]) / direct[k][1],
+                1e-9 * c.metrics[k].rel_change + 1e-15)
+        << k;
+  }
+  ASSERT_EQ(b.series.u.size(), 2 * a.series.u.size() - 1);
+  double diff = 0, peak = 0;
+  for (size_t k = 0; k < a.series.u.size(); ++k) {
+    diff = std::max(diff, std::abs(a.series.u[k] - b.series.u[2 * k]));
+    peak = std::max(peak, std::max(std::abs(a.series.u[k]), std::abs(b.series.u[2 * k])));
+  }
+  EXPECT_DOUBLE_EQ(c.u_peak_rel_diff, diff / peak);
+}
+
+TEST(StepCheck, PaperGainsAtTheCaseStepAreResolved) {
+  const PaperRun s = PaperSetup(1.0, 1e-3);
+  const StepCheck c = CheckStep(s.problem, s.x);
+  ExpectRecordMatchesDirectRuns(s, c);
+  EXPECT_TRUE(c.resolved) << c.Summary();
+  EXPECT_EQ(c.tolerance, StepCheckOptions{}.tolerance);
+  EXPECT_EQ(VerdictWithStepCheck("feasible", c), "feasible");
+  EXPECT_EQ(c.Summary().rfind("step check (h = 0.001 against h/2 = 0.0005): resolved", 0), 0u)
+      << c.Summary();
+  const nlohmann::json j = c.ToJson();
+  EXPECT_EQ(j["metrics"]["ise"][0].get<double>(), c.metrics[0].at_h);
+  EXPECT_EQ(j["metrics"]["control_energy"][2].get<double>(), c.metrics[1].rel_change);
+  EXPECT_EQ(j["resolved"], true);
+  EXPECT_FALSE(j.contains("failure"));
+  // A tolerance below the measured changes makes the same runs unresolved.
+  StepCheckOptions strict;
+  strict.tolerance = std::max(c.u_peak_rel_diff, c.metrics[0].rel_change) / 2;
+  const StepCheck tight = CheckStep(s.problem, s.x, strict);
+  EXPECT_FALSE(tight.resolved);
+  EXPECT_EQ(tight.u_peak_rel_diff, c.u_peak_rel_diff);
+  EXPECT_EQ(VerdictWithStepCheck("feasible", tight), "feasible, step_unresolved");
+  EXPECT_EQ(tight.Summary().rfind("STEP UNRESOLVED", 0), 0u) << tight.Summary();
+}
+
+// A filter time constant zeta_1 near h makes the control ring at h = 1e-3: the check says so.
+TEST(StepCheck, AStiffFilterIsUnresolvedAtTheCaseStep) {
+  model::GainSet stiff = PaperGains();
+  stiff.zeta[0] = 1e-3;
+  const PaperRun s = PaperSetup(1.0, 1e-3, stiff);
+  const StepCheck c = CheckStep(s.problem, s.x);
+  ExpectRecordMatchesDirectRuns(s, c);
+  EXPECT_FALSE(c.resolved) << c.Summary();
+  EXPECT_GT(c.u_peak_rel_diff, 0.1);
+}
+
+TEST(StepCheck, BadToleranceIsRefusedNamingTheField) {
+  const PaperRun s = PaperSetup(0.1, 1e-3);
+  for (const double tol : {0.0, -1.0, std::nan(""), HUGE_VAL}) {
+    StepCheckOptions o;
+    o.tolerance = tol;
+    EXPECT_NE(o.Validate().find("step_check.tolerance"), std::string::npos) << tol;
+    EXPECT_THROW(CheckStep(s.problem, s.x, o), std::invalid_argument) << tol;
+  }
+}
+
+// The exported gain file carries the record as provenance.step_check and leaves every other
+// provenance entry as it was without it.
+TEST(StepCheck, ExportedGainFileCarriesTheRecord) {
+  const PaperRun s = PaperSetup(0.5, 1e-3);
+  TuningProblem::Workspace ws;
+  const Evaluation best = s.problem.Evaluate(s.x, ws);
+  const StepCheck c = CheckStep(s.problem, s.x);
+  ASSERT_TRUE(c.resolved) << c.Summary();
+  Provenance without{
+      "case.json", "nlopt:LN_COBYLA", nlohmann::json::object(), 3, 0.0, 1, "unconstrained",
+      nullptr};
+  Provenance with = without;
+  with.verdict = VerdictWithStepCheck(without.verdict, c);
+  with.step_check = c.ToJson();
+  nlohmann::json a = BestGainsJson(s.problem, best, without)["provenance"];
+  nlohmann::json b = BestGainsJson(s.problem, best, with)["provenance"];
+  EXPECT_FALSE(a.contains("step_check"));
+  EXPECT_EQ(b["step_check"], c.ToJson());
+  b.erase("step_check");
+  for (auto* p : {&a, &b}) p->erase("created_utc");
+  EXPECT_EQ(a, b);
+}
+
+}  // namespace
+}  // namespace fotune::tuning

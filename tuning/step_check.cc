@@ -1,0 +1,112 @@
+#include "tuning/step_check.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace fotune::tuning {
+
+std::string StepCheckOptions::Validate() const {
+  if (!(std::isfinite(tolerance) && tolerance > 0)) {
+    return fmt::format("step_check.tolerance: {} must be finite and > 0 (relative, 0.01 = 1%)",
+                       tolerance);
+  }
+  return "";
+}
+
+namespace {
+
+double RelativeChange(double at_h, double at_h_half) {
+  const double diff = std::abs(at_h - at_h_half);
+  if (diff == 0) return 0.0;
+  const double scale =
+      at_h_half != 0 ? std::abs(at_h_half) : std::max(std::abs(at_h), std::abs(at_h_half));
+  return diff / scale;
+}
+
+}  // namespace
+
+StepCheck CheckStep(const TuningProblem& problem, const std::vector<double>& x,
+                    const StepCheckOptions& options) {
+  if (const std::string p = options.Validate(); !p.empty()) throw std::invalid_argument(p);
+  io::CaseSpec half_spec = problem.spec();
+  half_spec.solver.step_s = problem.spec().solver.step_s / 2;
+  const TuningProblem half(half_spec, problem.space(), problem.objective(), problem.constraints(),
+                           problem.filter());
+  const model::GainSet gains = problem.space().ToGains(x);
+  TuningProblem::Workspace ws_h, ws_half;
+  const model::SimulationResult run_h = problem.Simulate(gains, ws_h);
+  const model::SimulationResult run_half = half.Simulate(gains, ws_half);
+  const double T = problem.spec().solver.final_time_s;
+  const ObjectiveValue v_h = problem.objective().Evaluate(run_h, T);
+  const ObjectiveValue v_half = half.objective().Evaluate(run_half, T);
+
+  StepCheck c;
+  c.h = problem.spec().solver.step_s;
+  c.h_half = half_spec.solver.step_s;
+  c.tolerance = options.tolerance;
+  c.resolved = !v_h.failed && !v_half.failed;
+  if (v_h.failed) c.failure = "at h: " + v_h.failure;
+  if (v_half.failed) c.failure += (c.failure.empty() ? "" : "; ") + ("at h/2: " + v_half.failure);
+  for (size_t k = 0; k < v_h.parts.size() && k < v_half.parts.size(); ++k) {
+    StepCheckMetric m{v_h.parts[k].first, v_h.parts[k].second, v_half.parts[k].second, 0.0};
+    m.rel_change = RelativeChange(m.at_h, m.at_h_half);
+    if (!(m.rel_change <= c.tolerance)) c.resolved = false;
+    c.metrics.push_back(m);
+  }
+  const std::vector<double>&u_h = run_h.series.u, &u_half = run_half.series.u;
+  const size_t common = std::min(u_h.size(), (u_half.size() + 1) / 2);
+  double peak_diff = 0.0, peak_u = 0.0;
+  for (size_t k = 0; k < common; ++k) {
+    peak_diff = std::max(peak_diff, std::abs(u_h[k] - u_half[2 * k]));
+    peak_u = std::max({peak_u, std::abs(u_h[k]), std::abs(u_half[2 * k])});
+  }
+  c.u_peak_rel_diff = peak_diff > 0 ? peak_diff / peak_u : 0.0;
+  if (!(c.u_peak_rel_diff <= c.tolerance)) c.resolved = false;
+  return c;
+}
+
+nlohmann::json StepCheck::ToJson() const {
+  nlohmann::json m = nlohmann::json::object();
+  for (const auto& metric : metrics) {
+    m[metric.name] = {metric.at_h, metric.at_h_half, metric.rel_change};
+  }
+  nlohmann::json j = {{"h", h},
+                      {"h_half", h_half},
+                      {"metrics", m},
+                      {"u_peak_rel_diff", u_peak_rel_diff},
+                      {"tolerance", tolerance},
+                      {"resolved", resolved}};
+  if (!failure.empty()) j["failure"] = failure;
+  return j;
+}
+
+std::string StepCheck::Summary() const {
+  std::string largest = "no objective metric";
+  double worst = -1;
+  for (const auto& m : metrics) {
+    if (m.rel_change > worst) {
+      worst = m.rel_change;
+      largest = fmt::format("{} changes by {:.3g}", m.name, m.rel_change);
+    }
+  }
+  const std::string numbers =
+      fmt::format("{}, u by {:.3g} of max|u| at the common points; tolerance {:g}", largest,
+                  u_peak_rel_diff, tolerance);
+  if (resolved) {
+    return fmt::format("step check (h = {:g} against h/2 = {:g}): resolved: {}", h, h_half,
+                       numbers);
+  }
+  return fmt::format(
+      "STEP UNRESOLVED (h = {:g} against h/2 = {:g}): {}{}; these gains' numbers depend on the "
+      "step: check them at a smaller case.step_s before use",
+      h, h_half, numbers, failure.empty() ? "" : "; " + failure);
+}
+
+std::string VerdictWithStepCheck(const std::string& verdict, const StepCheck& check) {
+  return check.resolved || verdict == "failed" ? verdict : verdict + ", step_unresolved";
+}
+
+}  // namespace fotune::tuning

@@ -1,0 +1,63 @@
+// The step check of an exported gain set: is its run resolved in h? The gain set is simulated
+// with the problem's case at h and again at h/2 (same method, history, T and everything else),
+// and compared:
+//   - every objective metric (the objective's terms, unweighted, over its window):
+//     rel_change = |m(h) - m(h/2)| / |m(h/2)| (over max(|m(h)|, |m(h/2)|) when m(h/2) = 0; 0 when
+//     both are 0);
+//   - the control: u_peak_rel_diff = max_k |u_h(t_k) - u_{h/2}(t_k)| / max_k max(|u_h|, |u_{h/2}|)
+//     over the common grid points t_k = k h (0 when u is 0 there).
+// The run is resolved when both runs reach T and every relative change and u_peak_rel_diff is
+// <= tolerance. An unresolved gain set's numbers (metrics, and what an objective on u rewards)
+// belong to the step, not to the model: its exported verdict carries "step_unresolved".
+//
+// Cost: one run at h and one at h/2 (about three evaluations). Thread safety: CheckStep is
+// const on the problem and may run on several threads at once.
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "tuning/problem.h"
+
+namespace fotune::tuning {
+
+struct StepCheckOptions {
+  double tolerance = 0.01;  // relative, > 0 and finite (1%)
+
+  // One problem per line ("step_check.tolerance: ..."), empty when valid.
+  std::string Validate() const;
+};
+
+struct StepCheckMetric {
+  std::string name;  // an objective metric (ObjectiveMetricNames)
+  double at_h = 0.0, at_h_half = 0.0;
+  double rel_change = 0.0;
+};
+
+struct StepCheck {
+  double h = 0.0, h_half = 0.0;          // [s]
+  std::vector<StepCheckMetric> metrics;  // in the objective's term order
+  double u_peak_rel_diff = 0.0;
+  double tolerance = 0.0;
+  bool resolved = false;
+  std::string failure;  // why a run did not reach T ("at h/2: diverged at t = ..."), or empty
+
+  // {h, h_half, metrics {name: [at_h, at_h_half, rel_change]}, u_peak_rel_diff, tolerance,
+  // resolved, failure (only when a run failed)}: provenance.step_check of an exported gain file.
+  nlohmann::json ToJson() const;
+  // One line for the CLI: "step check (h = 0.001 vs h/2): resolved ..." or
+  // "STEP UNRESOLVED: ...", naming the largest change.
+  std::string Summary() const;
+};
+
+// Checks gain-space point `x` of `problem` (see the top of this file). Throws
+// std::invalid_argument when options are invalid or the h/2 run is too large for the solver.
+StepCheck CheckStep(const TuningProblem& problem, const std::vector<double>& x,
+                    const StepCheckOptions& options = {});
+
+// `verdict` ("feasible", ...) with ", step_unresolved" appended when the check is not resolved
+// ("failed" stays as it is: the run at h did not reach T, there is nothing to resolve).
+std::string VerdictWithStepCheck(const std::string& verdict, const StepCheck& check);
+
+}  // namespace fotune::tuning

@@ -8,6 +8,7 @@
 #include <random>
 #include <stdexcept>
 
+#include "sim/model/metrics.h"
 #include "sim/model/simulation.h"
 #include "studies/kinds/stats.h"
 #include "util/atomic_file.h"
@@ -88,17 +89,8 @@ Uncertainty ReadUncertainty(const io::JsonReader& parent, const io::CaseSpec& ba
   return u;
 }
 
-// The scalar metrics a pass spec may bound.
-const std::vector<std::string> kPassMetrics = {"ise",
-                                               "iae",
-                                               "itae",
-                                               "itse",
-                                               "control_energy",
-                                               "observer_error_ise",
-                                               "rms_s1_tail",
-                                               "max_abs_s1_tail",
-                                               "max_abs_u",
-                                               "rms_u_tail"};
+// The scalar metrics a pass spec may bound and the summary spreads: the metric table's.
+const std::vector<std::string> kPassMetrics = model::MetricNames();
 
 PassSpec ReadPass(const io::JsonReader& parent) {
   PassSpec pass;
@@ -209,7 +201,7 @@ json SampleSummary(const std::vector<const json*>& samples, double envelope_dt) 
   std::vector<std::vector<double>> s1;
   for (const json* s : samples) {
     if ((*s)["pass"].get<bool>()) ++passed;
-    for (const auto& m : {"ise", "iae", "max_abs_s1_tail", "rms_s1_tail", "max_abs_u"}) {
+    for (const auto& m : kPassMetrics) {
       if (!(*s)["metrics"]["diverged"].get<bool>())
         values[m].push_back((*s)["metrics"][m].get<double>());
     }

@@ -107,13 +107,16 @@ class DocsFiles : public ::testing::Test {
 bool Documents(const std::string& row, const std::string& prefix, const std::string& key) {
   const std::string full = prefix.empty() ? key : prefix + "." + key;
   if (row == full) return true;
+  const auto metrics = model::MetricNames();
+  if (row == (prefix.empty() ? "" : prefix + ".") + "<metric>") {
+    return std::find(metrics.begin(), metrics.end(), key) != metrics.end();
+  }
   if (!row.starts_with("*.")) return false;
   const size_t dot = row.rfind('.');
   const std::string parent = row.substr(2, dot - 2), name = row.substr(dot + 1);
   const bool parent_ok = prefix == parent || prefix.ends_with("." + parent);
   if (!parent_ok) return false;
   if (name == key) return true;
-  const auto metrics = model::MetricNames();
   return name == "<metric>" && std::find(metrics.begin(), metrics.end(), key) != metrics.end();
 }
 
@@ -131,7 +134,11 @@ TEST_F(DocsFiles, EveryExampleLoadsAndEveryAcceptedKeyIsDocumented) {
       // Every object of the example, with its documentation prefix.
       std::function<void(const json&, const json::json_pointer&, const std::string&)> visit =
           [&](const json& node, const json::json_pointer& at, const std::string& prefix) {
-            if (node.is_object()) {
+            // An object whose keys are the user's names (plant parameters) has no allowed list.
+            const bool free_keys = documented.count(prefix + ".<name>") > 0;
+            if (free_keys) {
+              accepted_rows.insert(prefix + ".<name>");
+            } else if (node.is_object()) {
               json bad = example;
               bad[at]["zz_unknown"] = 1;
               std::string message = "(accepted)";
@@ -157,6 +164,8 @@ TEST_F(DocsFiles, EveryExampleLoadsAndEveryAcceptedKeyIsDocumented) {
                 EXPECT_TRUE(found) << "'" << (prefix.empty() ? key : prefix + "." + key)
                                    << "' is accepted but not documented in docs/files.md";
               }
+            }
+            if (node.is_object() && !free_keys) {
               for (const auto& [key, value] : node.items()) {
                 visit(value, at / key, prefix.empty() ? key : prefix + "." + key);
               }

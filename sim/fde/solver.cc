@@ -55,6 +55,9 @@ std::string FdeOptions::Validate() const {
   if (newton_max_iterations < 1) {
     out += fmt::format("newton_max_iterations: {} must be >= 1\n", newton_max_iterations);
   }
+  if (newton_retry_iterations < 0) {
+    out += fmt::format("newton_retry_iterations: {} must be >= 0\n", newton_retry_iterations);
+  }
   if (!(divergence_bound > 0.0)) {
     out += fmt::format("divergence_bound: {} must be > 0\n", divergence_bound);
   }
@@ -81,9 +84,10 @@ std::string SolveSummary::FullReport() const {
       "last accepted time:   {:.9g} s\n"
       "rhs evaluations:      {}\n"
       "jacobian evaluations: {}\n"
+      "damped retries:       {}\n"
       "wall time:            {:.6f} s\n",
       SolveStatusName(status), message.empty() ? "-" : message, steps, last_time_s, rhs_evaluations,
-      jacobian_evaluations, wall_time_s);
+      jacobian_evaluations, newton_retries, wall_time_s);
 }
 
 FdeSolver::FdeSolver(const FdeOptions& options, int dim) : options_(options), dim_(dim) {

@@ -13,8 +13,9 @@
 //  - "pi2-implicit": product trapezoidal rule, solved at each step by Newton's method with the
 //                    given Jacobian or forward differences (simplified Newton: the factorised
 //                    iteration matrix is reused until convergence slows). Order 2, A-stable for
-//                    a = 1 (the trapezoidal rule); for stiff systems. A step whose Newton
-//                    iteration does not converge ends the run with status kSolverFailed.
+//                    a = 1 (the trapezoidal rule); for stiff systems. A step whose simplified
+//                    iteration fails is retried by damped Newton with a fresh Jacobian at every
+//                    iterate; a step that fails both ends the run with status kSolverFailed.
 // Orders are those of smooth solutions; when X behaves like t^a at 0 the global max-norm error is
 // O(h^a) near 0 while the error at a fixed t > 0 keeps the order above (Diethelm, Ford, Freed
 // 2004; Garrappa 2018).
@@ -44,17 +45,23 @@
 namespace fotune::fde {
 
 struct FdeOptions {
-  double alpha = 1.0;               // fractional order a, in (0, 1]
-  double final_time_s = 1.0;        // T > 0
-  double step_s = 1e-3;             // h > 0; N = round(T / h) steps (T is then N h)
-  std::string method = "pece";      // a name of Methods() (steppers.h), see above
-  std::string history = "soe";      // a name of HistoryAlgorithms() (history.h)
-  int corrector_passes = 1;         // pece only, >= 1
-  double newton_tolerance = 1e-12;  // pi2-implicit: stop when |dX|_inf <= tol (1 + |X|_inf)
-  int newton_max_iterations = 20;   // pi2-implicit, >= 1
-  bool reuse_jacobian = true;       // pi2-implicit: keep I - h^a a_0 J across iterations and
-                                    // steps; made anew when an iteration contracts < 4x
-  double divergence_bound = 1e8;    // a state with |X_i| > bound (or non-finite) ends the run
+  double alpha = 1.0;                // fractional order a, in (0, 1]
+  double final_time_s = 1.0;         // T > 0
+  double step_s = 1e-3;              // h > 0; N = round(T / h) steps (T is then N h)
+  std::string method = "pece";       // a name of Methods() (steppers.h), see above
+  std::string history = "soe";       // a name of HistoryAlgorithms() (history.h)
+  int corrector_passes = 1;          // pece only, >= 1
+  double newton_tolerance = 1e-12;   // pi2-implicit: stop when |dX|_inf <= tol (1 + |X|_inf)
+  int newton_max_iterations = 20;    // pi2-implicit, >= 1
+  int newton_retry_iterations = 50;  // pi2-implicit, >= 0: a step whose iteration fails (does
+                                     // not converge in newton_max_iterations, or turns
+                                     // non-finite) is retried from the previous state by damped
+                                     // Newton (a fresh Jacobian at every iterate, the step halved
+                                     // until |G|_2 decreases) for up to this many iterations
+                                     // before the run ends kSolverFailed; 0: no retry
+  bool reuse_jacobian = true;        // pi2-implicit: keep I - h^a a_0 J across iterations and
+                                     // steps; made anew when an iteration contracts < 4x
+  double divergence_bound = 1e8;     // a state with |X_i| > bound (or non-finite) ends the run
 
   // Every problem, one per line, naming the field and the allowed range; empty when valid.
   std::string Validate() const;
@@ -84,6 +91,7 @@ struct SolveSummary {
   int steps = 0;              // accepted steps
   long rhs_evaluations = 0;
   long jacobian_evaluations = 0;
+  long newton_retries = 0;  // pi2-implicit steps solved only by the damped retry
   double wall_time_s = 0.0;
   std::string message;  // why the run stopped, when it did not finish
 

@@ -87,12 +87,17 @@ class PeceStepper final : public Stepper {
 
 // Newton on G(X) = X - base - h^a a_0 F(t, X), from the previous state. With reuse_jacobian the
 // factorised I - h^a a_0 J is kept across iterations and steps and made anew only when the
-// iteration contracts slowly (simplified Newton).
+// iteration contracts slowly (simplified Newton). A step whose iteration fails (no convergence in
+// newton_max_iterations, or a non-finite iterate: a stale Jacobian far from the current one can
+// make it diverge) is retried by damped Newton: a fresh Jacobian at every iterate and a step halved
+// until |G|_2 decreases (Armijo), for newton_retry_iterations, first from the previous state, then
+// from the explicit trapezoidal predictor.
 class TrapezoidNewtonStepper final : public Stepper {
  public:
   TrapezoidNewtonStepper(const FdeOptions& options, const MethodKernels& kernels, int dim)
       : tolerance_(options.newton_tolerance),
         max_iterations_(options.newton_max_iterations),
+        retry_iterations_(options.newton_retry_iterations),
         reuse_jacobian_(options.reuse_jacobian),
         dim_(dim),
         trapezoid_(kernels, dim),
@@ -100,6 +105,9 @@ class TrapezoidNewtonStepper final : public Stepper {
         trial_(dim),
         residual_(dim),
         fd_(dim),
+        start_(dim),
+        direction_(dim),
+        previous_(dim),
         jac_(dim, dim),
         newton_(dim, dim),
         lu_(dim) {}
@@ -109,55 +117,121 @@ class TrapezoidNewtonStepper final : public Stepper {
   std::optional<std::string> Step(const RunInputs& run, int n, double t, const History& history,
                                   Eigen::VectorXd& x, SolveSummary& summary) override {
     const Eigen::VectorXd& base = trapezoid_.Compute(run, n, history);
-    const double ha = run.ha, a0 = trapezoid_.a0();
-    const auto& rhs = run.system.rhs;
-    double previous_step = INFINITY, ratio = 0.0;  // contraction of the last iteration
-    for (int it = 0; it < max_iterations_; ++it) {
-      rhs(t, x, f_);
-      ++summary.rhs_evaluations;
-      residual_ = x - base - (ha * a0) * f_;
-      // Refresh when there is none, when not reusing, or when the iteration contracts by less
-      // than 4x.
-      if (!have_factorisation_ || !reuse_jacobian_ || (it >= 2 && ratio > 0.25)) {
-        if (!run.system.jacobian) {
-          for (int j = 0; j < dim_; ++j) {
-            trial_ = x;
-            const double delta = 1.4901161193847656e-08 * std::max(1.0, std::abs(x[j]));
-            trial_[j] += delta;
-            rhs(t, trial_, fd_);
-            jac_.col(j) = (fd_ - f_) / delta;
-          }
-          summary.rhs_evaluations += dim_;
-        } else {
-          run.system.jacobian(t, x, jac_);
-        }
-        ++summary.jacobian_evaluations;
-        newton_ = -(ha * a0) * jac_;
-        newton_.diagonal().array() += 1.0;
-        lu_.compute(newton_);
-        have_factorisation_ = true;
-      }
-      trial_ = lu_.solve(residual_);
-      x -= trial_;
-      if (!trial_.allFinite() || !x.allFinite()) break;
-      const double step = trial_.lpNorm<Eigen::Infinity>();
-      if (step <= tolerance_ * (1.0 + x.lpNorm<Eigen::Infinity>())) return std::nullopt;
-      ratio = std::isfinite(previous_step) ? step / previous_step : 0.0;
-      previous_step = step;
+    start_ = x;
+    if (SimplifiedNewton(run, t, base, x, summary)) return std::nullopt;
+    // Damped Newton from X_{n-1}, then from the explicit trapezoidal predictor
+    // base + h^a a_0 F(t, X_{n-1}).
+    previous_ = start_;
+    x = start_;
+    if (DampedNewton(run, t, base, x, summary)) {
+      ++summary.newton_retries;
+      return std::nullopt;
+    }
+    Residual(run, t, base, previous_, summary);
+    x = base + (run.ha * trapezoid_.a0()) * f_;
+    if (x.allFinite() && DampedNewton(run, t, base, x, summary)) {
+      ++summary.newton_retries;
+      return std::nullopt;
     }
     return fmt::format(
-        "Newton's iteration did not converge in {} iterations at step {} (t = "
-        "{:.6g} s)",
-        max_iterations_, n, t);
+        "Newton's iteration did not converge in {} iterations, nor in {} damped iterations with "
+        "a fresh Jacobian, at step {} (t = {:.6g} s)",
+        max_iterations_, retry_iterations_, n, t);
   }
 
  private:
+  // residual_ = G(x) (f_ = F(t, x)).
+  void Residual(const RunInputs& run, double t, const Eigen::VectorXd& base,
+                const Eigen::VectorXd& x, SolveSummary& summary) {
+    run.system.rhs(t, x, f_);
+    ++summary.rhs_evaluations;
+    residual_ = x - base - (run.ha * trapezoid_.a0()) * f_;
+  }
+
+  // Factorises I - h^a a_0 J(t, x); f_ must hold F(t, x).
+  void Factorise(const RunInputs& run, double t, const Eigen::VectorXd& x, SolveSummary& summary) {
+    if (!run.system.jacobian) {
+      for (int j = 0; j < dim_; ++j) {
+        trial_ = x;
+        const double delta = 1.4901161193847656e-08 * std::max(1.0, std::abs(x[j]));
+        trial_[j] += delta;
+        run.system.rhs(t, trial_, fd_);
+        jac_.col(j) = (fd_ - f_) / delta;
+      }
+      summary.rhs_evaluations += dim_;
+    } else {
+      run.system.jacobian(t, x, jac_);
+    }
+    ++summary.jacobian_evaluations;
+    newton_ = -(run.ha * trapezoid_.a0()) * jac_;
+    newton_.diagonal().array() += 1.0;
+    lu_.compute(newton_);
+    have_factorisation_ = true;
+  }
+
+  bool Converged(double step, const Eigen::VectorXd& x) const {
+    return step <= tolerance_ * (1.0 + x.lpNorm<Eigen::Infinity>());
+  }
+
+  bool SimplifiedNewton(const RunInputs& run, double t, const Eigen::VectorXd& base,
+                        Eigen::VectorXd& x, SolveSummary& summary) {
+    double previous_step = INFINITY, ratio = 0.0;  // contraction of the last iteration
+    for (int it = 0; it < max_iterations_; ++it) {
+      Residual(run, t, base, x, summary);
+      // Refresh when there is none, when not reusing, or when the iteration contracts by less
+      // than 4x.
+      if (!have_factorisation_ || !reuse_jacobian_ || (it >= 2 && ratio > 0.25)) {
+        Factorise(run, t, x, summary);
+      }
+      trial_ = lu_.solve(residual_);
+      x -= trial_;
+      if (!trial_.allFinite() || !x.allFinite()) return false;
+      const double step = trial_.lpNorm<Eigen::Infinity>();
+      if (Converged(step, x)) return true;
+      ratio = std::isfinite(previous_step) ? step / previous_step : 0.0;
+      previous_step = step;
+    }
+    return false;
+  }
+
+  bool DampedNewton(const RunInputs& run, double t, const Eigen::VectorXd& base, Eigen::VectorXd& x,
+                    SolveSummary& summary) {
+    constexpr int kHalvings = 30;
+    Residual(run, t, base, x, summary);
+    double norm = residual_.norm();
+    for (int it = 0; it < retry_iterations_ && std::isfinite(norm); ++it) {
+      Factorise(run, t, x, summary);
+      direction_ = lu_.solve(residual_);
+      if (!direction_.allFinite()) return false;
+      start_ = x;  // the accepted iterate
+      if (Converged(direction_.lpNorm<Eigen::Infinity>(), start_ - direction_)) {
+        x -= direction_;  // as the simplified iteration ends
+        return true;
+      }
+      double lambda = 1.0;
+      for (int k = 0;; ++k) {
+        x = start_ - lambda * direction_;
+        Residual(run, t, base, x, summary);
+        const double trial_norm = residual_.norm();
+        if (std::isfinite(trial_norm) && trial_norm <= (1.0 - 1e-4 * lambda) * norm) {
+          norm = trial_norm;
+          break;
+        }
+        if (k == kHalvings) return false;
+        lambda *= 0.5;
+      }
+      if (norm == 0.0) return true;
+    }
+    return false;
+  }
+
   double tolerance_;
   int max_iterations_;
+  int retry_iterations_;
   bool reuse_jacobian_;
   int dim_;
   TrapezoidBase trapezoid_;
-  Eigen::VectorXd f_, trial_, residual_, fd_;
+  Eigen::VectorXd f_, trial_, residual_, fd_, start_, direction_, previous_;
   Eigen::MatrixXd jac_, newton_;
   Eigen::PartialPivLU<Eigen::MatrixXd> lu_;
   bool have_factorisation_ = false;

@@ -2,9 +2,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <string>
 
 #include "tests/cli/fotune_runner.h"
@@ -83,6 +85,51 @@ TEST_F(CommandTest, PlotRunsNoCommandFromTheOutputPath) {
   for (const auto& entry : fs::recursive_directory_iterator(tmp_)) {
     EXPECT_NE(entry.path().filename(), "INJECTED") << entry.path();
   }
+}
+
+// The Ceres-tuned gain set of 900131d (tests/data/ceres_tuned_900131d.json: observer gains up to
+// 26, a filter with zeta_1 = 0.005 and Mh_2 growing past 100, so that the nonlinear filter's
+// Mh^2 v / sqrt(Mh^2 v^2 + omega^2) is a sign function of width 1e-3 in v). pi2-implicit ended
+// solver_failed at t = 0.59 s at every h (simplified Newton with a stale Jacobian did not
+// converge); the damped retry with a fresh Jacobian carries it past. It must then agree with
+// pece within the methods' error at h = 1e-3: both are within 1.7e-4 of the h = 1e-4 solution in
+// y = x_1 and within 2.2e-4 relative in ISE, so 1e-3 in y and 1e-3 relative in ISE. (u is not
+// compared: on these gains it changes by up to 200 of 259 with h for every method.)
+TEST_F(CommandTest, Pi2ImplicitRunsPastTheNewtonFailureOfTheCeresGainsAndAgreesWithPece) {
+  const std::string gains =
+      "--gains '" + (source_ / "tests/data/ceres_tuned_900131d.json").string() + "'";
+  const fs::path pi2 = tmp_ / "pi2", pece = tmp_ / "pece";
+  std::string err;
+  ASSERT_EQ(Fotune("simulate " + Case() + " " + gains + " --T 2 --method pi2-implicit --out '" +
+                       pi2.string() + "'",
+                   &err),
+            0)
+      << err;
+  ASSERT_EQ(Fotune("simulate " + Case() + " " + gains + " --T 2 --method pece --out '" +
+                   pece.string() + "'"),
+            0);
+  const json a = json::parse(ReadFile(pi2 / "metrics.json"));
+  const json b = json::parse(ReadFile(pece / "metrics.json"));
+  EXPECT_FALSE(a["diverged"].get<bool>());
+  EXPECT_NEAR(a["ise"].get<double>(), b["ise"].get<double>(), 1e-3 * b["ise"].get<double>());
+  std::istringstream ta(ReadFile(pi2 / "trace.csv")), tb(ReadFile(pece / "trace.csv"));
+  std::string la, lb;
+  int rows = 0;
+  double last_t = 0.0;
+  std::getline(ta, la);
+  std::getline(tb, lb);
+  while (std::getline(ta, la) && std::getline(tb, lb)) {
+    double t1, y1, t2, y2;
+    char comma;
+    std::istringstream(la) >> t1 >> comma >> y1;
+    std::istringstream(lb) >> t2 >> comma >> y2;
+    ASSERT_EQ(t1, t2);
+    EXPECT_NEAR(y1, y2, 1e-3) << "x1 at t = " << t1;
+    last_t = t1;
+    ++rows;
+  }
+  EXPECT_EQ(last_t, 2.0);
+  EXPECT_GT(rows, 100);
 }
 
 TEST_F(CommandTest, BadInputExitsTwoAndWritesNothing) {

@@ -275,11 +275,37 @@ TEST(Status, NewtonFailureEndsTheRunWithAStatus) {
   options.step_s = 0.05;
   options.newton_max_iterations = 1;  // one Newton step cannot meet 1e-14 on this nonlinear rhs
   options.newton_tolerance = 1e-14;
+  options.newton_retry_iterations = 0;  // and no damped retry
   FdeSolver solver(options, 1);
   const SolveSummary summary = solver.Solve(p.system, p.x0);
   EXPECT_EQ(summary.status, SolveStatus::kSolverFailed);
   EXPECT_NE(summary.message.find("Newton"), std::string::npos);
   EXPECT_LT(summary.steps, 20);
+}
+
+// The same run with the damped retry (a fresh Jacobian at every iterate): every step the
+// one-iteration simplified Newton fails is solved, and the run matches full Newton's solution.
+TEST(Status, DampedRetrySolvesTheStepsTheSimplifiedIterationFails) {
+  const VerificationProblem p = MakeVerificationProblem("diethelm", 0.5);
+  FdeOptions options;
+  options.alpha = 0.5;
+  options.method = "pi2-implicit";
+  options.step_s = 0.05;
+  options.newton_tolerance = 1e-14;
+  std::vector<double> reference;
+  FdeSolver(options, 1).Solve(p.system, p.x0, [&](int, double, const Eigen::VectorXd& x) {
+    reference.push_back(x[0]);
+  });
+  options.newton_max_iterations = 1;
+  std::vector<double> retried;
+  const SolveSummary summary =
+      FdeSolver(options, 1).Solve(p.system, p.x0, [&](int, double, const Eigen::VectorXd& x) {
+        retried.push_back(x[0]);
+      });
+  ASSERT_TRUE(summary.ok()) << summary.BriefReport();
+  EXPECT_GT(summary.newton_retries, 0);
+  ASSERT_EQ(retried.size(), reference.size());
+  for (size_t i = 0; i < reference.size(); ++i) EXPECT_NEAR(retried[i], reference[i], 1e-12) << i;
 }
 
 TEST(Newton, SimplifiedNewtonReusesTheFactorisationAndAgreesWithFullNewton) {

@@ -11,6 +11,7 @@
 #include <chrono>
 #include <exception>
 #include <iostream>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 
@@ -243,6 +244,21 @@ EngineResult RunStudy(const Study& study, const EngineOptions& options) {
 MergeReport MergeShards(const std::vector<std::filesystem::path>& inputs,
                         const std::filesystem::path& out_dir) {
   if (inputs.empty()) throw std::invalid_argument("merge: no study directories given");
+  // The study lock of the output journal, held until it is replaced: a study running there
+  // would otherwise append its remaining trials to the replaced (unlinked) file.
+  const std::filesystem::path out_journal = out_dir / kJournalName;
+  std::optional<JournalLock> out_lock;
+  const auto lock_out = [&](bool create) {
+    try {
+      out_lock.emplace(out_journal, create);
+    } catch (const std::invalid_argument&) {
+      throw std::invalid_argument(fmt::format(
+          "merge: a study is running in '{}' (it holds the lock of {}): wait for it to end or "
+          "stop it, then merge",
+          out_dir.string(), out_journal.string()));
+    }
+  };
+  if (std::filesystem::is_regular_file(out_journal)) lock_out(false);
   MergeReport report;
   std::vector<std::optional<TrialRecord>> merged;
   std::vector<size_t> source;  // input that gave each merged record
@@ -288,7 +304,6 @@ MergeReport MergeShards(const std::vector<std::filesystem::path>& inputs,
     std::error_code error;
     if (std::filesystem::equivalent(inputs[k], out_dir, error)) out_is_input = true;
   }
-  const std::filesystem::path out_journal = out_dir / kJournalName;
   if (!out_is_input && std::filesystem::exists(out_journal)) {
     throw std::invalid_argument(fmt::format(
         "merge: '{}' exists and is not one of the inputs: remove it, or list '{}' as an input",
@@ -306,6 +321,14 @@ MergeReport MergeShards(const std::vector<std::filesystem::path>& inputs,
     lines.push_back(*merged[i]);
   }
   std::filesystem::create_directories(out_dir);
+  if (!out_lock) {
+    lock_out(true);
+    if (out_lock->SizeBytes() != 0) {
+      throw std::invalid_argument(fmt::format(
+          "merge: '{}' appeared while merging (a study started in '{}'?): nothing merged",
+          out_journal.string(), out_dir.string()));
+    }
+  }
   WriteJournalFile(out_journal, report.header, lines);
   WriteStudyOutputs(out_dir, StudySummary(report.header, merged, nullptr), merged);
   return report;

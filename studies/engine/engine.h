@@ -130,7 +130,10 @@ struct MergeReport {
 // out_dir/trials.jsonl (shard 0/1, lines by index) and writes summary.json (without "result")
 // and trials.csv there. Checks that every journal has the same fingerprint, that a trial found
 // twice has the same record, and that out_dir holds no journal unless it is one of the inputs;
-// on any problem throws std::invalid_argument before writing anything. Missing trials are not an
+// on any problem throws std::invalid_argument before writing anything. It holds the study lock
+// of out_dir's journal (JournalLock, the one a running study holds) from before it reads until
+// the journal is replaced, and refuses (std::invalid_argument) while a study runs in out_dir.
+// Missing trials are not an
 // error: `fotune study ... --resume --out DIR` runs them (and writes the kind's outputs).
 MergeReport MergeShards(const std::vector<std::filesystem::path>& inputs,
                         const std::filesystem::path& out_dir);

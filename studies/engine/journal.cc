@@ -3,6 +3,7 @@
 #include <fcntl.h>
 #include <fmt/format.h>
 #include <sys/file.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -255,14 +256,15 @@ void WriteJournalFile(const std::filesystem::path& path, const JournalHeader& he
   util::WriteFileAtomically(path, text);
 }
 
-JournalWriter::JournalWriter(const std::filesystem::path& path, bool sync)
-    : path_(path), sync_(sync), last_sync_s_(SteadySeconds()) {
-  fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
-  if (fd_ < 0) throw SystemError("cannot open journal", path);
-  if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+namespace {
+
+// Opens `path` with `flags` and takes its exclusive flock without waiting (see JournalLock).
+int OpenLocked(const std::filesystem::path& path, int flags) {
+  const int fd = ::open(path.c_str(), flags | O_CLOEXEC, 0644);
+  if (fd < 0) throw SystemError("cannot open journal", path);
+  if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
     const int error = errno;
-    ::close(fd_);
-    fd_ = -1;
+    ::close(fd);
     if (error == EWOULDBLOCK) {
       throw std::invalid_argument(fmt::format(
           "journal '{}' is in use by another process (it holds the lock): one process per "
@@ -272,7 +274,27 @@ JournalWriter::JournalWriter(const std::filesystem::path& path, bool sync)
     errno = error;
     throw SystemError("cannot lock journal", path);
   }
+  return fd;
 }
+
+}  // namespace
+
+JournalLock::JournalLock(const std::filesystem::path& path, bool create)
+    : path_(path), fd_(OpenLocked(path, O_RDONLY | (create ? O_CREAT : 0))) {}
+
+JournalLock::~JournalLock() { ::close(fd_); }
+
+uint64_t JournalLock::SizeBytes() const {
+  struct stat info {};
+  if (::fstat(fd_, &info) != 0) throw SystemError("cannot stat journal", path_);
+  return static_cast<uint64_t>(info.st_size);
+}
+
+JournalWriter::JournalWriter(const std::filesystem::path& path, bool sync)
+    : path_(path),
+      fd_(OpenLocked(path, O_WRONLY | O_CREAT | O_APPEND)),
+      sync_(sync),
+      last_sync_s_(SteadySeconds()) {}
 
 JournalWriter::~JournalWriter() {
   if (fd_ < 0) return;

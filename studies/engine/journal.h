@@ -101,6 +101,26 @@ JournalContents ReadJournal(const std::filesystem::path& path);
 void WriteJournalFile(const std::filesystem::path& path, const JournalHeader& header,
                       const std::vector<TrialRecord>& records);
 
+// An exclusive flock on a journal file: the lock JournalWriter takes, held from construction to
+// destruction (it dies with its process, also under SIGKILL). Merge holds it on its output
+// journal, so that it never replaces the journal of a study that is running there.
+class JournalLock {
+ public:
+  // Opens `path` (creating it empty when `create`) and locks it without waiting. Throws
+  // std::invalid_argument when another process holds the lock (a study runs there), and
+  // std::runtime_error when the file cannot be opened or locked.
+  JournalLock(const std::filesystem::path& path, bool create);
+  ~JournalLock();
+  JournalLock(const JournalLock&) = delete;
+  JournalLock& operator=(const JournalLock&) = delete;
+
+  uint64_t SizeBytes() const;  // the locked file's current size
+
+ private:
+  std::filesystem::path path_;
+  int fd_ = -1;
+};
+
 // Appends to a journal from many threads. The constructor opens (creating) the file and takes an
 // exclusive flock, so that two processes cannot write one journal (the lock dies with its
 // process, also under SIGKILL); it throws std::invalid_argument when another process holds it.

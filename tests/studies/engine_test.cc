@@ -341,6 +341,49 @@ TEST_F(EngineTest, ShardsMergedEqualASingleRun) {
   }
 }
 
+TEST_F(EngineTest, MergeIntoTheDirectoryOfARunningStudyIsRefusedAndLosesNothing) {
+  constexpr int kTrials = 40, kWork = 3000;
+  constexpr uint64_t kSeed = 23;
+  RunStudy(MakeToyStudy(kTrials, kWork, kSeed), Options(Dir("reference")));
+  EngineOptions odd = Options(Dir("odd"));
+  odd.shard = {1, 2};
+  RunStudy(MakeToyStudy(kTrials, kWork, kSeed), odd);
+
+  // A study runs in "running" (40 trials of >= 50 ms on 2 threads: >= 1 s); once a few trials
+  // are in its journal, merge the other shard into that directory, with it as an input.
+  const fs::path journal = fs::path(Dir("running")) / "trials.jsonl";
+  const pid_t pid = SpawnHelper({Dir("running"), std::to_string(kTrials), std::to_string(kWork),
+                                 std::to_string(kSeed), "50"});
+  ASSERT_GT(pid, 0);
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  while (std::chrono::steady_clock::now() < deadline) {
+    const std::string text = fs::exists(journal) ? ReadFile(journal) : "";
+    if (std::count(text.begin(), text.end(), '\n') >= 1 + 4) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  bool refused = false;
+  try {
+    MergeShards({Dir("running"), Dir("odd")}, Dir("running"));
+  } catch (const std::invalid_argument& e) {
+    refused = true;
+    EXPECT_NE(std::string(e.what()).find("a study is running in"), std::string::npos) << e.what();
+  }
+  const size_t lines_at_merge = Lines(journal).size();
+  int status = 0;
+  ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << status;
+  ASSERT_LT(lines_at_merge, 1u + kTrials) << "the study ended before the merge: nothing tested";
+  EXPECT_TRUE(refused) << "merge replaced the journal of a running study";
+
+  // Every trial of the study is in the journal that its directory holds.
+  ExpectSameOutputs(Dir("reference"), Dir("running"));
+  EXPECT_EQ(Lines(journal).size(), 1u + kTrials);
+  // Once the study has ended, the same merge goes through (a finished study: nothing missing).
+  const MergeReport report = MergeShards({Dir("running"), Dir("odd")}, Dir("running"));
+  EXPECT_EQ(report.merged, kTrials);
+  EXPECT_TRUE(report.missing.empty());
+}
+
 TEST_F(EngineTest, AFailingTrialIsRecordedAndTheOthersFinish) {
   Study study = MakeToyStudy(12, 500, 9);
   const TrialFunction toy = study.run;

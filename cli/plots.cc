@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <cstring>
 #include <fstream>
+#include <iostream>
 #include <stdexcept>
 
 extern char** environ;
@@ -107,6 +108,16 @@ std::vector<std::string> PlotClosedLoop(const std::filesystem::path& dir, int n)
     files.push_back((dir / f).string());
   }
   return files;
+}
+
+std::vector<std::string> DrawFiguresOrWarn(const std::string& command,
+                                           const std::function<std::vector<std::string>()>& draw) {
+  try {
+    return draw();
+  } catch (const std::exception& e) {
+    std::cerr << fmt::format("fotune {}: warning: figures skipped: {}\n", command, e.what());
+    return {};
+  }
 }
 
 std::vector<std::string> PlotFreeAttractor(const std::filesystem::path& dir) {

@@ -7,10 +7,12 @@
 //   fig5_tracking.png        y with y_d
 //   fig6_control.png         u
 // The gnuplot script is written beside the figures (plots.gp) so they can be restyled. Throws
-// std::runtime_error when gnuplot is missing or fails.
+// std::runtime_error when gnuplot is missing or fails; commands call them through
+// DrawFiguresOrWarn, so that a figure never fails a run.
 #pragma once
 
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -23,5 +25,13 @@ std::vector<std::string> PlotFreeAttractor(const std::filesystem::path& dir);
 // argument vector: no character of a path or name is interpreted); gnuplot's stderr goes to
 // dir/gnuplot.log, removed on success. Throws std::runtime_error naming the script on failure.
 void RunGnuplot(const std::filesystem::path& dir, const std::string& script_name);
+
+// Runs `draw` (which renders figures and returns their paths) and returns what it returns. A
+// figure that cannot be drawn (gnuplot missing, or failing on degenerate data such as an empty
+// histogram range) must not fail a run whose results are written: any exception of `draw` is
+// reported as one line on stderr, "fotune <command>: warning: figures skipped: <why>", and no
+// path is returned. The run's exit code stays its outcome's.
+std::vector<std::string> DrawFiguresOrWarn(const std::string& command,
+                                           const std::function<std::vector<std::string>()>& draw);
 
 }  // namespace fotune::cli

@@ -80,8 +80,9 @@ nlohmann::json RunOne(const SimulateArgs& args, const io::CaseSpec& spec, const 
   fmt::print("wrote {}/trace.csv ({} rows) and {}/metrics.json\n", out.string(),
              result.trace.size(), out.string());
   if (args.plot) {
-    const std::vector<std::string> figures =
-        args.free ? PlotFreeAttractor(out) : PlotClosedLoop(out, spec.order());
+    const std::vector<std::string> figures = DrawFiguresOrWarn("simulate", [&] {
+      return args.free ? PlotFreeAttractor(out) : PlotClosedLoop(out, spec.order());
+    });
     for (const auto& f : figures) fmt::print("wrote {}\n", f);
   }
   if (!result.solve.ok()) {

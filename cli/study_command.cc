@@ -59,7 +59,9 @@ int RunStudy(const StudyArgs& args) {
   if (options.shard.count == 1 && r.missing == 0) {
     for (const auto& f : loaded.write_outputs(out, summary, r.trials)) fmt::print("wrote {}\n", f);
     if (args.plot) {
-      for (const auto& f : PlotStudy(out, loaded, summary)) fmt::print("wrote {}\n", f);
+      const std::vector<std::string> figures =
+          DrawFiguresOrWarn("study", [&] { return PlotStudy(out, loaded, summary); });
+      for (const auto& f : figures) fmt::print("wrote {}\n", f);
     }
   } else {
     fmt::print(

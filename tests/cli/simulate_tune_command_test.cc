@@ -132,6 +132,27 @@ TEST_F(CommandTest, Pi2ImplicitRunsPastTheNewtonFailureOfTheCeresGainsAndAgreesW
   EXPECT_GT(rows, 100);
 }
 
+// Without gnuplot the run is still done: its results are written, one warning line says why
+// the figures are missing, and the exit code is the run's (0).
+TEST_F(CommandTest, MissingGnuplotSkipsTheFiguresWithAWarning) {
+  const fs::path empty = tmp_ / "no_programs", out = tmp_ / "run";
+  fs::create_directories(empty);
+  const std::string path = std::getenv("PATH") ? std::getenv("PATH") : "";
+  ::setenv("PATH", empty.c_str(), 1);
+  std::string err;
+  const int code = Fotune(
+      "simulate " + Case() + " " + Gains() + " --T 0.5 --plot --out " + testing_cli::Quote(out),
+      &err);
+  ::setenv("PATH", path.c_str(), 1);
+  EXPECT_EQ(code, 0) << err;
+  EXPECT_NE(err.find("fotune simulate: warning: figures skipped: cannot start gnuplot"),
+            std::string::npos)
+      << err;
+  EXPECT_TRUE(fs::exists(out / "metrics.json"));
+  EXPECT_TRUE(fs::exists(out / "trace.csv"));
+  EXPECT_FALSE(fs::exists(out / "fig6_control.png"));
+}
+
 TEST_F(CommandTest, BadInputExitsTwoAndWritesNothing) {
   json g = json::parse(ReadFile(source_ / "studies/gains/paper.json"));
   g["r"][2] = "sixty";

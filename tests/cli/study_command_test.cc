@@ -2,6 +2,7 @@
 // Monte Carlo study: shards merged and resumed must give the bytes of a one-process run.
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -150,6 +151,27 @@ TEST_F(StudyCommandTest, PlotWritesTheKindsScriptAndFigures) {
     EXPECT_NE(r.out.find("wrote " + (fs::path("plotted") / f).string()), std::string::npos)
         << r.out;
   }
+}
+
+// A figure that cannot be drawn never fails a run: with a gnuplot that fails (as it does on an
+// empty histogram range) the study is done, says why its figures are missing, and exits 0.
+TEST_F(StudyCommandTest, AFailingGnuplotSkipsTheFiguresWithAWarning) {
+  const std::string file = WriteStudy();
+  const fs::path bin = tmp_ / "bin";
+  fs::create_directories(bin);
+  std::ofstream(bin / "gnuplot") << "#!/bin/sh\necho 'empty x range' >&2\nexit 1\n";
+  fs::permissions(bin / "gnuplot", fs::perms::owner_all);
+  const std::string path = std::getenv("PATH") ? std::getenv("PATH") : "";
+  ::setenv("PATH", (bin.string() + ":" + path).c_str(), 1);
+  const Outcome r = Fotune("study " + file + " --quiet --threads 2 --out plotted");
+  ::setenv("PATH", path.c_str(), 1);
+  EXPECT_EQ(r.code, 0) << r.out << r.err;
+  EXPECT_NE(r.err.find("fotune study: warning: figures skipped: gnuplot failed"), std::string::npos)
+      << r.err;
+  EXPECT_TRUE(fs::exists(tmp_ / "plotted/summary.json"));
+  EXPECT_TRUE(fs::exists(tmp_ / "plotted/plots.gp"));
+  EXPECT_FALSE(fs::exists(tmp_ / "plotted/envelope.png"));
+  EXPECT_EQ(r.out.find(".png"), std::string::npos) << r.out;
 }
 
 // A multistart whose every trial diverges (r_1 < 0 in the base gains, r not in the space) has

@@ -149,8 +149,11 @@ Objective Objective::FromJson(const nlohmann::json& json, const std::string& pat
     o.metric_options_given_ = true;
   }
   o.divergence_penalty_ = in.Number("divergence_penalty", 1e6);
-  if (!(o.divergence_penalty_ > 0)) {
-    throw std::invalid_argument(fmt::format("{}: must be > 0", in.PathOf("divergence_penalty")));
+  // Costs reach 2 penalty (plus penalty terms): keep them far from double's overflow.
+  if (!(o.divergence_penalty_ > 0 && o.divergence_penalty_ <= 1e100)) {
+    throw std::invalid_argument(fmt::format("{}: {} is outside the allowed range (0, 1e100]",
+                                            in.PathOf("divergence_penalty"),
+                                            o.divergence_penalty_));
   }
   in.Finish();
   return o;

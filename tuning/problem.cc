@@ -34,8 +34,9 @@ TuningProblem::TuningProblem(io::CaseSpec spec, Space space, Objective objective
     throw std::invalid_argument(fmt::format(
         "space: its base gain set has n = {}, the case has n = {}", space_.order(), spec_.order()));
   }
-  if (!(constraints_.penalty_weight > 0)) {
-    throw std::invalid_argument("penalty_weight: must be > 0");
+  if (!(constraints_.penalty_weight > 0 && constraints_.penalty_weight <= 1e100)) {
+    throw std::invalid_argument(fmt::format(
+        "penalty_weight: {} is outside the allowed range (0, 1e100]", constraints_.penalty_weight));
   }
   objective_.CheckHorizon(spec_.solver.final_time_s);
   for (const auto& c : constraints_.conditions) hard_names_.push_back(c);

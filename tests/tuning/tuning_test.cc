@@ -156,6 +156,27 @@ TEST(Objective, UnknownKeyErrorsListEveryAcceptedKey) {
       << message(R"({"terms": [{"metric": "ise"}], "window": {"start": 1}})");
 }
 
+// Penalties stay finite: a divergence penalty that could overflow the cost is refused.
+TEST(Objective, PenaltiesThatCouldOverflowAreRefused) {
+  for (const char* text : {R"({"terms": [{"metric": "ise"}], "divergence_penalty": 1e308})",
+                           R"({"terms": [{"metric": "ise"}], "divergence_penalty": 0})"}) {
+    try {
+      Objective::FromJson(nlohmann::json::parse(text));
+      ADD_FAILURE() << "accepted " << text;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(
+          std::string(e.what()).find(
+              "objective.divergence_penalty: " +
+              std::string(std::string(text).find("1e308") != std::string::npos ? "1e+308" : "0") +
+              " is outside the allowed range (0, 1e100]"),
+          std::string::npos)
+          << e.what();
+    }
+  }
+  EXPECT_NO_THROW(Objective::FromJson(
+      nlohmann::json::parse(R"({"terms": [{"metric": "ise"}], "divergence_penalty": 1e100})")));
+}
+
 TEST(Objective, BadFilesNameTheirJsonPath) {
   auto expect = [](const char* text, const std::string& fragment) {
     try {

@@ -74,6 +74,16 @@ class StudyFiles : public testing::Test {
     return j;
   }
 
+  // LoadStudy refuses `j` with a message that contains `fragment`.
+  void ExpectRefused(nlohmann::json j, const std::string& fragment) {
+    try {
+      LoadStudy(Write("bad.json", j));
+      ADD_FAILURE() << "accepted " << j.dump();
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    }
+  }
+
   EngineResult Run(const std::string& file, int threads, const std::string& out) {
     const LoadedStudy s = LoadStudy(file);
     EngineOptions o;
@@ -343,20 +353,13 @@ TEST_F(StudyFiles, CompareOfIdenticalVariantsMatchesMonteCarlo) {
 }
 
 TEST_F(StudyFiles, CompareNeedsTwoVariantsAndAPositiveEnvelopeStep) {
-  auto expect = [&](nlohmann::json j, const std::string& fragment) {
-    try {
-      LoadStudy(Write("bad.json", j));
-      FAIL() << "accepted " << j.dump();
-    } catch (const std::invalid_argument& e) {
-      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
-    }
-  };
-  expect(Compare({{{"name", "a"}}}), "study.compare.variants: must list at least two variants");
+  ExpectRefused(Compare({{{"name", "a"}}}),
+                "study.compare.variants: must list at least two variants");
   nlohmann::json j = Compare({{{"name", "a"}}, {{"name", "b"}}});
   j["compare"]["envelope_dt_s"] = 0;
-  expect(j, "study.compare.envelope_dt_s: must be > 0");
+  ExpectRefused(j, "study.compare.envelope_dt_s: must be > 0");
   j = Compare({{{"name", "a"}}, {{"name", "b"}, {"filter", "cubic"}}});
-  expect(j, "study.compare.variants[1].filter: unknown value 'cubic'");
+  ExpectRefused(j, "study.compare.variants[1].filter: unknown value 'cubic'");
 }
 
 // The fingerprint covers the files a study refers to: an edited case file (here a new x0) is a
@@ -501,48 +504,33 @@ TEST_F(StudyFiles, MultistartSummaryKeepsFeasibleAndInfeasibleTrialsApart) {
 }
 
 TEST_F(StudyFiles, MalformedStudiesAreRejectedWithTheirJsonPath) {
-  auto expect = [&](nlohmann::json j, const std::string& fragment) {
-    try {
-      LoadStudy(Write("bad.json", j));
-      FAIL() << "accepted " << j.dump();
-    } catch (const std::invalid_argument& e) {
-      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
-    }
-  };
-  expect({{"kind", "grid"}},
-         "study.kind: unknown value 'grid' (valid: multistart, sweep, montecarlo, compare)");
-  expect(MonteCarlo({{"max_u", 3}}), "study.montecarlo.pass.max_u: unknown key");
+  ExpectRefused({{"kind", "grid"}},
+                "study.kind: unknown value 'grid' (valid: multistart, sweep, montecarlo, compare)");
+  ExpectRefused(MonteCarlo({{"max_u", 3}}), "study.montecarlo.pass.max_u: unknown key");
   nlohmann::json j = MonteCarlo(nlohmann::json::object());
   j["montecarlo"]["samples"] = 0;
-  expect(j, "study.montecarlo.samples: 0 is outside the allowed range");
+  ExpectRefused(j, "study.montecarlo.samples: 0 is outside the allowed range");
   j = MonteCarlo(nlohmann::json::object());
   j["montecarlo"]["uncertainty"]["alpha"] = {0.9, 1.2};
-  expect(j, "study.montecarlo.uncertainty.alpha: must be [lo, hi]");
+  ExpectRefused(j, "study.montecarlo.uncertainty.alpha: must be [lo, hi]");
   j = MonteCarlo(nlohmann::json::object());
   j["extra"] = 1;
-  expect(j, "study.extra: unknown key");
-  expect({{"kind", "sweep"},
-          {"space", Source("studies/spaces/paper_core.json")},
-          {"sweep", {{"axes", {{{"coordinate", "q[9]"}}}}}}},
-         "study.sweep.axes[0].coordinate: 'q[9]' is not a coordinate");
-  expect({{"kind", "multistart"},
-          {"space", Source("studies/spaces/paper_core.json")},
-          {"multistart", {{"optimizers", {"nlopt:FOO"}}}}},
-         "study.multistart.optimizers[0]: 'nlopt:FOO' must be ceres or nlopt:NAME");
-  expect({{"kind", "montecarlo"}, {"case", "missing.json"}, {"montecarlo", {{"samples", 2}}}},
-         "study.case: file");
+  ExpectRefused(j, "study.extra: unknown key");
+  ExpectRefused({{"kind", "sweep"},
+                 {"space", Source("studies/spaces/paper_core.json")},
+                 {"sweep", {{"axes", {{{"coordinate", "q[9]"}}}}}}},
+                "study.sweep.axes[0].coordinate: 'q[9]' is not a coordinate");
+  ExpectRefused({{"kind", "multistart"},
+                 {"space", Source("studies/spaces/paper_core.json")},
+                 {"multistart", {{"optimizers", {"nlopt:FOO"}}}}},
+                "study.multistart.optimizers[0]: 'nlopt:FOO' must be ceres or nlopt:NAME");
+  ExpectRefused(
+      {{"kind", "montecarlo"}, {"case", "missing.json"}, {"montecarlo", {{"samples", 2}}}},
+      "study.case: file");
 }
 
 // Names become file names (results/<study>/, envelope_<variant>.csv): none may leave the folder.
 TEST_F(StudyFiles, NamesThatWouldEscapeTheOutputFolderAreRefused) {
-  auto expect = [&](nlohmann::json j, const std::string& fragment) {
-    try {
-      LoadStudy(Write("names.json", j));
-      FAIL() << "accepted " << j.dump();
-    } catch (const std::invalid_argument& e) {
-      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
-    }
-  };
   auto compare = [&](const std::string& a, const std::string& b) {
     return nlohmann::json{
         {"name", "cmp"},
@@ -551,16 +539,19 @@ TEST_F(StudyFiles, NamesThatWouldEscapeTheOutputFolderAreRefused) {
         {"compare",
          {{"samples", 2}, {"variants", {{{"name", a}}, {{"name", b}, {"filter", "linear"}}}}}}};
   };
-  expect(compare("../x", "linear"), "study.compare.variants[0].name: '../x' may hold only");
-  expect(compare("ok", "a b"), "study.compare.variants[1].name: 'a b' may hold only");
-  expect(compare(".hidden", "linear"), "study.compare.variants[0].name: '.hidden' must not start");
-  expect(compare("", "linear"), "study.compare.variants[0].name: must have 1 to 64 characters");
-  expect(compare("same", "same"), "study.compare.variants[1].name: 'same' is already the name");
+  ExpectRefused(compare("../x", "linear"), "study.compare.variants[0].name: '../x' may hold only");
+  ExpectRefused(compare("ok", "a b"), "study.compare.variants[1].name: 'a b' may hold only");
+  ExpectRefused(compare(".hidden", "linear"),
+                "study.compare.variants[0].name: '.hidden' must not start");
+  ExpectRefused(compare("", "linear"),
+                "study.compare.variants[0].name: must have 1 to 64 characters");
+  ExpectRefused(compare("same", "same"),
+                "study.compare.variants[1].name: 'same' is already the name");
   nlohmann::json j = MonteCarlo(nlohmann::json::object());
   j["name"] = "../../etc";
-  expect(j, "study.name: '../../etc' may hold only");
+  ExpectRefused(j, "study.name: '../../etc' may hold only");
   j["name"] = "x'; touch INJECTED; echo '";
-  expect(j, "study.name:");
+  ExpectRefused(j, "study.name:");
   // Without a name the file's stem is the name, under the same rule.
   j.erase("name");
   try {

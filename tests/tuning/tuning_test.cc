@@ -37,6 +37,16 @@ Space SmallSpace(const model::GainSet& base) {
                          base);
 }
 
+// The paper's gains on the short case (T = 2 s), for objective, limit and window tests.
+model::SimulationResult ShortPaperRun() {
+  const io::CaseSpec spec = ShortPaperCase();
+  const model::ClosedLoop loop(spec.plant, io::LoadGainFile(Source("studies/gains/paper.json")),
+                               spec.reference, spec.alpha, model::FilterKind::kNonlinear);
+  model::SimulationOptions so;
+  so.record_trace = false;
+  return model::Simulate(loop, spec.x0, spec.solver, so);
+}
+
 TEST(Objective, PartsAddUpToTheCost) {
   const Objective o = Objective::FromJson(nlohmann::json::parse(R"({"terms": [
       {"metric": "ise", "weight": 2}, {"metric": "iae", "weight": 0.5},
@@ -73,11 +83,7 @@ TEST(Objective, ResidualsSquareToTheLeastSquaresCost) {
       "window": {"begin_s": 0.5}})"));
   ASSERT_TRUE(o.IsLeastSquares());
   const io::CaseSpec spec = ShortPaperCase();
-  const model::ClosedLoop loop(spec.plant, io::LoadGainFile(Source("studies/gains/paper.json")),
-                               spec.reference, spec.alpha, model::FilterKind::kNonlinear);
-  model::SimulationOptions so;
-  so.record_trace = false;
-  const auto run = model::Simulate(loop, spec.x0, spec.solver, so);
+  const auto run = ShortPaperRun();
   std::vector<double> r(
       static_cast<size_t>(o.ResidualCount(spec.solver.NumSteps(), spec.solver.step_s, 3)));
   ASSERT_TRUE(o.Residuals(run, spec.solver.step_s, r.data()));
@@ -94,11 +100,7 @@ TEST(Objective, ResidualsSquareToTheLeastSquaresCost) {
 // value (window [0, T]), and exactly the least-squares metrics give residuals squaring to it.
 TEST(Objective, EveryMetricOfTheTableIsATerm) {
   const io::CaseSpec spec = ShortPaperCase();
-  const model::ClosedLoop loop(spec.plant, io::LoadGainFile(Source("studies/gains/paper.json")),
-                               spec.reference, spec.alpha, model::FilterKind::kNonlinear);
-  model::SimulationOptions so;
-  so.record_trace = false;
-  const auto run = model::Simulate(loop, spec.x0, spec.solver, so);
+  const auto run = ShortPaperRun();
   const nlohmann::json metrics = run.metrics.ToJson();
   int least_squares = 0;
   for (const model::MetricInfo& m : model::MetricTable()) {
@@ -198,16 +200,6 @@ TEST(Objective, BadFilesNameTheirJsonPath) {
          "objective.window.end_s: must be > begin_s");
   expect(R"({"terms": [{"metric": "ise"}], "weights": 1})", "objective.weights: unknown key");
   EXPECT_NO_THROW(Objective::Load(Source("studies/objectives/ise.json")));
-}
-
-// The paper's gains on the short case (T = 2 s), for limit and window tests.
-model::SimulationResult ShortPaperRun() {
-  const io::CaseSpec spec = ShortPaperCase();
-  const model::ClosedLoop loop(spec.plant, io::LoadGainFile(Source("studies/gains/paper.json")),
-                               spec.reference, spec.alpha, model::FilterKind::kNonlinear);
-  model::SimulationOptions so;
-  so.record_trace = false;
-  return model::Simulate(loop, spec.x0, spec.solver, so);
 }
 
 // Limits on any metric: the list form and the object form give the same limits and margins,

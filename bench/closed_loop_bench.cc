@@ -25,8 +25,8 @@ fde::FdeOptions PaperSolver(const char* history) {
   o.alpha = 0.98;
   o.final_time_s = 20.0;
   o.step_s = 1e-3;
-  o.method = "pece";
-  o.history = history;
+  o.method = fde::Method::kPece;
+  o.history = fde::HistoryAlgorithmFromName(history);
   return o;
 }
 

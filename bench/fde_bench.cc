@@ -38,8 +38,8 @@ void BM_Solve(benchmark::State& state, const char* method, const char* history) 
   const int steps = static_cast<int>(state.range(0));
   FdeOptions options;
   options.alpha = 0.98;
-  options.method = method;
-  options.history = history;
+  options.method = fotune::fde::MethodFromName(method);
+  options.history = fotune::fde::HistoryAlgorithmFromName(history);
   options.step_s = 1e-3;
   options.final_time_s = steps * options.step_s;
   FdeSolver solver(options, kDim);

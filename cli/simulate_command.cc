@@ -59,8 +59,8 @@ nlohmann::json RunOne(const SimulateArgs& args, const io::CaseSpec& spec, const 
   nlohmann::json metrics = result.metrics.ToJson();
   metrics["case"] = spec.name;
   metrics["filter"] = args.free ? "none (free plant)" : filter;
-  metrics["method"] = spec.solver.method;
-  metrics["history"] = spec.solver.history;
+  metrics["method"] = fde::MethodName(spec.solver.method);
+  metrics["history"] = fde::HistoryAlgorithmName(spec.solver.history);
   metrics["h"] = spec.solver.step_s;
   metrics["T"] = spec.solver.final_time_s;
   if (args.free) {
@@ -119,8 +119,8 @@ int RunSimulate(const SimulateArgs& args) {
   io::CaseSpec spec = io::LoadCaseFile(args.case_file);
   if (args.T->count()) spec.solver.final_time_s = args.final_time_s;
   if (args.h->count()) spec.solver.step_s = args.step_s;
-  if (!args.method.empty()) spec.solver.method = args.method;
-  if (!args.history.empty()) spec.solver.history = args.history;
+  if (!args.method.empty()) spec.solver.method = fde::MethodFromName(args.method);
+  if (!args.history.empty()) spec.solver.history = fde::HistoryAlgorithmFromName(args.history);
   if (const std::string problems = spec.solver.Validate(); !problems.empty()) {
     throw UsageError(problems);
   }
@@ -154,10 +154,12 @@ std::function<int()> AddSimulateCommand(CLI::App& app) {
   args->T = cmd->add_option("--T", args->final_time_s, "horizon [s] (overrides the case)");
   args->h = cmd->add_option("--h", args->step_s, "step [s] (overrides the case)");
   cmd->add_option("--method", args->method,
-                  fmt::format("{} (overrides)", fmt::join(fde::MethodNames(), " | ")));
+                  fmt::format("{} (overrides)", fmt::join(fde::MethodNames(), " | ")))
+      ->check(CLI::IsMember(fde::MethodNames()));
   cmd->add_option(
-      "--history", args->history,
-      fmt::format("{} (overrides the case)", fmt::join(fde::HistoryAlgorithmNames(), " | ")));
+         "--history", args->history,
+         fmt::format("{} (overrides the case)", fmt::join(fde::HistoryAlgorithmNames(), " | ")))
+      ->check(CLI::IsMember(fde::HistoryAlgorithmNames()));
   cmd->add_option("--sample-dt", args->sample_dt_s, "trace sampling [s], a multiple of h")
       ->capture_default_str();
   cmd->add_flag("--plot", args->plot, "render the paper's figures as PNG with gnuplot");

@@ -33,8 +33,8 @@ int RunVerify(const VerifyArgs& args) {
   options.alpha = args.alpha;
   options.final_time_s = args.final_time_s;
   options.step_s = args.step_s;
-  options.method = args.method;
-  options.history = args.history;
+  options.method = fde::MethodFromName(args.method);
+  options.history = fde::HistoryAlgorithmFromName(args.history);
   options.corrector_passes = args.corrector_passes;
   if (const std::string problems = options.Validate(); !problems.empty()) {
     throw UsageError(problems);
@@ -44,7 +44,7 @@ int RunVerify(const VerifyArgs& args) {
   }
   const fde::VerificationProblem problem =
       fde::MakeVerificationProblem(args.problem, args.alpha, args.lambda);
-  const fde::Method method = fde::MethodFromName(args.method);
+  const fde::Method method = options.method;
 
   fmt::print(
       "problem {}: alpha = {}{}, T = {}, method {} (history {}{})\n", problem.name, args.alpha,
@@ -119,10 +119,12 @@ std::function<int()> AddVerifyCommand(CLI::App& app) {
   cmd->add_option("--T", args->final_time_s, "final time [s], > 0")->capture_default_str();
   cmd->add_option("--h", args->step_s, "step [s], > 0")->capture_default_str();
   cmd->add_option("--method", args->method, fmt::format("{}", fmt::join(fde::MethodNames(), " | ")))
+      ->check(CLI::IsMember(fde::MethodNames()))
       ->capture_default_str();
   cmd->add_option("--history", args->history,
                   fmt::format("{} (fast: exact up to FFT rounding)",
                               fmt::join(fde::HistoryAlgorithmNames(), " | ")))
+      ->check(CLI::IsMember(fde::HistoryAlgorithmNames()))
       ->capture_default_str();
   cmd->add_option("--passes", args->corrector_passes, "pece corrector passes, >= 1")
       ->capture_default_str();

@@ -99,10 +99,4 @@ std::unique_ptr<History> MakeHistory(HistoryAlgorithm algorithm,
   return info->make(std::move(kernels), num_steps, dim, origin);
 }
 
-std::unique_ptr<History> MakeHistory(const std::string& name,
-                                     std::vector<std::vector<double>> kernels, int num_steps,
-                                     int dim, const KernelOrigin* origin) {
-  return MakeHistory(HistoryAlgorithmFromName(name), std::move(kernels), num_steps, dim, origin);
-}
-
 }  // namespace fotune::fde

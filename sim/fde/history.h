@@ -34,7 +34,7 @@ struct KernelOrigin;
 
 // One row of the table of history algorithms.
 struct HistoryAlgorithmInfo {
-  const char* name;  // as written in FdeOptions::history and the case file's solver.history
+  const char* name;  // as written in the case file's solver.history and --history
   HistoryAlgorithm algorithm;
   // Builds the history (arguments as MakeHistory's).
   std::unique_ptr<History> (*make)(std::vector<std::vector<double>> kernels, int num_steps, int dim,
@@ -104,12 +104,8 @@ class History {
 
 // The history of the given algorithm over `kernels` (see History's constructor). "soe" needs
 // `origin` (alpha and one basis per kernel) and uses the given weights for the near lags only;
-// the others ignore it. Throws std::invalid_argument on bad arguments (an unknown name lists the
-// valid ones).
+// the others ignore it. Throws std::invalid_argument on bad arguments.
 std::unique_ptr<History> MakeHistory(HistoryAlgorithm algorithm,
-                                     std::vector<std::vector<double>> kernels, int num_steps,
-                                     int dim, const KernelOrigin* origin = nullptr);
-std::unique_ptr<History> MakeHistory(const std::string& name,
                                      std::vector<std::vector<double>> kernels, int num_steps,
                                      int dim, const KernelOrigin* origin = nullptr);
 

@@ -36,16 +36,6 @@ std::string FdeOptions::Validate() const {
   } else if (out.empty() && final_time_s / step_s > 1e8) {
     out += fmt::format("h: T/h = {:.3g} steps exceeds the limit 1e8\n", final_time_s / step_s);
   }
-  try {
-    MethodFromName(method);
-  } catch (const std::invalid_argument& e) {
-    out += std::string(e.what()) + "\n";
-  }
-  try {
-    HistoryAlgorithmFromName(history);
-  } catch (const std::invalid_argument& e) {
-    out += std::string(e.what()) + "\n";
-  }
   if (corrector_passes < 1) {
     out += fmt::format("corrector_passes: {} must be >= 1\n", corrector_passes);
   }
@@ -101,7 +91,7 @@ FdeSolver::FdeSolver(const FdeOptions& options, int dim) : options_(options), di
         "more than the limit {:.0e}: shorten T or lengthen h",
         options.NumSteps(), dim, values, values * 8e-9, kMaxHistoryValues));
   }
-  method_ = MethodFromName(options.method);
+  method_ = options.method;
   num_steps_ = options.NumSteps();
   MethodKernels kernels = MakeMethodKernels(method_, options.alpha, num_steps_);
   stepper_ = MakeStepper(method_, options, kernels, dim);

@@ -5,7 +5,7 @@
 // written as the Volterra equation X(t) = X0 + (1/Gamma(a)) int_0^t (t-s)^(a-1) F(s, X(s)) ds and
 // discretised by product integration (weights in weights.h) on t_n = n h, n = 0..N, N = round(T/h).
 //
-// Methods, chosen by name in FdeOptions::method (the table and the steps are in steppers.h):
+// Methods, chosen by FdeOptions::method (their names, the table and the steps are in steppers.h):
 //  - "pi1-explicit": product rectangle rule. Order 1. At a = 1: explicit Euler.
 //  - "pece":         rectangle predictor, product-trapezoidal corrector applied corrector_passes
 //                    times, then a final evaluation (P(EC)^m E; Diethelm-Ford-Freed ABM, Garrappa's
@@ -20,7 +20,7 @@
 // O(h^a) near 0 while the error at a fixed t > 0 keeps the order above (Diethelm, Ford, Freed
 // 2004; Garrappa 2018).
 //
-// The memory term uses the history algorithm chosen by name in FdeOptions::history (history.h):
+// The memory term uses the history algorithm FdeOptions::history (names in history.h):
 // "soe" (default; sum of exponentials, O(N), far weights within 3e-12 relative), "fast" (nested
 // FFT blocks, O(N log^2 N), exact up to FFT rounding) or "direct" (the O(N^2) reference sum).
 //
@@ -45,12 +45,12 @@
 namespace fotune::fde {
 
 struct FdeOptions {
-  double alpha = 1.0;                // fractional order a, in (0, 1]
-  double final_time_s = 1.0;         // T > 0
-  double step_s = 1e-3;              // h > 0; N = round(T / h) steps (T is then N h)
-  std::string method = "pece";       // a name of Methods() (steppers.h), see above
-  std::string history = "soe";       // a name of HistoryAlgorithms() (history.h)
-  int corrector_passes = 1;          // pece only, >= 1
+  double alpha = 1.0;             // fractional order a, in (0, 1]
+  double final_time_s = 1.0;      // T > 0
+  double step_s = 1e-3;           // h > 0; N = round(T / h) steps (T is then N h)
+  Method method = Method::kPece;  // see above; names (MethodName) only at the IO boundary
+  HistoryAlgorithm history = HistoryAlgorithm::kSumOfExponentials;  // "soe" (history.h)
+  int corrector_passes = 1;                                         // pece only, >= 1
   double newton_tolerance = 1e-12;   // pi2-implicit: stop when |dX|_inf <= tol (1 + |X|_inf)
   int newton_max_iterations = 20;    // pi2-implicit, >= 1
   int newton_retry_iterations = 50;  // pi2-implicit, >= 0: a step whose iteration fails (does

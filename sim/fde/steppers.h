@@ -66,7 +66,7 @@ class Stepper {
 
 // One row of the table of methods.
 struct MethodInfo {
-  const char* name;  // as written in FdeOptions::method and the case file's solver.method
+  const char* name;  // as written in the case file's solver.method and --method
   Method method;
   bool uses_rectangle;  // reads the lagged rectangle kernel
   bool uses_trapezoid;  // reads the trapezoidal kernel

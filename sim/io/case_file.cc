@@ -127,8 +127,9 @@ CaseSpec CaseSpecFromJson(const nlohmann::json& json, const std::string& name,
   solver.divergence_bound = 1e6;
   if (in.Has("solver")) {
     const JsonReader s(in.Raw("solver"), in.PathOf("solver"));
-    solver.method = s.Choice("method", fde::MethodNames(), "pece");
-    solver.history = s.Choice("history", fde::HistoryAlgorithmNames(), "soe");
+    solver.method = fde::MethodFromName(s.Choice("method", fde::MethodNames(), "pece"));
+    solver.history =
+        fde::HistoryAlgorithmFromName(s.Choice("history", fde::HistoryAlgorithmNames(), "soe"));
     solver.corrector_passes = s.Integer("corrector_passes", 1, 1, 100);
     solver.divergence_bound = s.Number("divergence_bound", 1e6);
     s.Finish();

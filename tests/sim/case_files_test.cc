@@ -54,7 +54,7 @@ TEST(CaseFile, ShippedPaperCaseLoads) {
   EXPECT_DOUBLE_EQ(c.alpha, 0.98);
   EXPECT_DOUBLE_EQ(c.solver.final_time_s, 20.0);
   EXPECT_DOUBLE_EQ(c.solver.step_s, 1e-3);
-  EXPECT_EQ(c.solver.method, "pece");
+  EXPECT_EQ(c.solver.method, fde::Method::kPece);
   EXPECT_DOUBLE_EQ(c.x0[1], -2.0);
   EXPECT_DOUBLE_EQ(c.plant.disturbances()[1].frequency_rad_s, 0.5);
   EXPECT_DOUBLE_EQ(c.reference.frequency_rad_s, 2.0);

@@ -311,7 +311,7 @@ fde::FdeOptions PaperSolver(double T, double h, const std::string& history = "fa
   o.alpha = 0.98;
   o.final_time_s = T;
   o.step_s = h;
-  o.history = history;
+  o.history = fde::HistoryAlgorithmFromName(history);
   return o;
 }
 
@@ -353,14 +353,15 @@ TEST(Simulation, ReusedSolverWithOtherOptionsRunsTheNewOptions) {
   so.sample_dt_s = 0.01;
   const Eigen::Vector3d x0(0.8, -2, 1);
   fde::FdeOptions held = PaperSolver(0.3, 1e-3, "soe");
-  held.method = "pi2-implicit";
+  held.method = fde::Method::kPi2Implicit;
   fde::FdeOptions no_reuse = held;
   no_reuse.reuse_jacobian = false;
   fde::FdeOptions pece = held;
-  pece.method = "pece";
+  pece.method = fde::Method::kPece;
   const SimulationResult with_held = Simulate(loop, x0, held, so);
   for (const fde::FdeOptions& asked : {no_reuse, pece}) {
-    SCOPED_TRACE(testing::Message() << asked.method << " reuse_jacobian " << asked.reuse_jacobian);
+    SCOPED_TRACE(testing::Message()
+                 << fde::MethodName(asked.method) << " reuse_jacobian " << asked.reuse_jacobian);
     fde::FdeSolver solver(held, loop.dim());
     const SimulationResult reused = Simulate(loop, x0, asked, so, &solver);
     const SimulationResult fresh = Simulate(loop, x0, asked, so);

@@ -43,7 +43,7 @@ TEST_P(ConvergenceOrder, MatchesTheoryAcrossAlpha) {
     FdeOptions options;
     options.alpha = alpha;
     options.final_time_s = 1.0;
-    options.method = c.method;
+    options.method = MethodFromName(c.method);
     options.corrector_passes = c.passes;
     std::vector<double> errors;
     for (int k = 9; k <= 10; ++k) {
@@ -101,12 +101,12 @@ std::vector<Eigen::VectorXd> Trajectory(const FdeOptions& options, const FdeSyst
 double RelativeDifferenceFromDirect(const char* method, double alpha, const char* history) {
   FdeOptions options;
   options.alpha = alpha;
-  options.method = method;
+  options.method = MethodFromName(method);
   options.final_time_s = 20.0;
   options.step_s = 20.0 / 3001;  // N = 3001: not a multiple of any block length
-  options.history = "direct";
+  options.history = HistoryAlgorithm::kDirect;
   const auto direct = Trajectory(options, NonlinearSystem(), NonlinearX0());
-  options.history = history;
+  options.history = HistoryAlgorithmFromName(history);
   const auto other = Trajectory(options, NonlinearSystem(), NonlinearX0());
   EXPECT_EQ(direct.size(), other.size());
   double scale = 0, diff = 0;
@@ -159,8 +159,8 @@ TEST(EveryHistory, SolverIsReusableAcrossRuns) {
       options.alpha = 0.6;
       options.final_time_s = 5.0;
       options.step_s = 5.0 / 700;
-      options.history = history;
-      options.method = method;
+      options.history = HistoryAlgorithmFromName(history);
+      options.method = MethodFromName(method);
       FdeSolver fresh(options, 3), reused(options, 3);
       const std::vector<double> other = States(reused, Eigen::Vector3d(-0.3, 0.4, 0.2));
       const std::vector<double> second = States(reused, NonlinearX0());
@@ -213,8 +213,8 @@ TEST(AlphaOne, ReducesToClassicalRules) {
       SCOPED_TRACE(testing::Message() << method << " " << history);
       FdeOptions options;
       options.alpha = 1.0;
-      options.method = method;
-      options.history = history;
+      options.method = MethodFromName(method);
+      options.history = HistoryAlgorithmFromName(history);
       options.final_time_s = 4.0;
       options.step_s = 4.0 / 400;
       const auto fde = Trajectory(options, NonlinearSystem(), NonlinearX0());
@@ -271,7 +271,7 @@ TEST(Status, NewtonFailureEndsTheRunWithAStatus) {
   const VerificationProblem p = MakeVerificationProblem("diethelm", 0.5);
   FdeOptions options;
   options.alpha = 0.5;
-  options.method = "pi2-implicit";
+  options.method = Method::kPi2Implicit;
   options.step_s = 0.05;
   options.newton_max_iterations = 1;  // one Newton step cannot meet 1e-14 on this nonlinear rhs
   options.newton_tolerance = 1e-14;
@@ -289,7 +289,7 @@ TEST(Status, DampedRetrySolvesTheStepsTheSimplifiedIterationFails) {
   const VerificationProblem p = MakeVerificationProblem("diethelm", 0.5);
   FdeOptions options;
   options.alpha = 0.5;
-  options.method = "pi2-implicit";
+  options.method = Method::kPi2Implicit;
   options.step_s = 0.05;
   options.newton_tolerance = 1e-14;
   std::vector<double> reference;
@@ -313,7 +313,7 @@ TEST(Newton, SimplifiedNewtonReusesTheFactorisationAndAgreesWithFullNewton) {
   const VerificationProblem relax = MakeVerificationProblem("relaxation", 0.6, 2.0);
   FdeOptions options;
   options.alpha = 0.6;
-  options.method = "pi2-implicit";
+  options.method = Method::kPi2Implicit;
   options.step_s = 1.0 / 400;
   const SolveSummary reused = FdeSolver(options, 1).Solve(relax.system, relax.x0);
   EXPECT_EQ(reused.jacobian_evaluations, 1);
@@ -348,7 +348,7 @@ TEST(Status, FiniteDifferenceJacobianMatchesAnalytic) {
   const VerificationProblem p = MakeVerificationProblem("diethelm", 0.7);
   FdeOptions options;
   options.alpha = 0.7;
-  options.method = "pi2-implicit";
+  options.method = Method::kPi2Implicit;
   options.step_s = 1.0 / 200;
   int analytic_calls = 0;
   FdeSystem with_jacobian = p.system;
@@ -409,15 +409,33 @@ TEST(BadInput, OptionsNameTheFieldAndRange) {
   o.final_time_s = -1.0;
   ExpectInvalid(o, "T: -1 must be finite and > 0");
   o = FdeOptions{};
-  o.method = "rk4";
-  ExpectInvalid(o, "method: unknown solver 'rk4' (valid: pi1-explicit, pece, pi2-implicit)");
-  o = FdeOptions{};
-  o.history = "fftw";
-  ExpectInvalid(o, "history: unknown algorithm 'fftw' (valid: fast, direct, soe)");
-  o = FdeOptions{};
   o.corrector_passes = 0;
   ExpectInvalid(o, "corrector_passes: 0 must be >= 1");
   EXPECT_TRUE(FdeOptions{}.Validate().empty());
+}
+
+// Names exist only at the IO boundary: every name of the tables maps to its enum and back, and
+// an unknown name is refused with the complete list of valid ones.
+TEST(BadInput, MethodAndHistoryNamesRoundTripAndUnknownNamesAreRefused) {
+  for (const std::string& name : MethodNames()) EXPECT_EQ(MethodName(MethodFromName(name)), name);
+  for (const std::string& name : HistoryAlgorithmNames()) {
+    EXPECT_EQ(HistoryAlgorithmName(HistoryAlgorithmFromName(name)), name);
+  }
+  EXPECT_EQ(MethodFromName("pi2-implicit"), Method::kPi2Implicit);
+  EXPECT_EQ(HistoryAlgorithmFromName("soe"), HistoryAlgorithm::kSumOfExponentials);
+  try {
+    MethodFromName("rk4");
+    ADD_FAILURE() << "rk4 accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_STREQ(e.what(),
+                 "method: unknown solver 'rk4' (valid: pi1-explicit, pece, pi2-implicit)");
+  }
+  try {
+    HistoryAlgorithmFromName("fftw");
+    ADD_FAILURE() << "fftw accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_STREQ(e.what(), "history: unknown algorithm 'fftw' (valid: fast, direct, soe)");
+  }
 }
 
 TEST(BadInput, InitialStateAndSizesAreChecked) {

@@ -120,8 +120,16 @@ int RunTune(const TuneArgs& args) {
     throw UsageError(fmt::format("--{}", e.what()));
   }
 
-  // The start: the base gains' point of the space, clamped into its bounds.
-  std::vector<double> x0 = space.Clamp(space.FromGains(base));
+  // The start: the base gains' point of the space, clamped into its bounds, and said so.
+  const std::vector<double> base_point = space.FromGains(base);
+  std::vector<double> x0 = space.Clamp(base_point);
+  nlohmann::json start_clamped = nlohmann::json::array();
+  for (const tuning::Space::ClampedCoordinate& c : space.ClampedCoordinates(base_point)) {
+    fmt::print(
+        "note: the base gains lie outside the space: {} = {:.6g} starts at its bound {:.6g}\n",
+        c.label, c.given, c.used);
+    start_clamped.push_back({{"coordinate", c.label}, {"given", c.given}, {"used", c.used}});
+  }
   tuning::Tracker tracker;
   tuning::TuningProblem::Workspace workspace;
   const tuning::Evaluation start = problem.Evaluate(x0, workspace);
@@ -144,7 +152,8 @@ int RunTune(const TuneArgs& args) {
   ClaimOutputDir(out, args.force);
   tuning::Provenance provenance{args.case_file, args.optimizer, settings_json, tracker.count(),
                                 wall,           args.seed,      verdict,       step_check.ToJson()};
-  const nlohmann::json gains_json = tuning::BestGainsJson(problem, best, provenance);
+  nlohmann::json gains_json = tuning::BestGainsJson(problem, best, provenance);
+  if (!start_clamped.empty()) gains_json["provenance"]["start_clamped"] = start_clamped;
   WriteFileAtomically(out / "best_gains.json",
                       [&](std::ostream& o) { o << gains_json.dump(2) << "\n"; });
   WriteHistory(out / "history.csv", problem, tracker.History());

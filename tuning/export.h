@@ -7,6 +7,9 @@
 //   provenance.step_check      {h, h_half, metrics {name: [at_h, at_h_half, rel_change]},
 //                              u_peak_rel_diff, tolerance, resolved} (step_check.h), when given
 //   provenance.optimizer       {name, settings}, provenance.evaluations, wall_time_s, seed
+//                              (a multistart's best trial: that trial's settings, seed and time)
+//   provenance.start_clamped   [{coordinate, given, used}] (tune, only when the base gains lay
+//                              outside the space and the start was clamped into it)
 //   provenance.fotune          {version, git_commit}, provenance.created_utc
 #pragma once
 

@@ -164,6 +164,18 @@ std::vector<double> Space::Clamp(std::vector<double> x) const {
   return x;
 }
 
+std::vector<Space::ClampedCoordinate> Space::ClampedCoordinates(
+    const std::vector<double>& x) const {
+  const std::vector<double> clamped = Clamp(x);
+  std::vector<ClampedCoordinate> out;
+  for (size_t k = 0; k < x.size(); ++k) {
+    if (clamped[k] == x[k]) continue;
+    const Coordinate& c = coordinates_[k];
+    out.push_back({c.label, c.FromOptimizer(x[k]), c.FromOptimizer(clamped[k])});
+  }
+  return out;
+}
+
 model::GainSet Space::ToGains(const std::vector<double>& x) const {
   if (x.size() != coordinates_.size()) {
     throw std::invalid_argument(

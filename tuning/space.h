@@ -117,6 +117,14 @@ class Space {
   std::vector<double> Midpoint() const;
   // x with every coordinate clamped into its bounds; a NaN coordinate becomes the midpoint.
   std::vector<double> Clamp(std::vector<double> x) const;
+  // The coordinates that Clamp(x) moves, in natural units (none when x lies in the box): what
+  // a front end reports when it starts from a point outside the space (no silent clamping).
+  struct ClampedCoordinate {
+    std::string label;   // Coordinate::label
+    double given = 0.0;  // the natural value of x (NaN for a NaN coordinate)
+    double used = 0.0;   // the natural value of Clamp(x)
+  };
+  std::vector<ClampedCoordinate> ClampedCoordinates(const std::vector<double>& x) const;
 
   // The base gain set with every free parameter set from x (optimiser coordinates; x is not
   // clamped). Throws std::invalid_argument if x has the wrong size or a non-finite entry.

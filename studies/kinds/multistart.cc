@@ -126,8 +126,8 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
     if (best >= 0) out["best"] = trials[static_cast<size_t>(best)]->result;
     return out;
   };
-  s.write_outputs = [problem, case_file = c.case_file](const fs::path& out, const json& summary,
-                                                       const TrialRecords&) {
+  s.write_outputs = [problem, settings, case_file = c.case_file](
+                        const fs::path& out, const json& summary, const TrialRecords& trials) {
     std::vector<std::string> files;
     const json& result = summary["result"];
     if (!result.contains("best") || result["best"].is_null()) return files;
@@ -135,12 +135,17 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
     const tuning::Evaluation best =
         problem->Evaluate(result["best"]["x"].get<std::vector<double>>(), ws);
     const tuning::StepCheck step_check = tuning::CheckStep(*problem, best.x);
+    // The best trial's own optimiser settings and seed (as its run had them) and its wall time.
+    const TrialRecord& trial = *trials[result["best_trial"].get<size_t>()];
+    const std::string optimizer = result["best"]["optimizer"].get<std::string>();
+    tuning::OptimizerSettings trial_settings = settings;
+    trial_settings.seed = static_cast<unsigned>(trial.seed);
     tuning::Provenance p{case_file,
-                         "multistart: " + result["best"]["optimizer"].get<std::string>(),
-                         json::object(),
+                         "multistart: " + optimizer,
+                         tuning::MakeOptimizer(optimizer, trial_settings)->SettingsJson(),
                          result["best"]["evaluations"].get<int>(),
-                         0.0,
-                         0,
+                         trial.time_s,
+                         trial_settings.seed,
                          tuning::VerdictWithStepCheck(
                              tuning::VerdictName(tuning::JudgeTuning(*problem, best)), step_check),
                          step_check.ToJson()};

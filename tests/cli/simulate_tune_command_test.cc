@@ -259,6 +259,44 @@ TEST_F(CommandTest, TuningWhoseBestPointDivergedFails) {
   }
 }
 
+// Base gains outside the space's bounds are not clamped silently: tune says which coordinate
+// started where, and the summary and the exported provenance list them; inside the box, nothing.
+TEST_F(CommandTest, TuneReportsBaseGainsClampedIntoTheSpace) {
+  std::ofstream(tmp_ / "space.json")
+      << R"({"parameters": [{"name": "c", "lower": 3, "upper": 20, "scale": "log"}]})";
+  const fs::path out = tmp_ / "clamped";
+  ASSERT_EQ(
+      Fotune("tune " + Case() + " " + Gains() + " --space " +
+             testing_cli::Quote(tmp_ / "space.json") +
+             " --optimizer nlopt:LN_BOBYQA --max-evals 2 --T 1 --out " + testing_cli::Quote(out)),
+      0);
+  const std::string stdout_text = ReadFile(tmp_ / "stdout.txt");
+  for (const char* label : {"c[0]", "c[1]", "c[2]"}) {
+    EXPECT_NE(stdout_text.find("note: the base gains lie outside the space: " + std::string(label) +
+                               " = 2 starts at its bound 3"),
+              std::string::npos)
+        << stdout_text;
+  }
+  const json clamped =
+      json::parse(ReadFile(out / "best_gains.json"))["provenance"]["start_clamped"];
+  ASSERT_EQ(clamped.size(), 3u);
+  EXPECT_EQ(clamped[0]["coordinate"], "c[0]");
+  EXPECT_NEAR(clamped[0]["given"].get<double>(), 2.0, 1e-12);
+  EXPECT_NEAR(clamped[0]["used"].get<double>(), 3.0, 1e-12);
+
+  std::ofstream(tmp_ / "wide.json")
+      << R"({"parameters": [{"name": "c", "lower": 1, "upper": 20, "scale": "log"}]})";
+  const fs::path inside = tmp_ / "inside";
+  ASSERT_EQ(Fotune("tune " + Case() + " " + Gains() + " --space " +
+                   testing_cli::Quote(tmp_ / "wide.json") +
+                   " --optimizer nlopt:LN_BOBYQA --max-evals 2 --T 1 --out " +
+                   testing_cli::Quote(inside)),
+            0);
+  EXPECT_EQ(ReadFile(tmp_ / "stdout.txt").find("note: the base gains"), std::string::npos);
+  EXPECT_FALSE(
+      json::parse(ReadFile(inside / "best_gains.json"))["provenance"].contains("start_clamped"));
+}
+
 std::vector<std::string> SplitCsv(const std::string& line) {
   std::vector<std::string> cells;
   std::stringstream in(line);

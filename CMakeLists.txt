@@ -33,6 +33,7 @@ add_subdirectory(sim)
 add_subdirectory(tuning)
 add_subdirectory(studies)
 add_subdirectory(cli)
+include(cmake/FotuneInstall.cmake)
 
 if(FOTUNE_BUILD_TESTS)
   find_package(GTest REQUIRED)

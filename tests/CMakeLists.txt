@@ -51,3 +51,10 @@ fotune_add_test(files_doc_test SOURCES docs/files_doc_test.cc LIBS fotune_study_
 fotune_add_test(fuzz_inputs_test SOURCES cli/fuzz_inputs_test.cc LIBS nlohmann_json::nlohmann_json)
 target_compile_definitions(fuzz_inputs_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
 add_dependencies(fuzz_inputs_test fotune)
+
+# The installed tree and its CMake package, used by a project outside the tree.
+add_test(NAME Install.OutsideProjectBuildsAgainstTheInstalledPackage
+         COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+                 -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_test -P
+                 ${CMAKE_CURRENT_SOURCE_DIR}/install/install_test.cmake)
+set_tests_properties(Install.OutsideProjectBuildsAgainstTheInstalledPackage PROPERTIES TIMEOUT 600)

@@ -1,0 +1,44 @@
+# ctest -R Install: installs the build tree into a fresh prefix, then configures, builds and runs
+# an outside project (consumer/) against it with find_package(fotune), and runs the installed
+# `fotune --help`. Arguments: -DBUILD_DIR= -DSOURCE_DIR= -DWORK_DIR=.
+foreach(var BUILD_DIR SOURCE_DIR WORK_DIR)
+  if(NOT DEFINED ${var})
+    message(FATAL_ERROR "install_test.cmake: -D${var}= is required")
+  endif()
+endforeach()
+file(REMOVE_RECURSE ${WORK_DIR})
+set(prefix ${WORK_DIR}/prefix)
+
+function(run step)
+  execute_process(COMMAND ${ARGN} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+  if(NOT rc EQUAL 0)
+    message(FATAL_ERROR "${step} failed (${rc}):\n${out}\n${err}")
+  endif()
+  set(last_output "${out}" PARENT_SCOPE)
+endfunction()
+
+run("install" ${CMAKE_COMMAND} --install ${BUILD_DIR} --prefix ${prefix})
+foreach(file bin/fotune include/fotune/sim/fde/solver.h lib/cmake/fotune/fotuneConfig.cmake
+             share/fotune/studies/robustness_mc.json share/fotune/studies/cases/paper_chua.json)
+  if(NOT EXISTS ${prefix}/${file})
+    message(FATAL_ERROR "the install has no ${file}")
+  endif()
+endforeach()
+if(EXISTS ${prefix}/include/fotune/tuning/internal)
+  message(FATAL_ERROR "internal headers were installed")
+endif()
+run("fotune --help" ${prefix}/bin/fotune --help)
+# The installed binary runs an installed example (its relative paths resolve from the file).
+run("fotune simulate" ${prefix}/bin/fotune simulate --case
+    ${prefix}/share/fotune/studies/cases/paper_chua.json --gains
+    ${prefix}/share/fotune/studies/gains/paper.json --T 1 --out ${WORK_DIR}/simulate)
+if(NOT EXISTS ${WORK_DIR}/simulate/metrics.json)
+  message(FATAL_ERROR "the installed fotune simulate wrote no metrics.json")
+endif()
+run("configure the consumer" ${CMAKE_COMMAND} -S ${SOURCE_DIR}/tests/install/consumer
+    -B ${WORK_DIR}/build -DCMAKE_BUILD_TYPE=Release -DCMAKE_PREFIX_PATH=${prefix})
+run("build the consumer" ${CMAKE_COMMAND} --build ${WORK_DIR}/build)
+run("run the consumer" ${WORK_DIR}/build/consumer)
+if(NOT last_output MATCHES "r Hurwitz 1")
+  message(FATAL_ERROR "unexpected consumer output: ${last_output}")
+endif()

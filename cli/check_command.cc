@@ -43,8 +43,8 @@ int RunSearch(const CheckArgs& args, const model::GainSet& base) {
   options.local_algorithm = args.local_algorithm;
   options.max_evaluations = args.max_evaluations;
   options.seed = args.seed;
-  if (const std::string problems = options.Validate(); !problems.empty()) {
-    throw UsageError(problems);
+  if (const util::Problems problems = options.Validate(); !problems.empty()) {
+    throw UsageError(problems.Lines());
   }
   const tuning::Space space = tuning::Space::Load(args.space_file, base);
   const tuning::FeasibilityResult result = tuning::SearchFeasibility(space, options);

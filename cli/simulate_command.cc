@@ -121,8 +121,8 @@ int RunSimulate(const SimulateArgs& args) {
   if (args.h->count()) spec.solver.step_s = args.step_s;
   if (!args.method.empty()) spec.solver.method = fde::MethodFromName(args.method);
   if (!args.history.empty()) spec.solver.history = fde::HistoryAlgorithmFromName(args.history);
-  if (const std::string problems = spec.solver.Validate(); !problems.empty()) {
-    throw UsageError(problems);
+  if (const util::Problems problems = spec.solver.Validate(); !problems.empty()) {
+    throw UsageError(problems.Lines());
   }
   const std::filesystem::path out(args.out_dir);
   bool ok = true;

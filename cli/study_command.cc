@@ -45,7 +45,7 @@ int RunStudy(const StudyArgs& args) {
   options.retry_failed = args.retry_failed;
   options.shard = studies::ParseShard(args.shard);
   options.quiet = args.quiet;
-  if (const std::string p = options.Validate(); !p.empty()) throw UsageError(p);
+  if (const util::Problems p = options.Validate(); !p.empty()) throw UsageError(p.Lines());
   if (args.out_option->count() > 0 && args.out_dir.empty())
     throw UsageError("--out: must not be empty");
   CreateOutputDir(options.out_dir);

@@ -72,7 +72,7 @@ int RunTune(const TuneArgs& args) {
   io::CaseSpec spec = io::LoadCaseFile(args.case_file);
   if (args.T->count()) {
     spec.solver.final_time_s = args.final_time_s;
-    if (const std::string p = spec.solver.Validate(); !p.empty()) throw UsageError(p);
+    if (const util::Problems p = spec.solver.Validate(); !p.empty()) throw UsageError(p.Lines());
   }
   const model::GainSet base = io::LoadGainFile(args.gains_file);
   if (base.order() != spec.order()) {
@@ -109,8 +109,8 @@ int RunTune(const TuneArgs& args) {
   }
   tuning::StepCheckOptions step_check_options;
   step_check_options.tolerance = args.step_check_tol;
-  if (const std::string p = step_check_options.Validate(); !p.empty()) {
-    throw UsageError("--step-check-tol: " + p);
+  if (const util::Problems p = step_check_options.Validate(); !p.empty()) {
+    throw UsageError("--step-check-tol: " + p.OneLine());
   }
   const tuning::TuningProblem problem(spec, space, objective, constraints,
                                       model::FilterKindFromName(args.filter));

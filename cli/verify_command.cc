@@ -36,8 +36,8 @@ int RunVerify(const VerifyArgs& args) {
   options.method = fde::MethodFromName(args.method);
   options.history = fde::HistoryAlgorithmFromName(args.history);
   options.corrector_passes = args.corrector_passes;
-  if (const std::string problems = options.Validate(); !problems.empty()) {
-    throw UsageError(problems);
+  if (const util::Problems problems = options.Validate(); !problems.empty()) {
+    throw UsageError(problems.Lines());
   }
   if (args.refine < 0 || args.refine > 12) {
     throw UsageError(fmt::format("--refine: {} is outside the allowed range [0, 12]", args.refine));

@@ -84,21 +84,21 @@ class Guard : public ceres::IterationCallback {
 };
 
 void CheckProblem(const BoxLeastSquares& p, const CeresOptions& options) {
-  std::string problems = options.Validate();
-  if (p.dimension < 1) problems += fmt::format("dimension {}: must be >= 1\n", p.dimension);
+  util::Problems problems = options.Validate();
+  if (p.dimension < 1) problems.Add(fmt::format("dimension {}", p.dimension), "must be >= 1");
   if (p.num_residuals < 1) {
-    problems += fmt::format("residual count {}: must be >= 1\n", p.num_residuals);
+    problems.Add(fmt::format("residual count {}", p.num_residuals), "must be >= 1");
   }
-  if (!p.residuals) problems += "residual function: missing\n";
+  if (!p.residuals) problems.Add("residual function", "missing");
   const size_t d = static_cast<size_t>(std::max(p.dimension, 0));
   if (p.lower.size() != d || p.upper.size() != d) {
-    problems += fmt::format("bounds: {} lower and {} upper for dimension {}\n", p.lower.size(),
-                            p.upper.size(), p.dimension);
+    problems.Add("bounds", fmt::format("{} lower and {} upper for dimension {}", p.lower.size(),
+                                       p.upper.size(), p.dimension));
   } else {
     for (size_t j = 0; j < d; ++j) {
       if (!(p.lower[j] < p.upper[j])) {
-        problems +=
-            fmt::format("bounds[{}]: lower {} must be < upper {}\n", j, p.lower[j], p.upper[j]);
+        problems.Add(fmt::format("bounds[{}]", j),
+                     fmt::format("lower {} must be < upper {}", p.lower[j], p.upper[j]));
       }
     }
   }
@@ -130,19 +130,19 @@ std::string Margins(const Evaluation& e) {
 
 }  // namespace
 
-std::string CeresOptions::Validate() const {
-  std::string out;
-  if (max_iterations < 1) out += fmt::format("max_iterations: {} must be >= 1\n", max_iterations);
+util::Problems CeresOptions::Validate() const {
+  util::Problems out;
+  if (max_iterations < 1) out.Add("max_iterations", fmt::format("{} must be >= 1", max_iterations));
   if (max_evaluations < 1) {
-    out += fmt::format("max_evaluations: {} must be >= 1\n", max_evaluations);
+    out.Add("max_evaluations", fmt::format("{} must be >= 1", max_evaluations));
   }
   if (!(relative_step >= 1e-10 && relative_step <= 0.1)) {
-    out += fmt::format("relative_step: {} must be in [1e-10, 0.1]\n", relative_step);
+    out.Add("relative_step", fmt::format("{} must be in [1e-10, 0.1]", relative_step));
   }
-  if (threads < 0) out += fmt::format("threads: {} must be >= 0 (0: every core)\n", threads);
+  if (threads < 0) out.Add("threads", fmt::format("{} must be >= 0 (0: every core)", threads));
   const auto tolerance = [&](const char* name, double v) {
     if (!(v >= 0.0 && std::isfinite(v))) {
-      out += fmt::format("{}: {} must be finite and >= 0\n", name, v);
+      out.Add(fmt::format("{}", name), fmt::format("{} must be finite and >= 0", v));
     }
   };
   tolerance("function_tolerance", function_tolerance);
@@ -151,13 +151,16 @@ std::string CeresOptions::Validate() const {
   return out;
 }
 
-std::string CeresBudgetProblem(const CeresOptions& options, int dimension) {
+util::Problems CeresBudgetProblem(const CeresOptions& options, int dimension) {
+  util::Problems out;
   const int first = 2 * dimension + 1;
-  if (options.max_evaluations >= first) return "";
-  return fmt::format(
-      "max_evaluations: {} is below the {} simulations of the first Jacobian (2 D + 1, D = {} "
-      "coordinates)\n",
-      options.max_evaluations, first, dimension);
+  if (options.max_evaluations < first) {
+    out.Add("max_evaluations",
+            fmt::format("{} is below the {} simulations of the first Jacobian (2 D + 1, D = {} "
+                        "coordinates)",
+                        options.max_evaluations, first, dimension));
+  }
+  return out;
 }
 
 int CeresThreadCount(const CeresOptions& options, int dimension) {

@@ -82,6 +82,7 @@
 #include <vector>
 
 #include "tuning/problem.h"
+#include "util/validation.h"
 
 namespace fotune::tuning {
 
@@ -94,13 +95,13 @@ struct CeresOptions {
   double gradient_tolerance = 1e-10;  // Ceres: max norm of the projected gradient
   double parameter_tolerance = 1e-8;  // Ceres: |delta x| / (|x| + tolerance)
 
-  // Every problem, one per line, naming the field and the allowed range (empty when valid).
-  std::string Validate() const;
+  // Every problem (util/validation.h: field, value and allowed range); empty when valid.
+  util::Problems Validate() const;
 };
 
 // Empty when the budget can pay for the first Jacobian (2 D + 1 simulations, always computed),
 // else the problem naming max_evaluations: a run never uses more than max_evaluations.
-std::string CeresBudgetProblem(const CeresOptions& options, int dimension);
+util::Problems CeresBudgetProblem(const CeresOptions& options, int dimension);
 
 // The number of threads (and of workspaces) a run uses for a problem of `dimension` coordinates:
 // CeresOptions::threads, or every core for 0 (tbb::info::default_concurrency), at most 2 D.

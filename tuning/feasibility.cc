@@ -150,22 +150,22 @@ double FeasibilityScore(const ConditionReport& report, const model::GainSet& gai
   return score;
 }
 
-std::string FeasibilityOptions::Validate() const {
-  std::string out;
-  if (conditions.empty()) out += "conditions: choose at least one condition\n";
+util::Problems FeasibilityOptions::Validate() const {
+  util::Problems out;
+  if (conditions.empty()) out.Add("conditions", "choose at least one condition");
   if (!Contains(kGlobalAlgorithms, global_algorithm)) {
-    out += fmt::format("global_algorithm: '{}' must be one of {}\n", global_algorithm,
-                       fmt::join(kGlobalAlgorithms, ", "));
+    out.Add("global_algorithm", fmt::format("'{}' must be one of {}", global_algorithm,
+                                            fmt::join(kGlobalAlgorithms, ", ")));
   }
   if (local_algorithm != "none" && !Contains(kLocalAlgorithms, local_algorithm)) {
-    out += fmt::format("local_algorithm: '{}' must be one of {}, or none\n", local_algorithm,
-                       fmt::join(kLocalAlgorithms, ", "));
+    out.Add("local_algorithm", fmt::format("'{}' must be one of {}, or none", local_algorithm,
+                                           fmt::join(kLocalAlgorithms, ", ")));
   }
   if (max_evaluations < 10) {
-    out += fmt::format("max_evaluations: {} must be >= 10\n", max_evaluations);
+    out.Add("max_evaluations", fmt::format("{} must be >= 10", max_evaluations));
   }
   if (!(local_fraction >= 0.0 && local_fraction < 1.0)) {
-    out += fmt::format("local_fraction: {} must be in [0, 1)\n", local_fraction);
+    out.Add("local_fraction", fmt::format("{} must be in [0, 1)", local_fraction));
   }
   return out;
 }

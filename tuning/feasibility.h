@@ -35,6 +35,7 @@
 #include "tuning/conditions.h"
 #include "tuning/nlopt_guard.h"
 #include "tuning/space.h"
+#include "util/validation.h"
 
 namespace fotune::tuning {
 
@@ -76,8 +77,8 @@ struct FeasibilityOptions {
   double local_fraction = 0.2;                // share of the budget for the polish, [0, 1)
   unsigned seed = 1;                          // nlopt::srand before each phase
 
-  // Every problem, one per line (empty when valid).
-  std::string Validate() const;
+  // Every problem (util/validation.h: field, value and allowed range); empty when valid.
+  util::Problems Validate() const;
 };
 
 // One phase of the search.

@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "tuning/nlopt_guard.h"
+#include "util/validation.h"
 
 namespace fotune::tuning {
 
@@ -35,24 +36,24 @@ bool NloptTakesConstraints(const std::string& algorithm) {
   return algorithm == "GN_ISRES" || algorithm == "LN_COBYLA" || algorithm == "AUGLAG";
 }
 
-std::string NloptOptions::Validate() const {
-  std::string out;
+util::Problems NloptOptions::Validate() const {
+  util::Problems out;
   const auto& names = NloptAlgorithmNames();
   if (std::find(names.begin(), names.end(), algorithm) == names.end()) {
-    out += fmt::format("optimizer: unknown NLopt algorithm '{}' (valid: nlopt:{})\n", algorithm,
-                       fmt::join(names, ", nlopt:"));
+    out.Add("optimizer", fmt::format("unknown NLopt algorithm '{}' (valid: nlopt:{})", algorithm,
+                                     fmt::join(names, ", nlopt:")));
   }
   if ((algorithm == "GN_MLSL" || algorithm == "AUGLAG") &&
       std::find(kLocal.begin(), kLocal.end(), local_algorithm) == kLocal.end()) {
-    out += fmt::format("local_algorithm: '{}' is not one of {}\n", local_algorithm,
-                       fmt::join(kLocal, ", "));
+    out.Add("local_algorithm",
+            fmt::format("'{}' is not one of {}", local_algorithm, fmt::join(kLocal, ", ")));
   }
   if (max_evaluations < 1)
-    out += fmt::format("max_evaluations: {} must be >= 1\n", max_evaluations);
-  if (!(max_time_s >= 0)) out += fmt::format("max_time_s: {} must be >= 0\n", max_time_s);
-  if (!(xtol_rel >= 0)) out += fmt::format("xtol_rel: {} must be >= 0\n", xtol_rel);
-  if (!(ftol_rel >= 0)) out += fmt::format("ftol_rel: {} must be >= 0\n", ftol_rel);
-  if (!(initial_step >= 0)) out += fmt::format("initial_step: {} must be >= 0\n", initial_step);
+    out.Add("max_evaluations", fmt::format("{} must be >= 1", max_evaluations));
+  if (!(max_time_s >= 0)) out.Add("max_time_s", fmt::format("{} must be >= 0", max_time_s));
+  if (!(xtol_rel >= 0)) out.Add("xtol_rel", fmt::format("{} must be >= 0", xtol_rel));
+  if (!(ftol_rel >= 0)) out.Add("ftol_rel", fmt::format("{} must be >= 0", ftol_rel));
+  if (!(initial_step >= 0)) out.Add("initial_step", fmt::format("{} must be >= 0", initial_step));
   return out;
 }
 
@@ -92,9 +93,7 @@ NloptSummary MinimizeWithNlopt(const EvaluationFunction& evaluate_point,
                                const std::vector<std::string>& constraint_names,
                                std::vector<double> x0, const NloptOptions& options,
                                Tracker& tracker) {
-  if (const std::string problems = options.Validate(); !problems.empty()) {
-    throw std::invalid_argument(problems);
-  }
+  util::ThrowIfProblems(options.Validate());
   if (num_constraints > 0 && !NloptTakesConstraints(options.algorithm)) {
     throw std::invalid_argument(
         fmt::format("optimizer: nlopt:{} does not take hard constraints ({}); use nlopt:GN_ISRES, "

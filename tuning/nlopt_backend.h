@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "tuning/problem.h"
+#include "util/validation.h"
 
 namespace fotune::tuning {
 
@@ -30,8 +31,8 @@ struct NloptOptions {
   double ftol_rel = 1e-9;                     // relative cost tolerance, >= 0
   double initial_step = 0.0;                  // local methods: 0 lets NLopt choose
   unsigned seed = 1;
-  // Every problem, one per line (names the field and what is allowed); empty when valid.
-  std::string Validate() const;
+  // Every problem (util/validation.h: field, value and allowed range); empty when valid.
+  util::Problems Validate() const;
 };
 
 const std::vector<std::string>& NloptAlgorithmNames();

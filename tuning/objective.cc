@@ -139,12 +139,8 @@ Objective Objective::FromJson(const nlohmann::json& json, const std::string& pat
     opt.settle_time_s = mo.Number("settle_time_s", opt.settle_time_s);
     opt.settle_band = mo.Number("settle_band", opt.settle_band);
     mo.Finish();
-    std::string problems;
-    for (std::string rest = opt.Validate(); !rest.empty();) {
-      const size_t end = rest.find('\n');
-      problems += mo.path() + "." + rest.substr(0, end) + "\n";
-      rest = end == std::string::npos ? "" : rest.substr(end + 1);
-    }
+    util::Problems problems;
+    problems.Append(opt.Validate(), mo.path());
     util::ThrowIfProblems(problems);
     o.metric_options_given_ = true;
   }

@@ -6,14 +6,17 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "util/validation.h"
+
 namespace fotune::tuning {
 
-std::string StepCheckOptions::Validate() const {
+util::Problems StepCheckOptions::Validate() const {
+  util::Problems out;
   if (!(std::isfinite(tolerance) && tolerance > 0)) {
-    return fmt::format("step_check.tolerance: {} must be finite and > 0 (relative, 0.01 = 1%)",
-                       tolerance);
+    out.Add("step_check.tolerance",
+            fmt::format("{} must be finite and > 0 (relative, 0.01 = 1%)", tolerance));
   }
-  return "";
+  return out;
 }
 
 namespace {
@@ -30,7 +33,7 @@ double RelativeChange(double at_h, double at_h_half) {
 
 StepCheck CheckStep(const TuningProblem& problem, const std::vector<double>& x,
                     const StepCheckOptions& options) {
-  if (const std::string p = options.Validate(); !p.empty()) throw std::invalid_argument(p);
+  util::ThrowIfProblems(options.Validate());
   io::CaseSpec half_spec = problem.spec();
   half_spec.solver.step_s = problem.spec().solver.step_s / 2;
   const TuningProblem half(half_spec, problem.space(), problem.objective(), problem.constraints(),

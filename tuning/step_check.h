@@ -19,14 +19,15 @@
 #include <vector>
 
 #include "tuning/problem.h"
+#include "util/validation.h"
 
 namespace fotune::tuning {
 
 struct StepCheckOptions {
   double tolerance = 0.01;  // relative, > 0 and finite (1%)
 
-  // One problem per line ("step_check.tolerance: ..."), empty when valid.
-  std::string Validate() const;
+  // Every problem ({"step_check.tolerance", ...}, util/validation.h); empty when valid.
+  util::Problems Validate() const;
 };
 
 struct StepCheckMetric {

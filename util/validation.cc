@@ -4,24 +4,41 @@
 
 namespace fotune::util {
 
-std::string JoinProblems(const std::string& problems) {
+std::string FormatProblem(const Problem& problem) {
+  return problem.path.empty() ? problem.message : problem.path + ": " + problem.message;
+}
+
+void Problems::Add(std::string path, std::string message) {
+  list_.push_back({std::move(path), std::move(message)});
+}
+
+void Problems::Append(const Problems& other, std::string_view prefix) {
+  for (const Problem& p : other.list_) {
+    std::string path(prefix);
+    if (!path.empty() && !p.path.empty() && p.path.front() != '[') path += ".";
+    path += p.path;
+    list_.push_back({std::move(path), p.message});
+  }
+}
+
+std::string Problems::Lines() const {
   std::string out;
-  size_t start = 0;
-  while (start < problems.size()) {
-    size_t end = problems.find('\n', start);
-    if (end == std::string::npos) end = problems.size();
-    if (end > start) {
-      if (!out.empty()) out += "; ";
-      out.append(problems, start, end - start);
-    }
-    start = end + 1;
+  for (const Problem& p : list_) out += FormatProblem(p) + "\n";
+  return out;
+}
+
+std::string Problems::OneLine() const {
+  std::string out;
+  for (const Problem& p : list_) {
+    if (!out.empty()) out += "; ";
+    out += FormatProblem(p);
   }
   return out;
 }
 
-void ThrowIfProblems(const std::string& problems, const std::string& context) {
+void ThrowIfProblems(const Problems& problems, const std::string& context) {
   if (problems.empty()) return;
-  const std::string joined = JoinProblems(problems);
+  const std::string joined = problems.OneLine();
   throw std::invalid_argument(context.empty() ? joined : context + ": " + joined);
 }
 

@@ -7,6 +7,8 @@
 #include <optional>
 #include <stdexcept>
 
+#include "util/validation.h"
+
 namespace fotune::fde {
 
 const char* SolveStatusName(SolveStatus status) {
@@ -21,35 +23,35 @@ const char* SolveStatusName(SolveStatus status) {
   return "?";
 }
 
-std::string FdeOptions::Validate() const {
-  std::string out;
+util::Problems FdeOptions::Validate() const {
+  util::Problems out;
   if (!(alpha > 0.0 && alpha <= 1.0)) {
-    out += fmt::format("alpha: {} is outside the allowed range (0, 1]\n", alpha);
+    out.Add("alpha", fmt::format("{} is outside the allowed range (0, 1]", alpha));
   }
   if (!(final_time_s > 0.0) || !std::isfinite(final_time_s)) {
-    out += fmt::format("T: {} must be finite and > 0\n", final_time_s);
+    out.Add("T", fmt::format("{} must be finite and > 0", final_time_s));
   }
   if (!(step_s > 0.0) || !std::isfinite(step_s)) {
-    out += fmt::format("h: {} must be finite and > 0\n", step_s);
+    out.Add("h", fmt::format("{} must be finite and > 0", step_s));
   } else if (out.empty() && !(step_s <= final_time_s)) {
-    out += fmt::format("h: {} must be <= T = {}\n", step_s, final_time_s);
+    out.Add("h", fmt::format("{} must be <= T = {}", step_s, final_time_s));
   } else if (out.empty() && final_time_s / step_s > 1e8) {
-    out += fmt::format("h: T/h = {:.3g} steps exceeds the limit 1e8\n", final_time_s / step_s);
+    out.Add("h", fmt::format("T/h = {:.3g} steps exceeds the limit 1e8", final_time_s / step_s));
   }
   if (corrector_passes < 1) {
-    out += fmt::format("corrector_passes: {} must be >= 1\n", corrector_passes);
+    out.Add("corrector_passes", fmt::format("{} must be >= 1", corrector_passes));
   }
   if (!(newton_tolerance > 0.0)) {
-    out += fmt::format("newton_tolerance: {} must be > 0\n", newton_tolerance);
+    out.Add("newton_tolerance", fmt::format("{} must be > 0", newton_tolerance));
   }
   if (newton_max_iterations < 1) {
-    out += fmt::format("newton_max_iterations: {} must be >= 1\n", newton_max_iterations);
+    out.Add("newton_max_iterations", fmt::format("{} must be >= 1", newton_max_iterations));
   }
   if (newton_retry_iterations < 0) {
-    out += fmt::format("newton_retry_iterations: {} must be >= 0\n", newton_retry_iterations);
+    out.Add("newton_retry_iterations", fmt::format("{} must be >= 0", newton_retry_iterations));
   }
   if (!(divergence_bound > 0.0)) {
-    out += fmt::format("divergence_bound: {} must be > 0\n", divergence_bound);
+    out.Add("divergence_bound", fmt::format("{} must be > 0", divergence_bound));
   }
   return out;
 }
@@ -81,8 +83,9 @@ std::string SolveSummary::FullReport() const {
 }
 
 FdeSolver::FdeSolver(const FdeOptions& options, int dim) : options_(options), dim_(dim) {
-  const std::string problems = options.Validate();
-  if (!problems.empty()) throw std::invalid_argument(problems);
+  if (const util::Problems problems = options.Validate(); !problems.empty()) {
+    throw std::invalid_argument(problems.Lines());
+  }
   if (dim < 1) throw std::invalid_argument(fmt::format("dim: {} must be >= 1", dim));
   const double values = static_cast<double>(options.NumSteps() + 1) * dim;
   if (values > kMaxHistoryValues) {

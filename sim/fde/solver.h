@@ -41,6 +41,7 @@
 
 #include "sim/fde/history.h"
 #include "sim/fde/steppers.h"
+#include "util/validation.h"
 
 namespace fotune::fde {
 
@@ -63,8 +64,8 @@ struct FdeOptions {
                                      // steps; made anew when an iteration contracts < 4x
   double divergence_bound = 1e8;     // a state with |X_i| > bound (or non-finite) ends the run
 
-  // Every problem, one per line, naming the field and the allowed range; empty when valid.
-  std::string Validate() const;
+  // Every problem (util/validation.h: field, value and allowed range); empty when valid.
+  util::Problems Validate() const;
   int NumSteps() const;
   // Field by field: a solver made with other options must not be reused for these.
   bool operator==(const FdeOptions&) const = default;

@@ -135,9 +135,17 @@ CaseSpec CaseSpecFromJson(const nlohmann::json& json, const std::string& name,
     s.Finish();
   }
   in.Finish();
-  if (const std::string problems = solver.Validate(); !problems.empty()) {
-    throw std::invalid_argument(
-        fmt::format("{} (case.horizon_s is T, case.step_s is h)", problems));
+  if (const util::Problems problems = solver.Validate(); !problems.empty()) {
+    // The options' fields by their names in the case file.
+    util::Problems named;
+    for (const util::Problem& p : problems.list()) {
+      const std::string path = p.path == "T"       ? "case.horizon_s"
+                               : p.path == "h"     ? "case.step_s"
+                               : p.path == "alpha" ? "case.alpha"
+                                                   : "case.solver." + p.path;
+      named.Add(path, p.message);
+    }
+    throw std::invalid_argument(named.Lines());
   }
 
   CaseSpec spec{case_name,

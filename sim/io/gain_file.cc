@@ -60,8 +60,8 @@ model::GainSet GainSetFromJson(const nlohmann::json& json, const std::string& pa
   in.Ignore("provenance");
   in.Ignore("description");
   in.Finish();
-  if (const std::string problems = model::Validate(g, n); !problems.empty()) {
-    throw std::invalid_argument(problems);
+  if (const util::Problems problems = model::Validate(g, n); !problems.empty()) {
+    throw std::invalid_argument(problems.Lines());
   }
   return g;
 }

@@ -47,8 +47,8 @@ ClosedLoop::ClosedLoop(Plant plant, GainSet gains, Reference reference, double a
       filter_(filter),
       layout_(plant_.order(), static_cast<int>(gains_.fuzzy.centres.size())) {
   const int n = layout_.n;
-  if (const std::string problems = Validate(gains_, n); !problems.empty()) {
-    throw std::invalid_argument(problems);
+  if (const util::Problems problems = Validate(gains_, n); !problems.empty()) {
+    throw std::invalid_argument(problems.Lines());
   }
   if (!(alpha > 0.0 && alpha <= 1.0)) {
     throw std::invalid_argument(
@@ -65,8 +65,8 @@ ClosedLoop::ClosedLoop(const ClosedLoop& other)
     : ClosedLoop(other.plant_, other.gains_, other.reference_, other.alpha_, other.filter_) {}
 
 void ClosedLoop::SetGains(GainSet gains) {
-  if (const std::string problems = Validate(gains, layout_.n); !problems.empty()) {
-    throw std::invalid_argument(problems);
+  if (const util::Problems problems = Validate(gains, layout_.n); !problems.empty()) {
+    throw std::invalid_argument(problems.Lines());
   }
   if (static_cast<int>(gains.fuzzy.centres.size()) != layout_.rules) {
     throw std::invalid_argument(fmt::format("fuzzy.centres: {} rules, the loop was built for {}",

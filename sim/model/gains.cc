@@ -4,6 +4,8 @@
 
 #include <cmath>
 
+#include "util/validation.h"
+
 namespace fotune::model {
 
 const std::vector<GainField>& GainFields() {
@@ -63,31 +65,35 @@ GainSet PaperGains() {
 namespace {
 
 void CheckVector(const std::vector<double>& v, const char* name, size_t size, bool positive,
-                 std::string& out) {
+                 util::Problems& out) {
   if (v.size() != size) {
-    out += fmt::format("gains.{}: has {} entries, must have {}\n", name, v.size(), size);
+    out.Add(fmt::format("gains.{}", name),
+            fmt::format("has {} entries, must have {}", v.size(), size));
     return;
   }
   for (size_t i = 0; i < v.size(); ++i) {
     if (!std::isfinite(v[i])) {
-      out += fmt::format("gains.{}[{}]: must be finite, got {}\n", name, i, v[i]);
+      out.Add(fmt::format("gains.{}[{}]", name, i), fmt::format("must be finite, got {}", v[i]));
     } else if (positive && !(v[i] > 0.0)) {
-      out += fmt::format("gains.{}[{}]: must be > 0, got {}\n", name, i, v[i]);
+      out.Add(fmt::format("gains.{}[{}]", name, i), fmt::format("must be > 0, got {}", v[i]));
     }
   }
 }
 
-void CheckScalar(double v, const char* name, std::string& out) {
+void CheckScalar(double v, const char* name, util::Problems& out) {
   if (!std::isfinite(v) || !(v > 0.0)) {
-    out += fmt::format("gains.{}: must be finite and > 0, got {}\n", name, v);
+    out.Add(fmt::format("gains.{}", name), fmt::format("must be finite and > 0, got {}", v));
   }
 }
 
 }  // namespace
 
-std::string Validate(const GainSet& g, int n) {
-  std::string out;
-  if (n < 2) return fmt::format("gains: plant order n = {} must be >= 2\n", n);
+util::Problems Validate(const GainSet& g, int n) {
+  util::Problems out;
+  if (n < 2) {
+    out.Add("gains", fmt::format("plant order n = {} must be >= 2", n));
+    return out;
+  }
   for (const GainField& f : GainFields()) {
     if (f.vector != nullptr) {
       CheckVector(g.*(f.vector), f.name, static_cast<size_t>(f.Size(n)), f.positive, out);
@@ -97,23 +103,23 @@ std::string Validate(const GainSet& g, int n) {
   }
   if (g.Q.size() != 0) {
     if (g.Q.rows() != n || g.Q.cols() != n) {
-      out += fmt::format("gains.Q: is {}x{}, must be {}x{}\n", g.Q.rows(), g.Q.cols(), n, n);
+      out.Add("gains.Q", fmt::format("is {}x{}, must be {}x{}", g.Q.rows(), g.Q.cols(), n, n));
     } else if (!g.Q.allFinite()) {
-      out += "gains.Q: must be finite\n";
+      out.Add("gains.Q", "must be finite");
     } else if ((g.Q - g.Q.transpose()).cwiseAbs().maxCoeff() > 1e-12 * (1.0 + g.Q.norm())) {
-      out += "gains.Q: must be symmetric\n";
+      out.Add("gains.Q", "must be symmetric");
     } else if (Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(g.Q).eigenvalues().minCoeff() <= 0) {
-      out += "gains.Q: must be positive definite\n";
+      out.Add("gains.Q", "must be positive definite");
     }
   }
-  if (g.fuzzy.centres.empty()) out += "gains.fuzzy.centres: must have at least one rule\n";
+  if (g.fuzzy.centres.empty()) out.Add("gains.fuzzy.centres", "must have at least one rule");
   for (size_t l = 0; l < g.fuzzy.centres.size(); ++l) {
     if (!std::isfinite(g.fuzzy.centres[l])) {
-      out += fmt::format("gains.fuzzy.centres[{}]: must be finite\n", l);
+      out.Add(fmt::format("gains.fuzzy.centres[{}]", l), "must be finite");
     }
   }
   if (!std::isfinite(g.fuzzy.width) || !(g.fuzzy.width > 0.0)) {
-    out += fmt::format("gains.fuzzy.width: must be finite and > 0, got {}\n", g.fuzzy.width);
+    out.Add("gains.fuzzy.width", fmt::format("must be finite and > 0, got {}", g.fuzzy.width));
   }
   return out;
 }

@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include "util/validation.h"
+
 namespace fotune::model {
 
 // Gaussian memberships mu_l(z) = exp(-(z - centres[l])^2 / width) (MODEL.md section 3.1).
@@ -69,8 +71,8 @@ const GainField* FindGainField(const std::string& name);
 // The paper's gains (MODEL.md section 5) for the Chua-Hartley case, n = 3.
 GainSet PaperGains();
 
-// Every problem with the gain set, one per line, each naming its JSON path
-// (for example "gains.r[2]: must be finite"). Empty when the set is valid for order n.
-std::string Validate(const GainSet& gains, int n);
+// Every problem with the gain set, each with its JSON path (for example {"gains.r[2]", "must be
+// finite, got nan"}). Empty when the set is valid for order n.
+util::Problems Validate(const GainSet& gains, int n);
 
 }  // namespace fotune::model

@@ -50,13 +50,13 @@ std::vector<std::string> MetricNames() {
   return names;
 }
 
-std::string MetricOptions::Validate() const {
-  std::string problems;
+util::Problems MetricOptions::Validate() const {
+  util::Problems problems;
   if (!(settle_time_s >= 0.0) || !std::isfinite(settle_time_s)) {
-    problems += fmt::format("settle_time_s: {} must be finite and >= 0\n", settle_time_s);
+    problems.Add("settle_time_s", fmt::format("{} must be finite and >= 0", settle_time_s));
   }
   if (!(settle_band > 0.0) || !std::isfinite(settle_band)) {
-    problems += fmt::format("settle_band: {} must be finite and > 0\n", settle_band);
+    problems.Add("settle_band", fmt::format("{} must be finite and > 0", settle_band));
   }
   return problems;
 }

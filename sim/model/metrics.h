@@ -15,6 +15,8 @@
 #include <string>
 #include <vector>
 
+#include "util/validation.h"
+
 namespace fotune::model {
 
 // Signals at every accepted grid point t_n (the corrected state), for integrals and objectives.
@@ -32,8 +34,8 @@ struct MetricOptions {
   double settle_time_s = 5.0;
   // settling_time_s is the first grid time after which |S_1| <= settle_band (units of y; > 0).
   double settle_band = 0.05;
-  // Empty if valid, else one problem per line naming the field and its allowed range.
-  std::string Validate() const;
+  // Every problem (util/validation.h: field, value and allowed range); empty when valid.
+  util::Problems Validate() const;
   bool operator==(const MetricOptions&) const = default;
 };
 

@@ -77,29 +77,31 @@ uint64_t TrialSeed(uint64_t study_seed, int index) {
   return z ^ (z >> 31);
 }
 
-std::string Study::Validate() const {
-  std::string out;
-  if (trial_count < 0) out += fmt::format("trial_count: {} must be >= 0\n", trial_count);
-  if (!run) out += "run: the study has no trial function\n";
+util::Problems Study::Validate() const {
+  util::Problems out;
+  if (trial_count < 0) out.Add("trial_count", fmt::format("{} must be >= 0", trial_count));
+  if (!run) out.Add("run", "the study has no trial function");
   return out;
 }
 
-std::string EngineOptions::Validate() const {
-  std::string out;
-  if (out_dir.empty()) out += "out_dir: is required (the study directory)\n";
-  if (threads < 0) out += fmt::format("threads: {} must be >= 0 (0 = all cores)\n", threads);
+util::Problems EngineOptions::Validate() const {
+  util::Problems out;
+  if (out_dir.empty()) out.Add("out_dir", "is required (the study directory)");
+  if (threads < 0) out.Add("threads", fmt::format("{} must be >= 0 (0 = all cores)", threads));
   if (shard.count < 1 || shard.index < 0 || shard.index >= shard.count) {
-    out += fmt::format("shard: {} must be i/N with N >= 1 and 0 <= i < N\n", shard.ToString());
+    out.Add("shard", fmt::format("{} must be i/N with N >= 1 and 0 <= i < N", shard.ToString()));
   }
-  if (retry_failed && !resume) out += "retry_failed: only with resume\n";
+  if (retry_failed && !resume) out.Add("retry_failed", "only with resume");
   if (!(log_interval_s > 0)) {
-    out += fmt::format("log_interval_s: {} must be > 0\n", log_interval_s);
+    out.Add("log_interval_s", fmt::format("{} must be > 0", log_interval_s));
   }
   return out;
 }
 
 EngineResult RunTrials(const Study& study, const EngineOptions& options) {
-  util::ThrowIfProblems(study.Validate() + options.Validate(), "study engine");
+  util::Problems problems = study.Validate();
+  problems.Append(options.Validate());
+  util::ThrowIfProblems(problems, "study engine");
   const auto start = std::chrono::steady_clock::now();
   EngineResult result;
   JournalHeader& header = result.header;

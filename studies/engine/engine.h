@@ -37,6 +37,7 @@
 #include <vector>
 
 #include "studies/engine/journal.h"
+#include "util/validation.h"
 
 namespace fotune::studies {
 
@@ -69,8 +70,8 @@ struct Study {
   TrialFunction run;
   SummaryFunction summarize;  // optional
 
-  // Every problem, one per line ("trial_count: -1 must be >= 0\n"); empty when fine.
-  std::string Validate() const;
+  // Every problem ({"trial_count", "-1 must be >= 0"}, util/validation.h); empty when fine.
+  util::Problems Validate() const;
 };
 
 // How it is computed: nothing here changes a result.
@@ -84,7 +85,7 @@ struct EngineOptions {
   bool sync = true;              // fdatasync the journal about once a second (JournalWriter)
   double log_interval_s = 30.0;  // plain progress lines (stderr not a terminal): at most this apart
 
-  std::string Validate() const;
+  util::Problems Validate() const;
 };
 
 struct EngineResult {

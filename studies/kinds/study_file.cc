@@ -40,8 +40,8 @@ StudyInputs ReadInputs(const io::JsonReader& in, const std::string& file,
   c.case_spec = io::LoadCaseFile(c.case_file);
   if (in.Has("horizon_s")) {
     c.case_spec->solver.final_time_s = in.Positive("horizon_s");
-    if (const std::string p = c.case_spec->solver.Validate(); !p.empty()) {
-      throw std::invalid_argument("study.horizon_s: " + p);
+    if (const util::Problems p = c.case_spec->solver.Validate(); !p.empty()) {
+      throw std::invalid_argument("study.horizon_s: " + p.OneLine());
     }
   }
   c.gains_file = c.Input(in.String("gains"), in.PathOf("gains"));

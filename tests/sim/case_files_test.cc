@@ -108,7 +108,7 @@ TEST(CaseFile, BadFilesNameTheirJsonPath) {
   ExpectCaseError(j, "case.disturbances[2].amplitude: is required");
   j = PaperCaseJson();
   j["step_s"] = -1;
-  ExpectCaseError(j, "h: -1 must be finite and > 0");
+  ExpectCaseError(j, "case.step_s: -1 must be finite and > 0");
   j = PaperCaseJson();
   j["plant"] = {{"kind", "expression"}, {"f", {"x1", "x1 + x3", "x2"}}};
   ExpectCaseError(j, "case.plant.f[1]: uses x3");
@@ -298,7 +298,8 @@ TEST(GainFile, EveryFieldOfTheTableIsReadWrittenAndChecked) {
     } else {
       g.*(f.scalar) = 0.0;
     }
-    EXPECT_NE(model::Validate(g, 3).find(fmt::format("gains.{}", f.name)), std::string::npos);
+    EXPECT_NE(model::Validate(g, 3).Lines().find(fmt::format("gains.{}", f.name)),
+              std::string::npos);
   }
 }
 

@@ -386,9 +386,23 @@ TEST(Status, FiniteDifferenceJacobianMatchesAnalytic) {
 }
 
 void ExpectInvalid(const FdeOptions& options, const std::string& fragment) {
-  const std::string problems = options.Validate();
+  const std::string problems = options.Validate().Lines();
   EXPECT_NE(problems.find(fragment), std::string::npos) << "got: " << problems;
   EXPECT_THROW(FdeSolver(options, 2), std::invalid_argument);
+}
+
+// Validate() returns structured problems: each names its field, and every problem is reported.
+TEST(BadInput, OptionsReportEveryProblemWithItsField) {
+  FdeOptions o;
+  o.alpha = 2.0;
+  o.corrector_passes = 0;
+  o.divergence_bound = -1;
+  const util::Problems problems = o.Validate();
+  ASSERT_EQ(problems.size(), 3u) << problems.Lines();
+  EXPECT_EQ(problems.list()[0].path, "alpha");
+  EXPECT_EQ(problems.list()[0].message, "2 is outside the allowed range (0, 1]");
+  EXPECT_EQ(problems.list()[1].path, "corrector_passes");
+  EXPECT_EQ(problems.list()[2].path, "divergence_bound");
 }
 
 TEST(BadInput, OptionsNameTheFieldAndRange) {

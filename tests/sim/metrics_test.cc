@@ -167,11 +167,12 @@ TEST(Metrics, BadOptionsAndSeriesAreRefused) {
       Signals([](double) { return 0.0; }, [](double) { return 0.0; }, [](double) { return 0.0; });
   MetricOptions o;
   o.settle_band = 0.0;
-  EXPECT_NE(o.Validate().find("settle_band: 0 must be finite and > 0"), std::string::npos);
+  EXPECT_NE(o.Validate().Lines().find("settle_band: 0 must be finite and > 0"), std::string::npos);
   EXPECT_THROW(ComputeMetrics(s, 10.0, o), std::invalid_argument);
   o = MetricOptions{};
   o.settle_time_s = -1.0;
-  EXPECT_NE(o.Validate().find("settle_time_s: -1 must be finite and >= 0"), std::string::npos);
+  EXPECT_NE(o.Validate().Lines().find("settle_time_s: -1 must be finite and >= 0"),
+            std::string::npos);
   EXPECT_TRUE(MetricOptions{}.Validate().empty());
   s.y_d.pop_back();
   EXPECT_THROW(ComputeMetrics(s, 10.0), std::invalid_argument);

@@ -512,20 +512,20 @@ TEST_F(EngineTest, FingerprintMismatchOnResumeAndMergeIsAnError) {
 TEST_F(EngineTest, BadOptionsGiveClearErrors) {
   EngineOptions options = Options(Dir("s"));
   options.threads = -1;
-  EXPECT_NE(options.Validate().find("threads: -1"), std::string::npos);
+  EXPECT_NE(options.Validate().Lines().find("threads: -1"), std::string::npos);
   options.threads = 0;
   options.shard = {2, 2};
-  EXPECT_NE(options.Validate().find("shard: 2/2"), std::string::npos);
+  EXPECT_NE(options.Validate().Lines().find("shard: 2/2"), std::string::npos);
   options.shard = {0, 0};
-  EXPECT_NE(options.Validate().find("shard"), std::string::npos);
+  EXPECT_NE(options.Validate().Lines().find("shard"), std::string::npos);
   options.shard = {};
-  EXPECT_EQ(options.Validate(), "");
+  EXPECT_TRUE(options.Validate().empty());
   options.out_dir = "";
-  EXPECT_NE(options.Validate().find("out_dir"), std::string::npos);
+  EXPECT_NE(options.Validate().Lines().find("out_dir"), std::string::npos);
 
   Study study = MakeToyStudy(3, 10, 1);
   study.trial_count = -2;
-  EXPECT_NE(study.Validate().find("trial_count: -2"), std::string::npos);
+  EXPECT_NE(study.Validate().Lines().find("trial_count: -2"), std::string::npos);
 
   options = Options(Dir("s"));
   options.threads = -3;

@@ -96,7 +96,7 @@ struct Observed {
 };
 
 TEST(CeresOptions, Validate) {
-  EXPECT_EQ(CeresOptions{}.Validate(), "");
+  EXPECT_TRUE(CeresOptions{}.Validate().empty());
   CeresOptions o;
   o.max_iterations = 0;
   o.max_evaluations = 0;
@@ -104,7 +104,7 @@ TEST(CeresOptions, Validate) {
   o.threads = -1;
   o.function_tolerance = -1;
   o.gradient_tolerance = std::nan("");
-  const std::string v = o.Validate();
+  const std::string v = o.Validate().Lines();
   for (const char* field : {"max_iterations: 0", "max_evaluations: 0", "relative_step: 0.5",
                             "threads: -1", "function_tolerance: -1", "gradient_tolerance: nan"}) {
     EXPECT_NE(v.find(field), std::string::npos) << field << " in " << v;

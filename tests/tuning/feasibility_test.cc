@@ -230,19 +230,19 @@ TEST(OptimizeGuarded, RejectsGradientAlgorithms) {
 
 TEST(FeasibilityOptions, Validate) {
   FeasibilityOptions o = SmallOptions("ab");
-  EXPECT_EQ(o.Validate(), "");
+  EXPECT_TRUE(o.Validate().empty());
   o.global_algorithm = "LN_SBPLX";
   o.local_algorithm = "GN_ISRES";
   o.max_evaluations = 3;
   o.local_fraction = 1.0;
-  const std::string v = o.Validate();
+  const std::string v = o.Validate().Lines();
   for (const char* want : {"global_algorithm: 'LN_SBPLX'", "local_algorithm: 'GN_ISRES'",
                            "max_evaluations: 3", "local_fraction: 1"}) {
     EXPECT_NE(v.find(want), std::string::npos) << want << " in\n" << v;
   }
   EXPECT_THROW(SearchFeasibility(TestSpace(), o), std::invalid_argument);
   FeasibilityOptions none;
-  EXPECT_NE(none.Validate().find("conditions"), std::string::npos);
+  EXPECT_NE(none.Validate().Lines().find("conditions"), std::string::npos);
 }
 
 TEST(SearchFeasibility, AllConditionsEndInfeasibleBelowTheBound) {

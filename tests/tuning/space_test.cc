@@ -215,7 +215,7 @@ TEST(Space, RoundTripXToGainsToX) {
       x[k] = std::uniform_real_distribution<double>(lo[k], hi[k])(rng);
     }
     const model::GainSet g = space.ToGains(x);
-    EXPECT_EQ(model::Validate(g, 3), "");
+    EXPECT_TRUE(model::Validate(g, 3).empty());
     EXPECT_TRUE(IsHurwitzPolynomial(g.r));
     const std::vector<double> back = space.FromGains(g);
     ASSERT_EQ(back.size(), x.size());

@@ -124,7 +124,7 @@ TEST(StepCheck, BadToleranceIsRefusedNamingTheField) {
   for (const double tol : {0.0, -1.0, std::nan(""), HUGE_VAL}) {
     StepCheckOptions o;
     o.tolerance = tol;
-    EXPECT_NE(o.Validate().find("step_check.tolerance"), std::string::npos) << tol;
+    EXPECT_NE(o.Validate().Lines().find("step_check.tolerance"), std::string::npos) << tol;
     EXPECT_THROW(CheckStep(s.problem, s.x, o), std::invalid_argument) << tol;
   }
 }

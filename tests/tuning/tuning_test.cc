@@ -513,7 +513,7 @@ TEST(NloptBackend, HardConstraintsNeedAnAlgorithmThatTakesThem) {
               std::string::npos);
   }
   o.algorithm = "LN_FOO";
-  EXPECT_NE(o.Validate().find("unknown NLopt algorithm 'LN_FOO'"), std::string::npos);
+  EXPECT_NE(o.Validate().Lines().find("unknown NLopt algorithm 'LN_FOO'"), std::string::npos);
 }
 
 struct CustomError : std::runtime_error {

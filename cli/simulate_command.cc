@@ -2,21 +2,24 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 
 #include "cli/output.h"
 #include "cli/plots.h"
 #include "sim/io/case_file.h"
 #include "sim/io/gain_file.h"
 #include "sim/model/simulation.h"
+#include "studies/kinds/gnuplot_script.h"
 
 namespace fotune::cli {
 
 namespace {
 
 struct SimulateArgs {
-  std::string case_file, gains_file, out_dir, filter = "nonlinear", method, history;
+  std::string case_file, gains_file, out_dir, filter = "nonlinear", method, history, compare_with;
   bool free = false, plot = false, force = false;
   double final_time_s = 0, step_s = 0, sample_dt_s = 0.01;
   CLI::Option* T = nullptr;
@@ -37,9 +40,31 @@ void WriteTrace(const std::filesystem::path& path, const model::SimulationResult
   });
 }
 
-// One run into `out`; returns the metrics written.
+// The overlay of the run in trace.csv against the --compare-with run in compare_trace.csv (S_1
+// and u; the columns of TraceColumns(n)), drawn as overlay.png with overlay.gp.
+std::vector<std::string> PlotOverlay(const std::filesystem::path& out, int n,
+                                     const std::string& gains_file,
+                                     const std::string& compare_file) {
+  const std::vector<std::string> columns = model::TraceColumns(n);
+  const auto column = [&](const std::string& name) {
+    return static_cast<int>(std::find(columns.begin(), columns.end(), name) - columns.begin()) + 1;
+  };
+  const int s1 = column("S1"), u = column("u");
+  studies::GnuplotFigures figures{studies::kStudyPlotPreamble, {}};
+  studies::AddOverlayFigure({{"trace.csv", s1, u, "--gains " + gains_file},
+                             {"compare_trace.csv", s1, u, "--compare-with " + compare_file}},
+                            "S_1 and u of two gain sets", figures);
+  WriteFileAtomically(out / "overlay.gp", [&](std::ostream& o) { o << figures.script; });
+  RunGnuplot(out, "overlay.gp");
+  return {(out / "overlay.png").string()};
+}
+
+// One run into `out`; returns the metrics written. With `compare` (--compare-with), the same
+// case is run with those gains too: compare_trace.csv, compare_metrics.json and, with --plot,
+// overlay.png.
 nlohmann::json RunOne(const SimulateArgs& args, const io::CaseSpec& spec, const std::string& filter,
-                      const std::filesystem::path& out, bool& ok) {
+                      const std::filesystem::path& out, bool& ok,
+                      const model::GainSet* compare = nullptr) {
   model::SimulationOptions options;
   options.sample_dt_s = args.sample_dt_s;
   model::SimulationResult result;
@@ -67,9 +92,26 @@ nlohmann::json RunOne(const SimulateArgs& args, const io::CaseSpec& spec, const 
     for (const std::string& key : model::MetricNames()) metrics.erase(key);
     metrics.erase("max_obs_err_tail");
   }
+  model::SimulationResult compared;
+  if (compare != nullptr) {
+    const model::ClosedLoop loop(spec.plant, *compare, spec.reference, spec.alpha,
+                                 model::FilterKindFromName(filter));
+    compared = model::Simulate(loop, spec.x0, spec.solver, options);
+  }
   ClaimOutputDir(out, args.force);
   WriteTrace(out / "trace.csv", result);
   WriteFileAtomically(out / "metrics.json", [&](std::ostream& o) { o << metrics.dump(2) << "\n"; });
+  if (compare != nullptr) {
+    nlohmann::json c = compared.metrics.ToJson();
+    c["gains"] = args.compare_with;
+    WriteTrace(out / "compare_trace.csv", compared);
+    WriteFileAtomically(out / "compare_metrics.json",
+                        [&](std::ostream& o) { o << c.dump(2) << "\n"; });
+    fmt::print("--compare-with {}: ISE {:.6g}  max |u| {:.4g}  tv_u {:.4g}{}\n", args.compare_with,
+               compared.metrics.ise, compared.metrics.max_abs_u, compared.metrics.tv_u,
+               compared.solve.ok() ? "" : " (" + compared.solve.BriefReport() + ")");
+    fmt::print("wrote {}/compare_trace.csv and compare_metrics.json\n", out.string());
+  }
   fmt::print("{} ({} filter): {}\n", spec.name, args.free ? "free plant, no" : filter,
              result.solve.BriefReport());
   if (!args.free) {
@@ -81,7 +123,13 @@ nlohmann::json RunOne(const SimulateArgs& args, const io::CaseSpec& spec, const 
              result.trace.size(), out.string());
   if (args.plot) {
     const std::vector<std::string> figures = DrawFiguresOrWarn("simulate", [&] {
-      return args.free ? PlotFreeAttractor(out) : PlotClosedLoop(out, spec.order());
+      if (args.free) return PlotFreeAttractor(out);
+      std::vector<std::string> files = PlotClosedLoop(out, spec.order());
+      if (compare != nullptr) {
+        for (auto& f : PlotOverlay(out, spec.order(), args.gains_file, args.compare_with))
+          files.push_back(f);
+      }
+      return files;
     });
     for (const auto& f : figures) fmt::print("wrote {}\n", f);
   }
@@ -125,6 +173,24 @@ int RunSimulate(const SimulateArgs& args) {
     throw UsageError(problems);
   }
   const std::filesystem::path out(args.out_dir);
+  // --compare-with: checked and loaded before anything runs or is written.
+  std::optional<model::GainSet> compare;
+  if (!args.compare_with.empty()) {
+    if (args.free) throw UsageError("--compare-with: not with --free (there are no gains to run)");
+    if (args.filter == "both") {
+      throw UsageError("--compare-with: needs one filter (--filter nonlinear or linear), not both");
+    }
+    try {
+      compare = io::LoadGainFile(args.compare_with);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(fmt::format("--compare-with: {}", e.what()));
+    }
+    if (compare->order() != spec.order()) {
+      throw UsageError(
+          fmt::format("--compare-with: gain file '{}' is for n = {}, the case has n = {}",
+                      args.compare_with, compare->order(), spec.order()));
+    }
+  }
   bool ok = true;
   if (args.filter == "both" && !args.free) {
     const nlohmann::json a = RunOne(args, spec, "nonlinear", out / "nonlinear", ok);
@@ -132,7 +198,8 @@ int RunSimulate(const SimulateArgs& args) {
     ClaimOutputDir(out, args.force);
     WriteComparison(out, a, b);
   } else {
-    RunOne(args, spec, args.filter == "both" ? "nonlinear" : args.filter, out, ok);
+    RunOne(args, spec, args.filter == "both" ? "nonlinear" : args.filter, out, ok,
+           compare ? &*compare : nullptr);
   }
   return ok ? kExitOk : kExitResultFail;
 }
@@ -160,6 +227,9 @@ std::function<int()> AddSimulateCommand(CLI::App& app) {
       fmt::format("{} (overrides the case)", fmt::join(fde::HistoryAlgorithmNames(), " | ")));
   cmd->add_option("--sample-dt", args->sample_dt_s, "trace sampling [s], a multiple of h")
       ->capture_default_str();
+  cmd->add_option("--compare-with", args->compare_with,
+                  "a second gain file run on the same case (compare_trace.csv, "
+                  "compare_metrics.json; with --plot overlay.png of S1 and u)");
   cmd->add_flag("--plot", args->plot, "render the paper's figures as PNG with gnuplot");
   cmd->add_flag("--force", args->force,
                 "write into --out even if it holds files of another command line");

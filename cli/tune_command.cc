@@ -1,16 +1,21 @@
 #include "cli/tune_command.h"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <iostream>
 #include <map>
 
 #include "cli/output.h"
+#include "cli/plots.h"
 #include "sim/io/case_file.h"
 #include "sim/io/gain_file.h"
 #include "sim/model/metrics.h"
+#include "studies/kinds/gnuplot_script.h"
 #include "tuning/export.h"
 #include "tuning/feasibility.h"
 #include "tuning/optimizer.h"
@@ -34,7 +39,7 @@ struct TuneArgs {
   double max_time_s = kSettings.max_time_s, final_time_s = 0,
          penalty_weight = kConstraints.penalty_weight, step_check_tol = kStepCheck.tolerance;
   unsigned seed = kSettings.seed;
-  bool force = false;
+  bool force = false, plot = true;
   CLI::Option* T = nullptr;
   // Flags of optimiser settings by OptimizerSettings field: refused when given to a backend
   // that does not use them.
@@ -66,6 +71,60 @@ void WriteHistory(const std::filesystem::path& path, const tuning::TuningProblem
       out << "\n";
     }
   });
+}
+
+// The column of `name` in a trace header, 1-based (0: none).
+int TraceColumn(const model::SimulationResult& run, const std::string& name) {
+  for (size_t c = 0; c < run.trace_columns.size(); ++c) {
+    if (run.trace_columns[c] == name) return static_cast<int>(c) + 1;
+  }
+  return 0;
+}
+
+// overlay.csv (t, S1 and u of the base gains and of the best point, every 0.01 s; nan where a
+// run ended early) and the figures convergence.png (from history.csv) and overlay.png, drawn
+// with gnuplot in `out` (plots.gp). Throws when a figure cannot be drawn (DrawFiguresOrWarn).
+std::vector<std::string> PlotTuning(const std::filesystem::path& out,
+                                    const tuning::TuningProblem& problem,
+                                    const model::GainSet& base, const tuning::Evaluation& best,
+                                    const std::string& optimizer) {
+  tuning::TuningProblem::Workspace workspace;
+  const model::SimulationResult before = problem.Simulate(base, workspace, true);
+  const model::SimulationResult after =
+      problem.Simulate(problem.space().ToGains(best.x), workspace, true);
+  const std::array<const model::SimulationResult*, 2> runs = {&before, &after};
+  WriteFileAtomically(out / "overlay.csv", [&](std::ostream& o) {
+    o << "t,S1_base,u_base,S1_tuned,u_tuned\n";
+    const size_t rows = std::max(before.trace.size(), after.trace.size());
+    for (size_t k = 0; k < rows; ++k) {
+      const auto& longer = k < before.trace.size() ? before.trace[k] : after.trace[k];
+      o << fmt::format("{:.10g}", longer[0]);
+      for (const model::SimulationResult* run : runs) {
+        for (const char* column : {"S1", "u"}) {
+          const int c = TraceColumn(*run, column);
+          const bool have = c > 0 && k < run->trace.size();
+          o << (have ? fmt::format(",{:.10g}", run->trace[k][static_cast<size_t>(c - 1)]) : ",nan");
+        }
+      }
+      o << "\n";
+    }
+  });
+  studies::GnuplotFigures figures{studies::kStudyPlotPreamble, {}};
+  studies::AddConvergenceFigure(
+      {"history.csv", 1, 2, 4, fmt::format("Cost per evaluation of {} (history.csv)", optimizer)},
+      figures);
+  studies::AddOverlayFigure({{"overlay.csv", 2, 3,
+                              fmt::format("base gains (ISE {:.4g}, max |u| {:.4g})",
+                                          before.metrics.ise, before.metrics.max_abs_u)},
+                             {"overlay.csv", 4, 5,
+                              fmt::format("tuned gains (ISE {:.4g}, max |u| {:.4g})",
+                                          after.metrics.ise, after.metrics.max_abs_u)}},
+                            "Base against tuned gains", figures);
+  WriteFileAtomically(out / "plots.gp", [&](std::ostream& o) { o << figures.script; });
+  RunGnuplot(out, "plots.gp");
+  std::vector<std::string> files = {(out / "overlay.csv").string()};
+  for (const auto& f : figures.files) files.push_back((out / f).string());
+  return files;
 }
 
 int RunTune(const TuneArgs& args) {
@@ -162,6 +221,13 @@ int RunTune(const TuneArgs& args) {
                             {"brief", brief},
                             {"report", full},
                             {"provenance", gains_json["provenance"]}};
+  // The chosen conditions and limits that fail at the best point (empty when feasible): what an
+  // infeasible verdict is about, whatever the backend did with them (Ceres: penalties).
+  std::vector<std::string> failing;
+  for (const auto& [name, margin] : best.margins) {
+    if (!(margin > 0)) failing.push_back(fmt::format("{} {:.3g}", name, margin));
+  }
+  summary["failing_constraints"] = failing;
   if (!constraints.conditions.empty()) {
     summary["proved_infeasible"] = tuning::ProvablyInfeasible(constraints.conditions, spec.order());
   }
@@ -182,8 +248,15 @@ int RunTune(const TuneArgs& args) {
   }
   if (judged == tuning::Verdict::kInfeasible) {
     fmt::print(
-        "INFEASIBLE: no evaluated point satisfies every hard constraint; the written gains "
-        "are the least-violating point (margins above).\n");
+        "INFEASIBLE: no evaluated point satisfies every constraint; the written gains are the "
+        "least-violating point, failing {} (normalised margins; all margins above).\n",
+        fmt::join(failing, ", "));
+    if (args.optimizer == "ceres") {  // no inequality constraints in Ceres
+      fmt::print(
+          "{} took the conditions and limits as penalty residuals (weight {:g}), not as hard "
+          "constraints; the verdict judges them as hard.\n",
+          args.optimizer, constraints.penalty_weight);
+    }
     if (tuning::ProvablyInfeasible(constraints.conditions, spec.order())) {
       fmt::print(
           "MODEL.md section 6 proves it: H > 0 together with ab_1..ab_{} > 0 is impossible "
@@ -192,6 +265,12 @@ int RunTune(const TuneArgs& args) {
     }
   }
   fmt::print("wrote {}/best_gains.json, history.csv, summary.json\n", out.string());
+  if (args.plot) {
+    for (const auto& f : DrawFiguresOrWarn(
+             "tune", [&] { return PlotTuning(out, problem, base, best, args.optimizer); })) {
+      fmt::print("wrote {}\n", f);
+    }
+  }
   return judged == tuning::Verdict::kInfeasible || judged == tuning::Verdict::kFailed
              ? kExitResultFail
              : kExitOk;
@@ -236,6 +315,8 @@ std::function<int()> AddTuneCommand(CLI::App& app) {
   cmd->add_option("--out", args->out_dir, "output directory")->required();
   cmd->add_flag("--force", args->force,
                 "write into --out even if it holds files of another command line");
+  cmd->add_flag("!--no-plot", args->plot,
+                "do not write overlay.csv nor draw convergence.png and overlay.png");
   return [cmd, args]() { return cmd->parsed() ? RunTune(*args) : -1; };
 }
 

@@ -7,7 +7,9 @@
 #                         comparison.md and comparison.json
 #   results/paper/check.* the stability conditions of the paper's gains, and the search showing
 #                         that all of them cannot hold (MODEL.md section 6)
-#   results/paper/tune_*/ short tunings (NLopt and Ceres) with ab, bb hard, and the tuned run
+#   results/paper/tune_*/ short tunings (NLopt and Ceres) at the paper's control effort
+#                         (objectives/ise_effort.json) with ab, bb hard: best gains, history,
+#                         convergence.png, overlay.png; tuned_nlopt/ the tuned run against the paper's
 #   results/<study>/      the shipped studies: robustness Monte Carlo, filter comparison, observer
 #                         sweep, multistart tuning
 set -euo pipefail
@@ -42,15 +44,20 @@ echo "== 3. stability conditions of the paper's gains (exit 1 expected: they do 
 "$fotune" check --search --gains "$gains" --space "$space" --conditions ab,bb \
   --out results/paper/search_ab_bb | tee results/paper/search_ab_bb.txt
 
-echo "== 4. short tunings with ab, bb as hard constraints, and the tuned closed loop"
+echo "== 4. short tunings at the paper's effort (max|u| <= 85, tv_u <= 3000), ab and bb hard"
+effort=studies/objectives/ise_effort.json
+rm -rf results/paper/tune_nlopt results/paper/tune_ceres results/paper/tuned_nlopt  # fresh runs
 "$fotune" tune --case "$case" --gains "$gains" --space "$space" \
-  --objective studies/objectives/ise.json --optimizer nlopt:LN_COBYLA --conditions ab,bb \
+  --objective "$effort" --optimizer nlopt:LN_COBYLA --conditions ab,bb \
   --constraint-mode hard --max-evals 150 --seed 1 --out results/paper/tune_nlopt
+# Ceres takes the conditions and limits as penalty residuals; its verdict judges them as hard and
+# is infeasible (exit 1) when one still fails at its best point: said, and the job goes on.
 "$fotune" tune --case "$case" --gains "$gains" --space "$space" \
-  --objective studies/objectives/ise.json --optimizer ceres --conditions ab,bb \
-  --max-evals 150 --out results/paper/tune_ceres
+  --objective "$effort" --optimizer ceres --conditions ab,bb \
+  --max-evals 150 --out results/paper/tune_ceres ||
+  echo "tune_ceres: exit $? (verdict in results/paper/tune_ceres/summary.json)"
 "$fotune" simulate --case "$case" --gains results/paper/tune_nlopt/best_gains.json \
-  --out results/paper/tuned_nlopt --plot
+  --compare-with "$gains" --out results/paper/tuned_nlopt --plot
 
 echo "== 5. studies (parallel on every core, deterministic, journalled)"
 for study in robustness_mc filter_comparison sweep_observer paper_multistart; do

@@ -1,8 +1,11 @@
 // The compare kind: every trial is one draw of the uncertain case run with every variant (a gain
-// set and/or filter); the summary is the montecarlo summary per variant.
+// set and/or filter); the summary is the montecarlo summary per variant, the figure the
+// variants' S_1 envelopes with the pass bounds.
 #include <fmt/format.h>
 
 #include "sim/io/gain_file.h"
+#include "sim/model/metrics.h"
+#include "studies/kinds/gnuplot_script.h"
 #include "studies/kinds/kind.h"
 #include "studies/kinds/sampling.h"
 
@@ -44,6 +47,50 @@ std::vector<Variant> ReadVariants(const StudyInputs& c, const io::JsonReader& m)
     variants.push_back(var);
   }
   return variants;
+}
+
+// envelopes.png: every variant's S_1 envelope (5-95% band and median, from envelope_NAME.csv)
+// with the pass bounds on S_1 drawn where they apply (max_abs_s1_tail on [T/2, T],
+// max_abs_s1_after from the default settle time); the other bounds are named in the title.
+GnuplotFigures EnvelopesFigure(const std::vector<std::string>& names, const PassSpec& pass,
+                               double horizon_s) {
+  static constexpr const char* kColours[] = {"#3060c0", "#d06020", "#209040", "#a030a0"};
+  GnuplotFigures f{kStudyPlotPreamble, {"envelopes.png"}};
+  std::string plot, others, thresholds;
+  for (size_t k = 0; k < names.size(); ++k) {
+    const std::string file = GnuplotQuoted(fmt::format("envelope_{}.csv", names[k]));
+    const char* colour = kColours[k % 4];
+    plot += fmt::format(
+        "{0}{1} skip 1 using 1:3:5 with filledcurves fs transparent solid 0.25 noborder lc rgb "
+        "'{2}' title {3} noenhanced, {1} skip 1 using 1:4 with lines lw 2 lc rgb '{2}' title {4} "
+        "noenhanced",
+        k ? ", " : "", file, colour, GnuplotQuoted(names[k] + ": 5-95%"),
+        GnuplotQuoted(names[k] + ": median"));
+  }
+  int bound_index = 0;
+  for (const auto& [metric, bound] : pass) {
+    double from = -1;
+    if (metric == "max_abs_s1_tail") from = horizon_s / 2;
+    if (metric == "max_abs_s1_after") from = model::MetricOptions{}.settle_time_s;
+    if (from < 0) {
+      others += fmt::format("{}{} <= {:g}", others.empty() ? "" : ", ", metric, bound);
+      continue;
+    }
+    ++bound_index;
+    thresholds +=
+        fmt::format("pass{0}(x) = x >= {1:.10g} ? {2:.10g} : 1/0\n", bound_index, from, bound);
+    plot += fmt::format(
+        ", pass{0}(x) with lines dt 2 lw 2 lc rgb 'black' title {1} noenhanced, -pass{0}(x) with "
+        "lines dt 2 lw 2 lc rgb 'black' notitle",
+        bound_index, GnuplotQuoted(fmt::format("pass: |S_1| <= {:g} ({})", bound, metric)));
+  }
+  const std::string title = "S_1 = y - y_d over the samples, by variant" +
+                            (others.empty() ? std::string() : " (pass also needs " + others + ")");
+  f.script += fmt::format(
+      "set output 'envelopes.png'\nset title {} noenhanced\nset xlabel 't [s]'\n"
+      "set ylabel 'y - y_d' noenhanced\nset samples 1000\nset key top right\n{}plot {}\n",
+      GnuplotQuoted(title), thresholds, plot);
+  return f;
 }
 
 }  // namespace
@@ -102,7 +149,8 @@ LoadedStudy LoadCompare(const StudyInputs& c, const io::JsonReader& in) {
     }
     return lines;
   };
-  s.figures = [](const fs::path&, const json&) { return GnuplotFigures{}; };
+  s.figures = [names, pass = spec.pass, horizon = c.spec().solver.final_time_s](
+                  const fs::path&, const json&) { return EnvelopesFigure(names, pass, horizon); };
   return s;
 }
 

@@ -32,8 +32,41 @@ inline constexpr const char* kStudyPlotPreamble =
 int TrialsCsvColumn(const std::filesystem::path& out_dir, const std::string& name);
 
 // Appends to `figures` a histogram (20 bins) of trials.csv's column `column_name` over the
-// trials, as cost_distribution.png; nothing when trials.csv has no such column.
+// trials, as cost_distribution.png; nothing when trials.csv has no such column. With `log_x` the
+// bins are equal in log10 of the value and the x axis is logarithmic (values <= 0 are left out,
+// and said in the title), for costs spread over decades.
 void AddTrialsHistogram(const std::filesystem::path& out_dir, const std::string& column_name,
-                        GnuplotFigures& figures);
+                        GnuplotFigures& figures, bool log_x = false);
+
+// Where a convergence figure reads its data: a CSV file with one header line and one row per
+// evaluation (1-based columns). Several runs may follow each other in the file, each starting
+// at evaluation 1 and separated by a blank line (the multistart study's convergence.csv).
+struct ConvergenceData {
+  std::string file;    // relative to gnuplot's working directory; quoted with GnuplotQuoted
+  int evaluation = 1;  // the evaluation's 1-based index within its run
+  int cost = 2;        // the cost (always finite)
+  int feasible = 4;    // 1 when the evaluation is feasible, 0 when not (or failed)
+  std::string title;   // the figure's title, quoted
+};
+
+// Appends convergence.png: every evaluation's cost (feasible: grey dots, infeasible: red
+// crosses) and the best feasible cost so far (a line per run, restarting at evaluation 1),
+// against the evaluation; the y axis is logarithmic when every cost is > 0 (decided by
+// gnuplot's `stats` on the data).
+void AddConvergenceFigure(const ConvergenceData& data, GnuplotFigures& figures);
+
+// One closed-loop run for an overlay: the file (t in column 1, a header line), the 1-based
+// columns of S_1 = y - y_d and of u, and the curve's title (quoted).
+struct OverlayCurve {
+  std::string file;
+  int s1_column = 0;
+  int u_column = 0;
+  std::string title;
+};
+
+// Appends overlay.png: S_1 (top) and u (bottom) against t of every curve, one colour per curve,
+// so that a tuned run can be held against its base. `title` is the figure's title (quoted).
+void AddOverlayFigure(const std::vector<OverlayCurve>& curves, const std::string& title,
+                      GnuplotFigures& figures);
 
 }  // namespace fotune::studies

@@ -45,6 +45,13 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
     }
   }
   const int max_evals = m.Integer("max_evals", 100, 1, 10000000);
+  // Starts uniform in the box shrunk by start_spread around the base point (optimiser
+  // coordinates): 1 is the whole box.
+  const double spread = m.Number("start_spread", 1.0);
+  if (!(spread > 0 && spread <= 1)) {
+    throw std::invalid_argument(
+        fmt::format("{}: must be in (0, 1] (1: the whole box)", m.PathOf("start_spread")));
+  }
   tuning::ConstraintOptions constraints;
   const std::string conditions = m.String("conditions", "none");
   if (conditions != "none")
@@ -68,13 +75,20 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
 
   LoadedStudy s;
   s.study.trial_count = starts;
-  s.study.run = [problem, optimizers, settings](const TrialContext& t) {
+  const std::vector<double> base = c.space->Clamp(c.space->FromGains(c.gains));
+  s.study.run = [problem, optimizers, settings, spread, base](const TrialContext& t) {
     const tuning::Space& space = problem->space();
     std::mt19937_64 rng(t.seed);
     std::vector<double> x0;
     const auto lo = space.LowerBounds(), hi = space.UpperBounds();
     for (size_t k = 0; k < lo.size(); ++k) {
-      x0.push_back(std::uniform_real_distribution<double>(lo[k], hi[k])(rng));
+      if (spread == 1.0) {  // the whole box (bit for bit the draws before start_spread existed)
+        x0.push_back(std::uniform_real_distribution<double>(lo[k], hi[k])(rng));
+      } else {
+        const double a = base[k] - spread * (base[k] - lo[k]);
+        const double b = base[k] + spread * (hi[k] - base[k]);
+        x0.push_back(std::uniform_real_distribution<double>(a, b)(rng));
+      }
     }
     const std::string optimizer = optimizers[static_cast<size_t>(t.index) % optimizers.size()];
     tuning::Tracker tracker;
@@ -86,6 +100,9 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
     tuning::MakeOptimizer(optimizer, trial_settings)->Run(*problem, x0, tracker);
     tuning::Evaluation best;
     tracker.Best(best);
+    // Every evaluation's cost and feasibility, in order (the start first): convergence.csv.
+    json history = json::array();
+    for (const tuning::Evaluation& e : tracker.History()) history.push_back({e.cost, e.feasible});
     json parts = json::object();
     for (const auto& [k, v] : best.parts) parts[k] = v;
     return json{{"optimizer", optimizer},
@@ -97,7 +114,8 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
                 {"parts", parts},
                 {"margins", MarginsJson(best.margins)},
                 {"x", best.x},
-                {"parameters", space.PointToJson(best.x)}};
+                {"parameters", space.PointToJson(best.x)},
+                {"history", history}};
   };
   // Feasible and infeasible trials apart: one infeasible trial (a huge penalised or diverged
   // cost) would otherwise dominate the mean and the upper quantiles of the feasible ones.
@@ -123,12 +141,28 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
                 {"cost_of_feasible_trials", Spread(feasible_costs)},
                 {"cost_of_infeasible_trials", Spread(infeasible_costs)}};
     out["best_trial"] = best >= 0 ? json(best) : json(nullptr);
-    if (best >= 0) out["best"] = trials[static_cast<size_t>(best)]->result;
+    if (best >= 0) {
+      out["best"] = trials[static_cast<size_t>(best)]->result;
+      out["best"].erase("history");  // convergence.csv holds it
+    }
     return out;
   };
   s.write_outputs = [problem, case_file = c.case_file](const fs::path& out, const json& summary,
-                                                       const TrialRecords&) {
+                                                       const TrialRecords& trials) {
     std::vector<std::string> files;
+    // convergence.csv: every trial's evaluations, a blank line between trials.
+    std::string csv = "trial,evaluation,cost,feasible\n";
+    for (const auto& t : trials) {
+      if (!t || !t->ok || !t->result.contains("history")) continue;
+      int k = 0;
+      for (const json& e : t->result["history"]) {
+        csv += fmt::format("{},{},{:.17g},{}\n", t->trial, ++k, e[0].get<double>(),
+                           e[1].get<bool>() ? 1 : 0);
+      }
+      csv += "\n";
+    }
+    util::WriteFileAtomically(out / "convergence.csv", csv);
+    files.push_back((out / "convergence.csv").string());
     const json& result = summary["result"];
     if (!result.contains("best") || result["best"].is_null()) return files;
     tuning::TuningProblem::Workspace ws;
@@ -175,7 +209,10 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
   };
   s.figures = [](const fs::path& out, const json&) {
     GnuplotFigures f{kStudyPlotPreamble, {}};
-    AddTrialsHistogram(out, "cost", f);
+    AddTrialsHistogram(out, "cost", f, /*log_x=*/true);
+    if (fs::exists(out / "convergence.csv")) {
+      AddConvergenceFigure({"convergence.csv", 2, 3, 4, "Convergence of every trial"}, f);
+    }
     return f;
   };
   return s;

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "studies/kinds/gnuplot_script.h"
 #include "studies/kinds/kind.h"
 #include "studies/kinds/stats.h"
 #include "tuning/conditions.h"
@@ -18,6 +19,26 @@ namespace fotune::studies {
 
 namespace fs = std::filesystem;
 using nlohmann::json;
+
+namespace {
+
+// How a sweep axis is drawn from column `column` of sweep_grid.csv: a log-scaled coordinate on
+// a logarithmic axis (a negative one, such as an observer pole, as -value), else linear.
+struct AxisPlot {
+  std::string value;  // gnuplot's using expression
+  std::string label;  // quoted
+  bool log = false;
+};
+
+AxisPlot PlotAxis(const tuning::Coordinate& k, int column) {
+  if (k.scale != tuning::Scale::kLog) return {std::to_string(column), GnuplotQuoted(k.label)};
+  if (k.upper < 0) {
+    return {fmt::format("(-${})", column), GnuplotQuoted("-" + k.label + " (log axis)"), true};
+  }
+  return {std::to_string(column), GnuplotQuoted(k.label + " (log axis)"), true};
+}
+
+}  // namespace
 
 LoadedStudy LoadSweep(const StudyInputs& c, const io::JsonReader& in) {
   if (!c.space) throw std::invalid_argument("study.space: is required for kind sweep");
@@ -118,27 +139,34 @@ LoadedStudy LoadSweep(const StudyInputs& c, const io::JsonReader& in) {
   };
   s.summary_lines = [](const json&) { return std::vector<std::string>{}; };
   // From sweep_grid.csv: columns coordinate(s), cost, smallest_margin.
-  s.figures = [](const fs::path&, const json& summary) {
+  s.figures = [index, problem](const fs::path&, const json&) {
     GnuplotFigures f{kStudyPlotPreamble, {}};
-    const json& axes = summary["result"]["axes"];
+    const auto& coords = problem->space().coordinates();
+    std::vector<AxisPlot> axes;
+    for (size_t a = 0; a < index.size(); ++a) {
+      axes.push_back(PlotAxis(coords[static_cast<size_t>(index[a])], static_cast<int>(a) + 1));
+    }
+    const auto logscale = [](const AxisPlot& axis, const char* name) {
+      return fmt::format("{}set logscale {}\n", axis.log ? "" : "un", name);
+    };
     if (axes.size() == 2) {
       for (const auto& [column, name] : {std::pair{3, "cost"}, std::pair{4, "smallest_margin"}}) {
         f.script += fmt::format(
             "set output 'heatmap_{0}.png'\nset title '{0} over the grid' noenhanced\n"
-            "set xlabel {1} noenhanced\nset ylabel {2} noenhanced\nset view map\n"
+            "set xlabel {1} noenhanced\nset ylabel {2} noenhanced\n{5}{6}set view map\n"
             "set pm3d map corners2color c1\nunset key\n"
-            "splot 'sweep_grid.csv' skip 1 using 1:2:{3} with pm3d\n",
-            name, GnuplotQuoted(axes[0]["coordinate"].get<std::string>()),
-            GnuplotQuoted(axes[1]["coordinate"].get<std::string>()), column);
+            "splot 'sweep_grid.csv' skip 1 using {3}:{4}:{7} with pm3d\n",
+            name, axes[0].label, axes[1].label, axes[0].value, axes[1].value,
+            logscale(axes[0], "x"), logscale(axes[1], "y"), column);
         f.files.push_back(fmt::format("heatmap_{}.png", name));
       }
     } else {
       f.script += fmt::format(
-          "set output 'sweep.png'\nset xlabel {} noenhanced\nset ylabel 'cost'\nset y2label "
-          "'smallest margin'\nset y2tics\nplot 'sweep_grid.csv' skip 1 using 1:2 with linespoints "
-          "title "
-          "'cost', '' skip 1 using 1:3 axes x1y2 with linespoints title 'smallest margin'\n",
-          GnuplotQuoted(axes[0]["coordinate"].get<std::string>()));
+          "set output 'sweep.png'\nset xlabel {0} noenhanced\n{1}set ylabel 'cost'\nset y2label "
+          "'smallest margin'\nset y2tics\nplot 'sweep_grid.csv' skip 1 using {2}:2 with "
+          "linespoints title 'cost', '' skip 1 using {2}:3 axes x1y2 with linespoints title "
+          "'smallest margin'\n",
+          axes[0].label, logscale(axes[0], "x"), axes[0].value);
       f.files.push_back("sweep.png");
     }
     return f;

@@ -461,3 +461,137 @@ TEST_F(CommandTest, OutputDirectoriesDoNotMixRuns) {
 
 }  // namespace
 }  // namespace fotune
+
+namespace fotune {
+namespace {
+
+// simulate --compare-with runs a second gain set on the same case: its trace and metrics beside
+// the first's and, with --plot, overlay.png of S1 and u from both files (columns of S1 and u).
+TEST_F(CommandTest, SimulateCompareWithWritesBothRunsAndTheOverlay) {
+  json other = json::parse(ReadFile(source_ / "studies/gains/paper.json"));
+  other["c"] = {4, 4, 4};
+  std::ofstream(tmp_ / "other.json") << other.dump();
+  const fs::path out = tmp_ / "sim";
+  ASSERT_EQ(Fotune("simulate " + Case() + " " + Gains() + " --T 0.5 --plot --compare-with '" +
+                   (tmp_ / "other.json").string() + "' --out '" + out.string() + "'"),
+            0);
+  const json first = json::parse(ReadFile(out / "metrics.json"));
+  const json second = json::parse(ReadFile(out / "compare_metrics.json"));
+  EXPECT_NE(first["ise"], second["ise"]);
+  EXPECT_EQ(second["gains"], (tmp_ / "other.json").string());
+  EXPECT_EQ(ReadFile(out / "trace.csv").substr(0, 40),
+            ReadFile(out / "compare_trace.csv").substr(0, 40));
+  // trace.csv of n = 3: t,x1..x3,xh1..xh3,y_d,u,S1: u is column 9, S1 column 10.
+  const std::string script = ReadFile(out / "overlay.gp");
+  EXPECT_NE(script.find("'trace.csv' skip 1 using 1:10 with lines"), std::string::npos) << script;
+  EXPECT_NE(script.find("'compare_trace.csv' skip 1 using 1:10 with lines"), std::string::npos);
+  EXPECT_NE(script.find("'compare_trace.csv' skip 1 using 1:9 with lines"), std::string::npos);
+  EXPECT_TRUE(fs::exists(out / "overlay.png"));
+  EXPECT_TRUE(fs::exists(out / "fig6_control.png"));
+}
+
+// A --compare-with that cannot run is bad input naming the flag, before anything is written.
+TEST_F(CommandTest, SimulateRefusesACompareWithItCannotRun) {
+  const std::string gains = (source_ / "studies/gains/paper.json").string();
+  const std::vector<std::pair<std::string, std::string>> refused = {
+      {"--compare-with '" + (tmp_ / "missing.json").string() + "'", "--compare-with: "},
+      {"--compare-with '" + gains + "' --free", "--compare-with: not with --free"},
+      {"--compare-with '" + gains + "' --filter both", "--compare-with: needs one filter"},
+  };
+  for (const auto& [flags, message] : refused) {
+    std::string err;
+    EXPECT_EQ(Fotune("simulate " + Case() + " " + Gains() + " --T 0.5 " + flags + " --out '" +
+                         (tmp_ / "never").string() + "'",
+                     &err),
+              2)
+        << flags;
+    EXPECT_NE(err.find(message), std::string::npos) << flags << ": " << err;
+    EXPECT_FALSE(fs::exists(tmp_ / "never")) << flags;
+  }
+  std::string err;
+  Fotune("simulate " + Case() + " " + Gains() + " --T 0.5 --compare-with '" +
+             (tmp_ / "missing.json").string() + "' --out never",
+         &err);
+  EXPECT_NE(err.find("missing.json"), std::string::npos) << err;
+}
+
+// tune draws by default: convergence.png from history.csv (cost column 2, feasible column 4) and
+// overlay.png from overlay.csv (the base and the tuned run); --no-plot draws nothing.
+TEST_F(CommandTest, TuneDrawsItsConvergenceAndTheOverlayUnlessNoPlot) {
+  const std::string space = (source_ / "studies/spaces/paper_core.json").string();
+  const std::string tune = "tune " + Case() + " " + Gains() + " --space '" + space +
+                           "' --optimizer nlopt:LN_COBYLA --max-evals 6 --T 0.5";
+  const fs::path out = tmp_ / "tune";
+  ASSERT_EQ(Fotune(tune + " --out '" + out.string() + "'"), 0);
+  const std::string script = ReadFile(out / "plots.gp");
+  EXPECT_NE(script.find("stats 'history.csv' skip 1 using 2 nooutput"), std::string::npos)
+      << script;
+  EXPECT_NE(script.find("'history.csv' skip 1 using 1:($4 == 1 ? 1/0 : $2) with points"),
+            std::string::npos)
+      << script;
+  EXPECT_NE(script.find("'overlay.csv' skip 1 using 1:2 with lines"), std::string::npos);
+  EXPECT_NE(script.find("'overlay.csv' skip 1 using 1:5 with lines"), std::string::npos);
+  for (const char* f : {"convergence.png", "overlay.png"}) EXPECT_TRUE(fs::exists(out / f)) << f;
+  // overlay.csv: the base run is the paper's gains' run (its S1 at t = 0.5 is trace.csv's).
+  std::ifstream overlay(out / "overlay.csv");
+  std::string line, last;
+  std::getline(overlay, line);
+  EXPECT_EQ(line, "t,S1_base,u_base,S1_tuned,u_tuned");
+  int rows = 0;
+  while (std::getline(overlay, line)) {
+    ++rows;
+    last = line;
+  }
+  EXPECT_EQ(rows, 51);  // t = 0, 0.01, ..., 0.5
+  const fs::path sim = tmp_ / "sim";
+  ASSERT_EQ(Fotune("simulate " + Case() + " " + Gains() + " --T 0.5 --out '" + sim.string() + "'"),
+            0);
+  std::ifstream trace(sim / "trace.csv");
+  std::string trace_last;
+  while (std::getline(trace, line)) trace_last = line;
+  // Column 10 of trace.csv (S1) and column 2 of overlay.csv, both %.10g of the same run.
+  const auto cell = [](const std::string& row, int column) {
+    std::stringstream s(row);
+    std::string c;
+    for (int k = 0; k < column; ++k) std::getline(s, c, ',');
+    return c;
+  };
+  EXPECT_EQ(cell(last, 2), cell(trace_last, 10));
+
+  const fs::path quiet = tmp_ / "quiet";
+  ASSERT_EQ(Fotune(tune + " --no-plot --out '" + quiet.string() + "'"), 0);
+  for (const char* f : {"plots.gp", "overlay.csv", "convergence.png", "overlay.png"}) {
+    EXPECT_FALSE(fs::exists(quiet / f)) << f;
+  }
+}
+
+// Ceres takes limits as penalty residuals; when its best point still violates one, the verdict
+// is infeasible (exit 1), the summary lists the failing limit and the output says why.
+TEST_F(CommandTest, CeresVerdictSaysWhichPenalisedLimitFails) {
+  std::ofstream(tmp_ / "objective.json")
+      << R"({"terms": [{"metric": "ise"}], "limits": [{"metric": "max_abs_u", "max": 0.001}]})";
+  const std::string space = (source_ / "studies/spaces/paper_core.json").string();
+  const fs::path out = tmp_ / "ceres";
+  std::string err;
+  EXPECT_EQ(Fotune("tune " + Case() + " " + Gains() + " --space '" + space + "' --objective '" +
+                       (tmp_ / "objective.json").string() +
+                       "' --optimizer ceres --max-evals 39 --T 0.3 --no-plot --out '" +
+                       out.string() + "'",
+                   &err),
+            1)
+      << err;
+  const json summary = json::parse(ReadFile(out / "summary.json"));
+  EXPECT_EQ(summary["verdict"].get<std::string>().rfind("infeasible", 0), 0u) << summary["verdict"];
+  ASSERT_EQ(summary["failing_constraints"].size(), 1u);
+  EXPECT_EQ(summary["failing_constraints"][0].get<std::string>().rfind("max_abs_u -", 0), 0u);
+  const std::string stdout_text = ReadFile(tmp_ / "stdout.txt");
+  EXPECT_NE(stdout_text.find("INFEASIBLE: no evaluated point satisfies every constraint; the "
+                             "written gains are the least-violating point, failing max_abs_u -"),
+            std::string::npos)
+      << stdout_text;
+  EXPECT_NE(stdout_text.find("ceres took the conditions and limits as penalty residuals"),
+            std::string::npos);
+}
+
+}  // namespace
+}  // namespace fotune

@@ -134,6 +134,42 @@ TEST(Gnuplot, QuotedStringsCannotEndTheLiteral) {
   EXPECT_EQ(GnuplotQuoted("a'\nsystem('touch x')\r"), "'a'' system(''touch x'') '");
 }
 
+// The convergence figure reads the evaluation, cost and feasibility columns it is given, marks
+// the infeasible ones apart and restarts the best-so-far line at evaluation 1.
+TEST(Gnuplot, ConvergenceScriptReadsTheGivenColumns) {
+  GnuplotFigures f;
+  AddConvergenceFigure({"it's.csv", 2, 3, 5, "title"}, f);
+  EXPECT_EQ(f.files, std::vector<std::string>{"convergence.png"});
+  for (const char* part :
+       {"set output 'convergence.png'", "stats 'it''s.csv' skip 1 using 3 nooutput",
+        "if (STATS_min > 0) { set logscale y }",
+        "'it''s.csv' skip 1 using 2:($5 == 1 ? $3 : 1/0) with points",
+        "'it''s.csv' skip 1 using 2:($5 == 1 ? 1/0 : $3) with points",
+        "best = ($2 == 1 ? 1e300 : best), best = ($5 == 1 && $3 < best ? $3 : best)"}) {
+    EXPECT_NE(f.script.find(part), std::string::npos) << part << "\n" << f.script;
+  }
+}
+
+TEST(Gnuplot, OverlayScriptPlotsS1AndUOfEveryCurve) {
+  GnuplotFigures f;
+  AddOverlayFigure({{"a.csv", 10, 9, "base"}, {"b.csv", 4, 5, "tuned"}}, "t", f);
+  EXPECT_EQ(f.files, std::vector<std::string>{"overlay.png"});
+  const size_t s1 = f.script.find("set ylabel 'S_1 = y - y_d'");
+  const size_t u = f.script.find("set ylabel 'u'");
+  ASSERT_NE(s1, std::string::npos);
+  ASSERT_NE(u, std::string::npos);
+  EXPECT_LT(s1, u);
+  // The S_1 panel plots the S_1 columns, the u panel the u columns.
+  const std::string s1_panel = f.script.substr(s1, u - s1), u_panel = f.script.substr(u);
+  EXPECT_NE(s1_panel.find("'a.csv' skip 1 using 1:10 with lines lw 1.5 title 'base'"),
+            std::string::npos)
+      << f.script;
+  EXPECT_NE(s1_panel.find("'b.csv' skip 1 using 1:4 with lines"), std::string::npos);
+  EXPECT_NE(u_panel.find("'a.csv' skip 1 using 1:9 with lines"), std::string::npos);
+  EXPECT_NE(u_panel.find("'b.csv' skip 1 using 1:5 with lines lw 1.5 title 'tuned'"),
+            std::string::npos);
+}
+
 TEST_F(StudyFiles, MonteCarloYieldOnCasesWithKnownAnswers) {
   // A spec nothing can meet (|u| <= 1e-6 while |u(0)| is about 84) and one everything meets.
   const EngineResult none = Run(Write("none.json", MonteCarlo({{"max_abs_u", 1e-6}})), 2, "none");
@@ -329,7 +365,16 @@ TEST_F(StudyFiles, CompareRunsEveryVariantOnTheSameDraws) {
   ASSERT_EQ(lines.size(), 2u);
   EXPECT_EQ(lines[0].rfind("linear: yield ", 0), 0u) << lines[0];
   EXPECT_EQ(lines[1].rfind("nonlinear: yield ", 0), 0u) << lines[1];
-  EXPECT_TRUE(s.figures(dir_ / "cmp", r.summary).files.empty());
+  // envelopes.png: each variant's band (q05 to q95) and median, and the tail bound +-0.3 from
+  // T/2 = 0.5 s on.
+  const GnuplotFigures figures = s.figures(dir_ / "cmp", r.summary);
+  EXPECT_EQ(figures.files, std::vector<std::string>{"envelopes.png"});
+  for (const char* part :
+       {"'envelope_nonlinear.csv' skip 1 using 1:3:5 with filledcurves",
+        "'envelope_linear.csv' skip 1 using 1:4 with lines", "pass1(x) = x >= 0.5 ? 0.3 : 1/0",
+        "-pass1(x) with lines", "'pass: |S_1| <= 0.3 (max_abs_s1_tail)'"}) {
+    EXPECT_NE(figures.script.find(part), std::string::npos) << part << "\n" << figures.script;
+  }
 }
 
 // Two variants that are the same controller give the same runs and summaries, and each is the
@@ -408,6 +453,30 @@ TEST_F(StudyFiles, SweepCoversTheGridWithEveryMargin) {
   EXPECT_LT(c0, c2);
   EXPECT_EQ(r.trials[1]->result["margins"].size(), 7u);  // H, ab1..3, bb1..3
   EXPECT_LT(r.trials[1]->result["raw_margins"]["H"].get<double>(), 0.0);
+  // c[0] has a log scale: a logarithmic x axis.
+  const GnuplotFigures curve = LoadStudy(f).figures(dir_ / "sweep", r.summary);
+  EXPECT_NE(curve.script.find("set xlabel 'c[0] (log axis)' noenhanced\nset logscale x"),
+            std::string::npos)
+      << curve.script;
+  // A negative log-scaled coordinate (an observer pole) is drawn as -value on a log axis, a
+  // linear one on a linear axis.
+  const LoadedStudy grid = LoadStudy(
+      Write("grid.json", {{"kind", "sweep"},
+                          {"horizon_s", 1.0},
+                          {"space", Source("studies/spaces/paper_core.json")},
+                          {"sweep",
+                           {{"axes",
+                             {{{"coordinate", "observer_poles.real[0]"}, {"points", 2}},
+                              {{"coordinate", "observer_poles.pairs[0].im"}, {"points", 2}}}}}}}));
+  const GnuplotFigures maps = grid.figures(dir_ / "grid", nlohmann::json::object());
+  EXPECT_EQ(maps.files,
+            (std::vector<std::string>{"heatmap_cost.png", "heatmap_smallest_margin.png"}));
+  for (const char* part :
+       {"set xlabel '-observer_poles.real[0] (log axis)' noenhanced",
+        "set logscale x\nunset logscale y\n",
+        "splot 'sweep_grid.csv' skip 1 using (-$1):2:3 with pm3d", "using (-$1):2:4 with pm3d"}) {
+    EXPECT_NE(maps.script.find(part), std::string::npos) << part << "\n" << maps.script;
+  }
 }
 
 // Every trial moves away from its random start and improves on it, and the optimum it reports
@@ -449,6 +518,69 @@ TEST_F(StudyFiles, MultistartTrialsImproveOnTheirStartsAndReproduceTheirCosts) {
   }
   ASSERT_GE(best, 0);
   EXPECT_EQ(r.summary["result"]["best_trial"].get<int>(), best);
+  EXPECT_FALSE(r.summary["result"]["best"].contains("history"));  // convergence.csv has it
+
+  // convergence.csv: every evaluation of every trial (its history: cost, feasibility), a blank
+  // line after each trial; the figures read it and trials.csv's cost on a log axis.
+  const LoadedStudy s = LoadStudy(f);
+  s.write_outputs(dir_ / "ms", r.summary, r.trials);
+  std::ifstream csv(dir_ / "ms/convergence.csv");
+  std::string line;
+  std::getline(csv, line);
+  EXPECT_EQ(line, "trial,evaluation,cost,feasible");
+  for (int k = 0; k < 2; ++k) {
+    const nlohmann::json& history = r.trials[k]->result["history"];
+    ASSERT_EQ(static_cast<int>(history.size()), r.trials[k]->result["evaluations"].get<int>());
+    for (size_t e = 0; e < history.size(); ++e) {
+      ASSERT_TRUE(std::getline(csv, line));
+      EXPECT_EQ(line, fmt::format("{},{},{:.17g},{}", k, e + 1, history[e][0].get<double>(),
+                                  history[e][1].get<bool>() ? 1 : 0));
+    }
+    ASSERT_TRUE(std::getline(csv, line));
+    EXPECT_EQ(line, "");
+  }
+  const GnuplotFigures figures = s.figures(dir_ / "ms", r.summary);
+  EXPECT_EQ(figures.files, (std::vector<std::string>{"cost_distribution.png", "convergence.png"}));
+  const int cost = TrialsCsvColumn(dir_ / "ms", "cost");
+  EXPECT_GT(cost, 4);
+  for (const std::string& part :
+       {fmt::format("using (bin(lg(${}))):(1.0) smooth frequency", cost),
+        std::string("set logscale x\n"), std::string("with boxxyerror"),
+        std::string("'convergence.csv' skip 1 using 2:($4 == 1 ? $3 : 1/0)")}) {
+    EXPECT_NE(figures.script.find(part), std::string::npos) << part << "\n" << figures.script;
+  }
+}
+
+// start_spread shrinks the box of the random starts around the base point: tiny, every start
+// is the base point's cost; 1 is the whole box, the same draws as without the key.
+TEST_F(StudyFiles, MultistartStartSpreadDrawsAroundTheBase) {
+  nlohmann::json j = {{"kind", "multistart"},
+                      {"horizon_s", 0.5},
+                      {"space", Source("studies/spaces/paper_core.json")},
+                      {"multistart", {{"starts", 2}, {"max_evals", 2}}}};
+  const EngineResult whole = Run(Write("a.json", j), 2, "a");
+  j["multistart"]["start_spread"] = 1.0;
+  const EngineResult one = Run(Write("b.json", j), 2, "b");
+  j["multistart"]["start_spread"] = 1e-12;
+  const EngineResult tiny = Run(Write("c.json", j), 2, "c");
+  io::CaseSpec spec = io::LoadCaseFile(Source("studies/cases/paper_chua.json"));
+  spec.solver.final_time_s = 0.5;
+  const model::GainSet gains = io::LoadGainFile(Source("studies/gains/paper.json"));
+  const tuning::Space space = tuning::Space::Load(Source("studies/spaces/paper_core.json"), gains);
+  const tuning::TuningProblem problem(spec, space, tuning::Objective(),
+                                      tuning::ConstraintOptions{});
+  tuning::TuningProblem::Workspace ws;
+  const double base_cost = problem.Evaluate(space.Clamp(space.FromGains(gains)), ws).cost;
+  for (int k = 0; k < 2; ++k) {
+    EXPECT_EQ(whole.trials[k]->result["start_cost"], one.trials[k]->result["start_cost"]) << k;
+    EXPECT_NE(whole.trials[k]->result["start_cost"].get<double>(), base_cost) << k;
+    EXPECT_NEAR(tiny.trials[k]->result["start_cost"].get<double>(), base_cost, 1e-6 * base_cost)
+        << k;
+  }
+  for (const double bad : {0.0, 1.5}) {
+    j["multistart"]["start_spread"] = bad;
+    ExpectRefused(j, "study.multistart.start_spread: must be in (0, 1]");
+  }
 }
 
 // The multistart summary keeps feasible and infeasible trials apart: the cost spread is over

@@ -1,5 +1,6 @@
 // Objectives: named metrics of a closed-loop run over a time window, with weights, plus optional
-// hard limits on any metric. Shipped example: studies/objectives/ise.json.
+// hard limits on any metric. Shipped: studies/objectives/ise.json (ISE alone) and
+// studies/objectives/ise_effort.json (ISE with max_abs_u <= 85 and tv_u <= 3000, the main job's).
 //
 //   {
 //     "description": "ISE of S_1 over [0, T]",               optional

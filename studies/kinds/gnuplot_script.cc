@@ -97,7 +97,8 @@ void AddConvergenceFigure(const ConvergenceData& data, GnuplotFigures& figures) 
 void AddOverlayFigure(const std::vector<OverlayCurve>& curves, const std::string& title,
                       GnuplotFigures& figures) {
   std::string s = fmt::format(
-      "set output 'overlay.png'\nset terminal pngcairo size 900,800\nset key top right\n"
+      "set output 'overlay.png'\nset terminal pngcairo size 900,800\nunset title\n"
+      "unset logscale\nset key top right\n"
       "set multiplot layout 2,1 title {} noenhanced\nset xlabel 't [s]'\n",
       GnuplotQuoted(title));
   for (const auto& [label, pick] : {std::pair{"S_1 = y - y_d", &OverlayCurve::s1_column},

@@ -154,7 +154,7 @@ LoadedStudy LoadSweep(const StudyInputs& c, const io::JsonReader& in) {
         f.script += fmt::format(
             "set output 'heatmap_{0}.png'\nset title '{0} over the grid' noenhanced\n"
             "set xlabel {1} noenhanced\nset ylabel {2} noenhanced\n{5}{6}set view map\n"
-            "set pm3d map corners2color c1\nunset key\n"
+            "set pm3d map corners2color c1\nset autoscale fix\nunset key\n"
             "splot 'sweep_grid.csv' skip 1 using {3}:{4}:{7} with pm3d\n",
             name, axes[0].label, axes[1].label, axes[0].value, axes[1].value,
             logscale(axes[0], "x"), logscale(axes[1], "y"), column);
@@ -163,7 +163,8 @@ LoadedStudy LoadSweep(const StudyInputs& c, const io::JsonReader& in) {
     } else {
       f.script += fmt::format(
           "set output 'sweep.png'\nset xlabel {0} noenhanced\n{1}set ylabel 'cost'\nset y2label "
-          "'smallest margin'\nset y2tics\nplot 'sweep_grid.csv' skip 1 using {2}:2 with "
+          "'smallest margin'\nset y2tics\nset autoscale xfix\nplot 'sweep_grid.csv' skip 1 using "
+          "{2}:2 with "
           "linespoints title 'cost', '' skip 1 using {2}:3 axes x1y2 with linespoints title "
           "'smallest margin'\n",
           axes[0].label, logscale(axes[0], "x"), axes[0].value);

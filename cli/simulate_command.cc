@@ -9,6 +9,7 @@
 #include "cli/plots.h"
 #include "sim/io/case_file.h"
 #include "sim/io/gain_file.h"
+#include "sim/io/trace_file.h"
 #include "sim/model/simulation.h"
 
 namespace fotune::cli {
@@ -17,24 +18,15 @@ namespace {
 
 struct SimulateArgs {
   std::string case_file, gains_file, out_dir, filter = "nonlinear", method, history;
-  bool free = false, plot = false, force = false;
+  bool free = false, plot = false, force = false, no_trace = false;
   double final_time_s = 0, step_s = 0, sample_dt_s = 0.01;
   CLI::Option* T = nullptr;
   CLI::Option* h = nullptr;
 };
 
 void WriteTrace(const std::filesystem::path& path, const model::SimulationResult& r) {
-  WriteFileAtomically(path, [&](std::ostream& out) {
-    for (size_t c = 0; c < r.trace_columns.size(); ++c) {
-      out << (c ? "," : "") << r.trace_columns[c];
-    }
-    out << "\n";
-    for (const auto& row : r.trace) {
-      for (size_t c = 0; c < row.size(); ++c)
-        out << (c ? "," : "") << fmt::format("{:.10g}", row[c]);
-      out << "\n";
-    }
-  });
+  WriteFileAtomically(path,
+                      [&](std::ostream& out) { io::WriteTraceCsv(out, r.trace_columns, r.trace); });
 }
 
 // One run into `out`; returns the metrics written.
@@ -42,6 +34,7 @@ nlohmann::json RunOne(const SimulateArgs& args, const io::CaseSpec& spec, const 
                       const std::filesystem::path& out, bool& ok) {
   model::SimulationOptions options;
   options.sample_dt_s = args.sample_dt_s;
+  options.record_trace = !args.no_trace;
   model::SimulationResult result;
   if (args.free) {
     result = model::SimulateFree(spec.plant, spec.x0, spec.solver, options);
@@ -68,7 +61,7 @@ nlohmann::json RunOne(const SimulateArgs& args, const io::CaseSpec& spec, const 
     metrics.erase("max_obs_err_tail");
   }
   ClaimOutputDir(out, args.force);
-  WriteTrace(out / "trace.csv", result);
+  if (!args.no_trace) WriteTrace(out / "trace.csv", result);
   WriteFileAtomically(out / "metrics.json", [&](std::ostream& o) { o << metrics.dump(2) << "\n"; });
   fmt::print("{} ({} filter): {}\n", spec.name, args.free ? "free plant, no" : filter,
              result.solve.BriefReport());
@@ -77,8 +70,12 @@ nlohmann::json RunOne(const SimulateArgs& args, const io::CaseSpec& spec, const 
                result.metrics.ise, result.metrics.iae, result.metrics.itae,
                result.metrics.rms_s1_tail, result.metrics.max_abs_u);
   }
-  fmt::print("wrote {}/trace.csv ({} rows) and {}/metrics.json\n", out.string(),
-             result.trace.size(), out.string());
+  if (args.no_trace) {
+    fmt::print("wrote {}/metrics.json (no trace)\n", out.string());
+  } else {
+    fmt::print("wrote {}/trace.csv ({} rows) and {}/metrics.json\n", out.string(),
+               result.trace.size(), out.string());
+  }
   if (args.plot) {
     const std::vector<std::string> figures = DrawFiguresOrWarn("simulate", [&] {
       return args.free ? PlotFreeAttractor(out) : PlotClosedLoop(out, spec.order());
@@ -161,6 +158,9 @@ std::function<int()> AddSimulateCommand(CLI::App& app) {
   cmd->add_option("--sample-dt", args->sample_dt_s, "trace sampling [s], a multiple of h")
       ->capture_default_str();
   cmd->add_flag("--plot", args->plot, "render the paper's figures as PNG with gnuplot");
+  cmd->add_flag("--no-trace", args->no_trace,
+                "record and write no trace.csv (metrics.json only; the fastest run)")
+      ->excludes("--plot");
   cmd->add_flag("--force", args->force,
                 "write into --out even if it holds files of another command line");
   return [cmd, args]() { return cmd->parsed() ? RunSimulate(*args) : -1; };

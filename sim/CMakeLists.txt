@@ -19,6 +19,10 @@ add_library(fotune_sim
   io/case_file.cc
   io/json_reader.cc
   io/gain_file.cc
+  io/trace_file.cc
 )
 target_link_libraries(fotune_sim PUBLIC fotune_util Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json muparser::muparser
                            PRIVATE PkgConfig::FFTW3)
+# No FMA contraction anywhere in the simulation: the AVX-512 builds of the history's loops
+# (sim/fde/soe_history.cc) must give the bits of the baseline ISA, which has no FMA.
+target_compile_options(fotune_sim PRIVATE -ffp-contract=off)

@@ -17,6 +17,7 @@ fotune_add_test(closed_loop_test SOURCES sim/closed_loop_test.cc LIBS fotune_sim
 fotune_add_test(reference_metrics_test SOURCES sim/reference_test.cc sim/metrics_test.cc
                 LIBS fotune_sim)
 fotune_add_test(case_files_test SOURCES sim/case_files_test.cc LIBS fotune_sim)
+fotune_add_test(trace_file_test SOURCES sim/trace_file_test.cc LIBS fotune_sim)
 fotune_add_test(space_test SOURCES tuning/space_test.cc LIBS fotune_tuning)
 fotune_add_test(feasibility_test SOURCES tuning/feasibility_test.cc LIBS fotune_tuning)
 fotune_add_test(check_command_test SOURCES cli/check_command_test.cc LIBS fotune_tuning)

@@ -60,6 +60,27 @@ TEST_F(CommandTest, SimulateWritesTheTraceHeaderAndMetrics) {
   EXPECT_EQ(m["max_obs_err_tail"].size(), 3u);
 }
 
+// --no-trace: no trace.csv, and the same metrics as the run that writes one (wall time aside).
+TEST_F(CommandTest, SimulateWithoutTraceWritesTheSameMetrics) {
+  const fs::path with = tmp_ / "with", without = tmp_ / "without";
+  ASSERT_EQ(Fotune("simulate " + Case() + " " + Gains() + " --T 1 --out '" + with.string() + "'"),
+            0);
+  ASSERT_EQ(Fotune("simulate " + Case() + " " + Gains() + " --T 1 --no-trace --out '" +
+                   without.string() + "'"),
+            0);
+  EXPECT_TRUE(fs::exists(with / "trace.csv"));
+  EXPECT_FALSE(fs::exists(without / "trace.csv"));
+  json a = json::parse(ReadFile(with / "metrics.json"));
+  json b = json::parse(ReadFile(without / "metrics.json"));
+  ASSERT_TRUE(a.contains("ise"));
+  a.erase("wall_time_s");
+  b.erase("wall_time_s");
+  EXPECT_EQ(a, b);
+  EXPECT_EQ(Fotune("simulate " + Case() + " " + Gains() + " --T 1 --no-trace --plot --out '" +
+                   (tmp_ / "refused").string() + "'"),
+            2);
+}
+
 TEST_F(CommandTest, SimulateReportsDivergenceWithExitCodeOne) {
   json g = json::parse(ReadFile(source_ / "studies/gains/paper.json"));
   g["r"] = {-5, 30, 60};  // A not Hurwitz

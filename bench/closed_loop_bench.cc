@@ -1,11 +1,12 @@
 // The paper's case (T = 20 s, h = 1e-3, pece, 28 states), against the cost of its right-hand
-// side alone: `ratio` = simulation time / time of the same number of rhs evaluations.
+// side alone: `ratio` = simulation time / time of the same number of rhs evaluations. sim_ms and
+// rhs_only_ms are the benchmark thread's CPU time (CLOCK_THREAD_CPUTIME_ID), not wall time, so
+// that other processes on a shared machine do not inflate them.
 //
 //   ./build/bench/closed_loop_bench
 #include <benchmark/benchmark.h>
 #include <malloc.h>
-
-#include <chrono>
+#include <time.h>
 
 #include "sim/model/closed_loop.h"
 #include "sim/model/simulation.h"
@@ -13,6 +14,12 @@
 namespace {
 
 using namespace fotune;
+
+double ThreadCpuSeconds() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
 
 model::ClosedLoop PaperLoop(model::FilterKind filter) {
   std::vector<model::DisturbanceTerm> d = {{1, 1, 0, 0, ""}, {1, 0.5, 0, 0, ""}, {1, 2, 0, 0, ""}};
@@ -42,9 +49,9 @@ void BM_PaperCase(benchmark::State& state, const char* history) {
   double sim_s = 0, rhs_s = 0;
   long evals = 0;
   for (auto _ : state) {
-    auto t0 = std::chrono::steady_clock::now();
+    const double t0 = ThreadCpuSeconds();
     const auto r = model::Simulate(loop, x0, options, so, &solver);
-    auto t1 = std::chrono::steady_clock::now();
+    const double t1 = ThreadCpuSeconds();
     evals = r.solve.rhs_evaluations;
     // The model's own cost: the same number of rhs evaluations, at states that change a little.
     Eigen::VectorXd X = X0, dX(loop.dim());
@@ -53,9 +60,9 @@ void BM_PaperCase(benchmark::State& state, const char* history) {
       X[0] = X0[0] + 1e-9 * dX[0];
     }
     benchmark::DoNotOptimize(dX.data());
-    auto t2 = std::chrono::steady_clock::now();
-    sim_s += std::chrono::duration<double>(t1 - t0).count();
-    rhs_s += std::chrono::duration<double>(t2 - t1).count();
+    const double t2 = ThreadCpuSeconds();
+    sim_s += t1 - t0;
+    rhs_s += t2 - t1;
   }
   const double n = static_cast<double>(state.iterations());
   state.counters["sim_ms"] = 1e3 * sim_s / n;

@@ -13,53 +13,145 @@ namespace fotune::fde {
 
 namespace {
 
-// The per-step loops, over components (contiguous). Built twice, for AVX2 and for the baseline
-// ISA, chosen at load time. Each component sees the same multiplies and adds in the same order
-// in both builds (no FMA is enabled, no reassociation), so the results are bitwise identical on
-// every x86-64 machine (checked on the paper's case: the same trace bits with
-// -DFOTUNE_NO_VECTOR_CLONES, which builds the baseline only).
+// The per-step loops, over blocks of kLanes contiguous components (the arrays are padded to a
+// multiple of kLanes with zeros, which stay zero): a block's accumulators stay in registers for
+// the whole sweep over the modes. Built for AVX-512, AVX2 and the baseline ISA, chosen at load
+// time. Each component sees the same multiplies and adds in the same order in every build (no
+// FMA: fotune_sim is compiled with -ffp-contract=off, and no reassociation), so the results are
+// bitwise identical on every x86-64 machine (checked on the paper's case: the same trace bits
+// with -DFOTUNE_NO_VECTOR_CLONES, which builds the baseline only).
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && \
     !defined(FOTUNE_NO_VECTOR_CLONES)
-#define FOTUNE_VECTOR_CLONES __attribute__((target_clones("avx2", "default")))
+#define FOTUNE_VECTOR_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
 #else
 #define FOTUNE_VECTOR_CLONES
 #endif
 
+constexpr int kLanes = 8;
+// kLanes doubles as one value (GCC/Clang vector extension): element-wise IEEE multiplies and
+// adds, lowered to one AVX-512 register, two AVX2 or four SSE2 registers by each clone.
+typedef double Block __attribute__((vector_size(kLanes * sizeof(double))));
+
+#define FOTUNE_LOAD_BLOCK(block, pointer) std::memcpy(&(block), (pointer), sizeof(Block))
+#define FOTUNE_STORE_BLOCK(pointer, block) std::memcpy((pointer), &(block), sizeof(Block))
+
+int PaddedDim(int dim) { return (dim + kLanes - 1) / kLanes * kLanes; }
+
+// E_i = d_i E_i + g_i inflow and far^k = sum_i gamma^k_i E_i (k = 0, 1) for `stride` components
+// (a multiple of kLanes); e is modes x stride. Two blocks at a time where there are two, so that
+// four independent sums are in flight (a block's sums are chains of adds).
 FOTUNE_VECTOR_CLONES
-void UpdateModesTwoKernels(int modes, int dim, const double* decay, const double* inflow_weight,
+void UpdateModesTwoKernels(int modes, int stride, const double* decay, const double* inflow_weight,
                            const double* gamma0, const double* gamma1,
                            const double* __restrict inflow, double* __restrict e,
                            double* __restrict far0, double* __restrict far1) {
-  for (int i = 0; i < modes; ++i, e += dim) {
-    const double d = decay[i], g = inflow_weight[i], w0 = gamma0[i], w1 = gamma1[i];
-    for (int c = 0; c < dim; ++c) {
-      const double v = d * e[c] + g * inflow[c];
-      e[c] = v;
-      far0[c] += w0 * v;
-      far1[c] += w1 * v;
+  int c0 = 0;
+  for (; c0 + 2 * kLanes <= stride; c0 += 2 * kLanes) {
+    Block in, jn, a0 = {}, a1 = {}, b0 = {}, b1 = {};
+    FOTUNE_LOAD_BLOCK(in, inflow + c0);
+    FOTUNE_LOAD_BLOCK(jn, inflow + c0 + kLanes);
+    double* ec = e + c0;
+    for (int i = 0; i < modes; ++i, ec += stride) {
+      Block v, u;
+      FOTUNE_LOAD_BLOCK(v, ec);
+      FOTUNE_LOAD_BLOCK(u, ec + kLanes);
+      v = decay[i] * v + inflow_weight[i] * in;
+      u = decay[i] * u + inflow_weight[i] * jn;
+      FOTUNE_STORE_BLOCK(ec, v);
+      FOTUNE_STORE_BLOCK(ec + kLanes, u);
+      a0 += gamma0[i] * v;
+      a1 += gamma1[i] * v;
+      b0 += gamma0[i] * u;
+      b1 += gamma1[i] * u;
     }
+    FOTUNE_STORE_BLOCK(far0 + c0, a0);
+    FOTUNE_STORE_BLOCK(far1 + c0, a1);
+    FOTUNE_STORE_BLOCK(far0 + c0 + kLanes, b0);
+    FOTUNE_STORE_BLOCK(far1 + c0 + kLanes, b1);
+  }
+  for (; c0 < stride; c0 += kLanes) {
+    Block in, a0 = {}, a1 = {};
+    FOTUNE_LOAD_BLOCK(in, inflow + c0);
+    double* ec = e + c0;
+    for (int i = 0; i < modes; ++i, ec += stride) {
+      Block v;
+      FOTUNE_LOAD_BLOCK(v, ec);
+      v = decay[i] * v + inflow_weight[i] * in;
+      FOTUNE_STORE_BLOCK(ec, v);
+      a0 += gamma0[i] * v;
+      a1 += gamma1[i] * v;
+    }
+    FOTUNE_STORE_BLOCK(far0 + c0, a0);
+    FOTUNE_STORE_BLOCK(far1 + c0, a1);
   }
 }
 
 // As above for one kernel; `advance` false leaves the modes as they are (later kernels).
 FOTUNE_VECTOR_CLONES
-void UpdateModesOneKernel(int modes, int dim, const double* decay, const double* inflow_weight,
+void UpdateModesOneKernel(int modes, int stride, const double* decay, const double* inflow_weight,
                           const double* gamma, const double* __restrict inflow, bool advance,
                           double* __restrict e, double* __restrict far) {
-  for (int i = 0; i < modes; ++i, e += dim) {
-    const double d = decay[i], g = inflow_weight[i], w = gamma[i];
-    if (advance) {
-      for (int c = 0; c < dim; ++c) e[c] = d * e[c] + g * inflow[c];
+  for (int c0 = 0; c0 < stride; c0 += kLanes) {
+    Block in, a = {};
+    FOTUNE_LOAD_BLOCK(in, inflow + c0);
+    double* ec = e + c0;
+    for (int i = 0; i < modes; ++i, ec += stride) {
+      Block v;
+      FOTUNE_LOAD_BLOCK(v, ec);
+      if (advance) {
+        v = decay[i] * v + inflow_weight[i] * in;
+        FOTUNE_STORE_BLOCK(ec, v);
+      }
+      a += gamma[i] * v;
     }
-    for (int c = 0; c < dim; ++c) far[c] += w * e[c];
+    FOTUNE_STORE_BLOCK(far + c0, a);
   }
 }
 
-// out += w * f.
+// out = far + sum_{m=1..near} w[m] f_{n-m} for `stride` components (a multiple of kLanes), the
+// lags added in order m = 1, 2, ...; f_{n-m} is in slot (n - m) mod kSoeNearLags of `recent`.
+// Every block at once for up to four blocks (32 components), so that their chains of adds overlap.
 FOTUNE_VECTOR_CLONES
-void AddScaled(int dim, double w, const double* __restrict f, double* __restrict out) {
-  for (int c = 0; c < dim; ++c) out[c] += w * f[c];
+void NearSum(int stride, int n, int near, const double* w, const double* __restrict far,
+             const double* __restrict recent, double* __restrict out) {
+  int c0 = 0;
+  for (; c0 + 4 * kLanes <= stride; c0 += 4 * kLanes) {
+    Block a, b, c, d;
+    FOTUNE_LOAD_BLOCK(a, far + c0);
+    FOTUNE_LOAD_BLOCK(b, far + c0 + kLanes);
+    FOTUNE_LOAD_BLOCK(c, far + c0 + 2 * kLanes);
+    FOTUNE_LOAD_BLOCK(d, far + c0 + 3 * kLanes);
+    for (int m = 1; m <= near; ++m) {
+      const double* f = recent + static_cast<size_t>((n - m) % kSoeNearLags) * stride + c0;
+      Block fa, fb, fc, fd;
+      FOTUNE_LOAD_BLOCK(fa, f);
+      FOTUNE_LOAD_BLOCK(fb, f + kLanes);
+      FOTUNE_LOAD_BLOCK(fc, f + 2 * kLanes);
+      FOTUNE_LOAD_BLOCK(fd, f + 3 * kLanes);
+      a += w[m] * fa;
+      b += w[m] * fb;
+      c += w[m] * fc;
+      d += w[m] * fd;
+    }
+    FOTUNE_STORE_BLOCK(out + c0, a);
+    FOTUNE_STORE_BLOCK(out + c0 + kLanes, b);
+    FOTUNE_STORE_BLOCK(out + c0 + 2 * kLanes, c);
+    FOTUNE_STORE_BLOCK(out + c0 + 3 * kLanes, d);
+  }
+  for (; c0 < stride; c0 += kLanes) {
+    Block a;
+    FOTUNE_LOAD_BLOCK(a, far + c0);
+    for (int m = 1; m <= near; ++m) {
+      Block f;
+      FOTUNE_LOAD_BLOCK(f, recent + static_cast<size_t>((n - m) % kSoeNearLags) * stride + c0);
+      a += w[m] * f;
+    }
+    FOTUNE_STORE_BLOCK(out + c0, a);
+  }
 }
+
+#undef FOTUNE_LOAD_BLOCK
+#undef FOTUNE_STORE_BLOCK
 
 }  // namespace
 
@@ -75,8 +167,10 @@ SoeHistory::SoeHistory(std::vector<std::vector<double>> kernels, int num_steps, 
         "SoeHistory: the kernels' origin has {} bases for {} kernels (one basis per kernel)",
         origin.bases.size(), w.size()));
   }
-  const size_t components = static_cast<size_t>(dim);
+  stride_ = PaddedDim(dim);
+  const size_t components = static_cast<size_t>(stride_);
   recent_.assign(kSoeNearLags * components, 0.0);
+  sum_.assign(components, 0.0);
   far_.assign(w.size() * components, 0.0);
   mode_weights_.assign(w.size(), {});
   if (num_steps < kSoeNearLags) return;  // every lag is near
@@ -120,14 +214,14 @@ SoeHistory::SoeHistory(std::vector<std::vector<double>> kernels, int num_steps, 
 }
 
 void SoeHistory::Clear() {
+  std::fill(recent_.begin(), recent_.end(), 0.0);
   std::fill(modes_.begin(), modes_.end(), 0.0);
   std::fill(far_.begin(), far_.end(), 0.0);
 }
 
 void SoeHistory::Append(int j, const double* f) {
-  const size_t dim = static_cast<size_t>(this->dim());
-  std::memcpy(recent_.data() + static_cast<size_t>(j % kSoeNearLags) * dim, f,
-              sizeof(double) * dim);
+  std::memcpy(recent_.data() + static_cast<size_t>(j % kSoeNearLags) * stride_, f,
+              sizeof(double) * static_cast<size_t>(this->dim()));
   const int n = j + 1;
   if (n >= kSoeNearLags && !modes_.empty()) UpdateModes(n);
 }
@@ -136,20 +230,19 @@ void SoeHistory::Append(int j, const double* f) {
 // sum_i gamma^k_i E_i(n) of every kernel. f_{n-16} is in slot n mod 16 of the ring of recent
 // values (f_{n-1} was just written to slot (n-1) mod 16).
 void SoeHistory::UpdateModes(int n) {
-  const size_t dim = static_cast<size_t>(this->dim());
-  const double* inflow = recent_.data() + static_cast<size_t>(n % kSoeNearLags) * dim;
-  std::fill(far_.begin(), far_.end(), 0.0);
+  const size_t stride = static_cast<size_t>(stride_);
+  const double* inflow = recent_.data() + static_cast<size_t>(n % kSoeNearLags) * stride;
   const int modes = num_modes();
   const size_t kernels = mode_weights_.size();
   if (kernels == 2) {
-    UpdateModesTwoKernels(modes, this->dim(), mode_decay_.data(), mode_inflow_.data(),
+    UpdateModesTwoKernels(modes, stride_, mode_decay_.data(), mode_inflow_.data(),
                           mode_weights_[0].data(), mode_weights_[1].data(), inflow, modes_.data(),
-                          far_.data(), far_.data() + dim);
+                          far_.data(), far_.data() + stride);
   } else {
     for (size_t k = 0; k < kernels; ++k) {
-      UpdateModesOneKernel(modes, this->dim(), mode_decay_.data(), mode_inflow_.data(),
+      UpdateModesOneKernel(modes, stride_, mode_decay_.data(), mode_inflow_.data(),
                            mode_weights_[k].data(), inflow, k == 0, modes_.data(),
-                           far_.data() + k * dim);
+                           far_.data() + k * stride);
     }
   }
 }
@@ -157,14 +250,11 @@ void SoeHistory::UpdateModes(int n) {
 // Far sums (zero before lag 16 is reached), then the near lags 1 .. min(15, n) in order.
 void SoeHistory::Sum(int k, double* out) const {
   const int n = pushed();
-  const size_t dim = static_cast<size_t>(this->dim());
-  std::memcpy(out, far_.data() + static_cast<size_t>(k) * dim, sizeof(double) * dim);
   const std::vector<double>& w = kernels()[static_cast<size_t>(k)];
   const int near = std::min(kSoeNearLags - 1, n);
-  for (int m = 1; m <= near; ++m) {
-    AddScaled(this->dim(), w[static_cast<size_t>(m)],
-              recent_.data() + static_cast<size_t>((n - m) % kSoeNearLags) * dim, out);
-  }
+  NearSum(stride_, n, near, w.data(), far_.data() + static_cast<size_t>(k) * stride_,
+          recent_.data(), sum_.data());
+  std::memcpy(out, sum_.data(), sizeof(double) * static_cast<size_t>(this->dim()));
 }
 
 }  // namespace fotune::fde

@@ -8,8 +8,8 @@
 // ExponentialSum::kRelativeErrorBound (3e-12) of the exact one, so
 // |C_soe - C_direct| <= 3e-12 sum_m w_m |f_{n-m}| up to rounding.
 //
-// The per-step loops are built for AVX2 and for the baseline ISA, chosen at load time, with the
-// same operations in the same order: bitwise identical results on every x86-64 machine.
+// The per-step loops are built for AVX-512, AVX2 and the baseline ISA, chosen at load time, with
+// the same operations in the same order: bitwise identical results on every x86-64 machine.
 //
 // Thread safety: as History.
 #pragma once
@@ -43,14 +43,18 @@ class SoeHistory : public History {
  private:
   void UpdateModes(int n);
 
+  // Arrays over components have stride_ entries per row: dim rounded up to the vector block,
+  // the padding zero.
+  int stride_ = 0;
   // Per mode e^-lambda and e^(-lambda kSoeNearLags); per kernel the mode weights gamma^k_i; the
-  // modes E_i(n), modes x dim (component fastest).
+  // modes E_i(n), modes x stride (component fastest).
   std::vector<double> mode_decay_;
   std::vector<double> mode_inflow_;
   std::vector<std::vector<double>> mode_weights_;
   std::vector<double> modes_;
-  std::vector<double> recent_;  // ring of the last 16 pushed values, 16 x dim (f_j in j mod 16)
-  std::vector<double> far_;     // kernels x dim: far sums at the current n
+  std::vector<double> recent_;  // ring of the last 16 pushed values, 16 x stride (f_j in j mod 16)
+  std::vector<double> far_;     // kernels x stride: far sums at the current n
+  mutable std::vector<double> sum_;  // stride: Sum's result before it is copied out
 };
 
 }  // namespace fotune::fde

@@ -54,10 +54,11 @@ ClosedLoop::ClosedLoop(Plant plant, GainSet gains, Reference reference, double a
     throw std::invalid_argument(
         fmt::format("alpha: {} is outside the allowed range (0, 1]", alpha));
   }
-  tau1_gain_ = Tau1Gain(gains_);
+  SetDerivedGains();
   psi_.resize(n, layout_.rules);
   logw_.resize(static_cast<size_t>(layout_.rules));
-  for (auto* v : {&f_, &d_, &fh_, &Dh_, &S_, &tau_}) v->resize(static_cast<size_t>(n));
+  for (auto* v : {&f_, &fh_, &Dh_, &S_, &tau_}) v->resize(static_cast<size_t>(n));
+  time_.d.resize(static_cast<size_t>(n));
   for (auto* v : {&vt_, &dtheta_}) v->resize(static_cast<size_t>(n - 1));
 }
 
@@ -73,8 +74,30 @@ void ClosedLoop::SetGains(GainSet gains) {
                                             gains.fuzzy.centres.size(), layout_.rules));
   }
   gains_ = std::move(gains);
-  tau1_gain_ = Tau1Gain(gains_);
+  SetDerivedGains();
   last_.valid = false;  // the cached signals were computed with the old gains
+}
+
+void ClosedLoop::SetDerivedGains() {
+  const GainSet& g = gains_;
+  tau1_gain_ = Tau1Gain(g);
+  tau_s_gain_.resize(static_cast<size_t>(layout_.n));
+  xi_gain_.resize(static_cast<size_t>(layout_.n));
+  for (int i = 0; i < layout_.n; ++i) {
+    tau_s_gain_[static_cast<size_t>(i)] = g.b4[i] / (2.0 * g.a[i] * g.a[i]);
+    xi_gain_[static_cast<size_t>(i)] = g.eta[i] / g.a[i];
+  }
+}
+
+const ClosedLoop::TimeTerms& ClosedLoop::TimeTermsAt(double t) const {
+  if (!time_.valid || time_.t != t) {
+    time_.y_d = reference_.Value(t);
+    time_.dy_d = reference_.FractionalDerivative(t, alpha_);
+    plant_.Disturbances(t, time_.d.data());
+    time_.t = t;
+    time_.valid = true;
+  }
+  return time_;
 }
 
 void ClosedLoop::Compute(double t, const double* X, double* dX, Signals* out) const {
@@ -117,8 +140,9 @@ void ClosedLoop::Compute(double t, const double* X, double* dX, Signals* out) co
   // 3. Error surfaces (22) and 4./5. virtual controls with the filter.
   const double y = x[0];
   const double ey = y - xh[0];
-  const double y_d = reference_.Value(t);
-  const double dy_d = reference_.FractionalDerivative(t, alpha_);
+  const TimeTerms& time_terms = TimeTermsAt(t);
+  const double y_d = time_terms.y_d;
+  const double dy_d = time_terms.dy_d;
   S_[0] = y - y_d;
   for (int i = 1; i < n; ++i) S_[i] = xh[i] - theta[i - 1];
   // MODEL.md (20)/(25): the filter rate D^a theta_i = -vt_i/zeta_i [- S_i - Mh_i^2 vt_i /
@@ -139,7 +163,7 @@ void ClosedLoop::Compute(double t, const double* X, double* dX, Signals* out) co
       // MODEL.md (24): tau_i = -c_i S_i - r_i ey - S_{i-1} - fh_i - Dh_i - b_i4/(2 a_i^2) S_i
       // + D^a theta_{i-1}.
       tau_[i] = -g.c[i] * S_[i] - g.r[i] * ey - S_[i - 1] - fh_[i] - Dh_[i] -
-                g.b4[i] / (2.0 * g.a[i] * g.a[i]) * S_[i] + dtheta_[i - 1];
+                tau_s_gain_[i] * S_[i] + dtheta_[i - 1];
     }
     if (i < n - 1) {
       vt_[i] = theta[i] - tau_[i];
@@ -150,14 +174,14 @@ void ClosedLoop::Compute(double t, const double* X, double* dX, Signals* out) co
 
   if (dX != nullptr) {
     plant_.Nonlinearities(x, f_.data());
-    plant_.Disturbances(t, d_.data());
+    const double* d = time_terms.d.data();
     for (int i = 0; i < n; ++i) {
       const double next_x = i + 1 < n ? x[i + 1] : u;
       const double next_xh = i + 1 < n ? xh[i + 1] : u;
-      dX[L.x + i] = next_x + f_[i] + d_[i];                                    // (8)
+      dX[L.x + i] = next_x + f_[i] + d[i];                                     // (8)
       dX[L.xh + i] = next_xh + fh_[i] + Dh_[i] + g.r[i] * ey;                  // (11)
       dX[L.phi + i] = -g.a[i] * (next_xh + fh_[i] + phi[i] + g.a[i] * xh[i]);  // (28)
-      const double gain = g.eta[i] / g.a[i] * S_[i];
+      const double gain = xi_gain_[i] * S_[i];
       for (int l = 0; l < R; ++l) {
         dX[L.xi + i * R + l] = gain * psi_(i, l) - g.etab[i] * xi[i * R + l];  // (26)
       }
@@ -193,8 +217,7 @@ void ClosedLoop::FillSignals(double t, const double* X, Signals* out) const {
   out->dtheta = dtheta_;
   out->Dh = Dh_;
   out->fh = fh_;
-  out->d.resize(static_cast<size_t>(n));
-  plant_.Disturbances(t, out->d.data());
+  out->d = TimeTermsAt(t).d;
   out->xi_norm.resize(static_cast<size_t>(n));
   for (int i = 0; i < n; ++i) {
     double s = 0.0;
@@ -229,15 +252,24 @@ void ClosedLoop::Rhs(double t, const Eigen::VectorXd& X, Eigen::VectorXd& dX) co
   Compute(t, X.data(), dX.data(), nullptr);
 }
 
+bool ClosedLoop::IsLastPoint(double t, const Eigen::VectorXd& X) const {
+  return last_.valid && last_.t == t && static_cast<Eigen::Index>(last_.X.size()) == X.size() &&
+         std::memcmp(last_.X.data(), X.data(), sizeof(double) * last_.X.size()) == 0;
+}
+
 void ClosedLoop::Evaluate(double t, const Eigen::VectorXd& X, Signals& signals) const {
   // The solvers' last rhs call of a step is at the accepted state, which the observer then asks
   // about: reuse that evaluation when (t, X) is bit for bit the same point.
-  if (last_.valid && last_.t == t && static_cast<Eigen::Index>(last_.X.size()) == X.size() &&
-      std::memcmp(last_.X.data(), X.data(), sizeof(double) * last_.X.size()) == 0) {
+  if (IsLastPoint(t, X)) {
     FillSignals(t, X.data(), &signals);
     return;
   }
   Compute(t, X.data(), nullptr, &signals);
+}
+
+ClosedLoop::StepSignals ClosedLoop::EvaluateStep(double t, const Eigen::VectorXd& X) const {
+  if (!IsLastPoint(t, X)) Compute(t, X.data(), nullptr, nullptr);
+  return {S_[0], last_.u, last_.y_d};
 }
 
 fde::FdeSystem ClosedLoop::AsSystem() const {

@@ -81,6 +81,13 @@ class ClosedLoop {
   // The signals at (t, X); `signals` vectors are resized on first use only.
   void Evaluate(double t, const Eigen::VectorXd& X, Signals& signals) const;
 
+  // S_1, u and y_d at (t, X): the values Evaluate gives, without filling every signal (what a
+  // run's per-step series needs). Reuses the last rhs evaluation like Evaluate.
+  struct StepSignals {
+    double s1 = 0.0, u = 0.0, y_d = 0.0;
+  };
+  StepSignals EvaluateStep(double t, const Eigen::VectorXd& X) const;
+
   // The closed loop as an FDE system (holds a pointer to this object).
   fde::FdeSystem AsSystem() const;
 
@@ -88,6 +95,8 @@ class ClosedLoop {
   void Compute(double t, const double* X, double* dX, Signals* out) const;
   // `out` from the scratch of the last Compute, which must have been at (t, X).
   void FillSignals(double t, const double* X, Signals* out) const;
+  // Whether the last Compute was at (t, X), bit for bit.
+  bool IsLastPoint(double t, const Eigen::VectorXd& X) const;
 
   Plant plant_;
   GainSet gains_;
@@ -96,10 +105,24 @@ class ClosedLoop {
   FilterKind filter_;
   Layout layout_;
   double tau1_gain_ = 0.0;  // 1/(2 b11) + (b14 + b15 + b16 (1 + a1))/2
+  // Per block i, the quotients of gains that Compute multiplies by S_i (the same divisions, done
+  // once per gain set): b_i4 / (2 a_i^2) in tau_i, eta_i / a_i in the weights' law (26).
+  std::vector<double> tau_s_gain_, xi_gain_;
+  void SetDerivedGains();
   // Scratch for one evaluation.
   mutable Eigen::MatrixXd psi_;       // n x R, row i = psi_{i+1}
   mutable std::vector<double> logw_;  // R
-  mutable std::vector<double> f_, d_, fh_, Dh_, S_, tau_, vt_, dtheta_;
+  mutable std::vector<double> f_, fh_, Dh_, S_, tau_, vt_, dtheta_;
+  // The time terms at the last t asked for: y_d, D^a y_d and d(t). The solvers evaluate every
+  // step's time at least twice (pece: the predicted and the corrected state, then the observer),
+  // so they are computed once per step.
+  struct TimeTerms {
+    bool valid = false;
+    double t = 0.0, y_d = 0.0, dy_d = 0.0;
+    std::vector<double> d;
+  };
+  const TimeTerms& TimeTermsAt(double t) const;
+  mutable TimeTerms time_;
   // The point of the last Compute and its scalar signals (Evaluate reuses them).
   struct LastPoint {
     bool valid = false;

@@ -89,15 +89,23 @@ SimulationResult Simulate(const ClosedLoop& loop, const Eigen::VectorXd& x0,
   Signals s;
   const Eigen::VectorXd X0 = loop.InitialState(x0);
   r.solve = solver->Solve(loop.AsSystem(), X0, [&](int step, double t, const Eigen::VectorXd& X) {
-    loop.Evaluate(t, X, s);
+    // Every signal on the trace's steps, S_1, u and y_d (the same values) on the others.
+    const bool trace_row = options.record_trace && step % stride == 0;
+    ClosedLoop::StepSignals step_signals;
+    if (trace_row) {
+      loop.Evaluate(t, X, s);
+      step_signals = {s.S[0], s.u, s.y_d};
+    } else {
+      step_signals = loop.EvaluateStep(t, X);
+    }
     r.series.t.push_back(t);
-    r.series.s1.push_back(s.S[0]);
-    r.series.u.push_back(s.u);
-    r.series.y_d.push_back(s.y_d);
+    r.series.s1.push_back(step_signals.s1);
+    r.series.u.push_back(step_signals.u);
+    r.series.y_d.push_back(step_signals.y_d);
     for (int i = 0; i < n; ++i) {
       r.series.observer_error[static_cast<size_t>(i)].push_back(X[L.x + i] - X[L.xh + i]);
     }
-    if (!options.record_trace || step % stride != 0) return;
+    if (!trace_row) return;
     std::vector<double> row;
     row.reserve(r.trace_columns.size());
     row.push_back(t);

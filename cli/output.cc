@@ -84,8 +84,12 @@ void WriteFileAtomically(const std::filesystem::path& path,
                          const std::function<void(std::ostream&)>& write) {
   std::ostringstream content;
   write(content);  // throws before anything is written
+  WriteFileAtomically(path, content.str());
+}
+
+void WriteFileAtomically(const std::filesystem::path& path, const std::string& content) {
   try {
-    util::WriteFileAtomically(path, content.str());
+    util::WriteFileAtomically(path, content);
   } catch (const std::runtime_error& e) {
     throw UsageError(e.what());
   }

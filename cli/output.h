@@ -43,5 +43,7 @@ void ClaimOutputDir(const std::filesystem::path& dir, bool force);
 // a UsageError naming it.
 void WriteFileAtomically(const std::filesystem::path& path,
                          const std::function<void(std::ostream&)>& write);
+// The same with the file's whole content given (no copy through a stream).
+void WriteFileAtomically(const std::filesystem::path& path, const std::string& content);
 
 }  // namespace fotune::cli

@@ -25,8 +25,7 @@ struct SimulateArgs {
 };
 
 void WriteTrace(const std::filesystem::path& path, const model::SimulationResult& r) {
-  WriteFileAtomically(path,
-                      [&](std::ostream& out) { io::WriteTraceCsv(out, r.trace_columns, r.trace); });
+  WriteFileAtomically(path, io::TraceCsv(r.trace_columns, r.trace));
 }
 
 // One run into `out`; returns the metrics written.

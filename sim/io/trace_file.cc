@@ -9,9 +9,10 @@
 
 namespace fotune::io {
 
-void WriteTraceCsv(std::ostream& out, const std::vector<std::string>& columns,
-                   const std::vector<std::vector<double>>& rows) {
+std::string TraceCsv(const std::vector<std::string>& columns,
+                     const std::vector<std::vector<double>>& rows) {
   fmt::memory_buffer buffer;
+  buffer.reserve(24 * columns.size() * (rows.size() + 1));  // at most 24 characters a number
   for (size_t c = 0; c < columns.size(); ++c) {
     if (c > 0) buffer.push_back(',');
     buffer.append(columns[c]);
@@ -28,12 +29,13 @@ void WriteTraceCsv(std::ostream& out, const std::vector<std::string>& columns,
       fmt::format_to(fmt::appender(buffer), "{}", row[c]);
     }
     buffer.push_back('\n');
-    if (buffer.size() > (1 << 16)) {
-      out.write(buffer.data(), static_cast<std::streamsize>(buffer.size()));
-      buffer.clear();
-    }
   }
-  out.write(buffer.data(), static_cast<std::streamsize>(buffer.size()));
+  return fmt::to_string(buffer);
+}
+
+void WriteTraceCsv(std::ostream& out, const std::vector<std::string>& columns,
+                   const std::vector<std::vector<double>>& rows) {
+  out << TraceCsv(columns, rows);
 }
 
 namespace {

@@ -21,8 +21,11 @@ struct TraceTable {
   std::vector<std::vector<double>> rows;  // each row has columns.size() values
 };
 
-// Writes the header and the rows. Throws std::invalid_argument when a row's size differs from
-// the number of columns.
+// The file's text: the header and the rows. Throws std::invalid_argument when a row's size
+// differs from the number of columns.
+std::string TraceCsv(const std::vector<std::string>& columns,
+                     const std::vector<std::vector<double>>& rows);
+// TraceCsv written to `out`.
 void WriteTraceCsv(std::ostream& out, const std::vector<std::string>& columns,
                    const std::vector<std::vector<double>>& rows);
 

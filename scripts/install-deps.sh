@@ -7,7 +7,7 @@ packages=(
   build-essential cmake pkg-config git
   libeigen3-dev libnlopt-cxx-dev libceres-dev libtbb-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev libfmt-dev
-  libfftw3-dev libmuparser-dev gnuplot-nox
+  libfftw3-dev libmuparser-dev gnuplot-nox libpagmo-dev
 )
 
 missing=()

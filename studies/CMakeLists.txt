@@ -20,6 +20,8 @@ add_library(fotune_study_kinds
   kinds/sweep.cc
   kinds/montecarlo.cc
   kinds/compare.cc
+  kinds/pareto.cc
+  kinds/pareto_front.cc
   kinds/sampling.cc
   kinds/stats.cc
   kinds/gnuplot_script.cc

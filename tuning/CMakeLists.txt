@@ -3,6 +3,9 @@
 find_package(NLopt REQUIRED CONFIG NAMES nlopt_cxx CONFIGS NLoptConfig.cmake)
 find_package(Ceres REQUIRED)
 find_package(TBB REQUIRED)
+# pagmo2 (libpagmo-dev): NSGA-II and the hypervolume of Pareto fronts; config pagmo-config.cmake,
+# target Pagmo::pagmo.
+find_package(Pagmo REQUIRED CONFIG)
 add_library(fotune_tuning
   conditions.cc
   feasibility.cc
@@ -16,10 +19,12 @@ add_library(fotune_tuning
   step_check.cc
   ceres_backend.cc
   optimizer.cc
+  pareto.cc
+  nsga2.cc
 )
 target_link_libraries(fotune_tuning
   PUBLIC fotune_sim Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json NLopt::nlopt_cxx
-         Ceres::ceres TBB::tbb)
+         Ceres::ceres TBB::tbb Pagmo::pagmo)
 
 # Version, and the commit the binaries were built from (stamped at every build, not at configure
 # time), for the provenance of tuned gain files.

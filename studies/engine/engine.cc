@@ -26,13 +26,14 @@ namespace {
 
 constexpr const char* kJournalName = "trials.jsonl";
 
-TrialRecord RunOne(const TrialFunction& run, int index, uint64_t seed) {
+TrialRecord RunOne(const TrialFunction& run, int index, uint64_t seed,
+                   const std::vector<std::optional<TrialRecord>>* earlier) {
   const auto start = std::chrono::steady_clock::now();
   TrialRecord record;
   record.trial = index;
   record.seed = seed;
   try {
-    const TrialContext context{index, seed};
+    const TrialContext context{index, seed, earlier};
     record.result = oneapi::tbb::this_task_arena::isolate([&] { return run(context); });
     record.ok = true;
   } catch (const std::exception& e) {
@@ -100,6 +101,12 @@ std::string EngineOptions::Validate() const {
 
 EngineResult RunTrials(const Study& study, const EngineOptions& options) {
   util::ThrowIfProblems(study.Validate() + options.Validate(), "study engine");
+  if (study.sequential && options.shard.count != 1) {
+    throw std::invalid_argument(fmt::format(
+        "--shard {}: this study's trials continue each other (a sequential study, such as "
+        "pareto's nsga2 generations) and cannot be sharded; run it whole",
+        options.shard.ToString()));
+  }
   const auto start = std::chrono::steady_clock::now();
   EngineResult result;
   JournalHeader& header = result.header;
@@ -159,20 +166,33 @@ EngineResult RunTrials(const Study& study, const EngineOptions& options) {
       allow.emplace(oneapi::tbb::global_control::max_allowed_parallelism, result.threads);
     }
     oneapi::tbb::task_arena arena(result.threads);
-    arena.execute([&] {
-      oneapi::tbb::parallel_for(
-          oneapi::tbb::blocked_range<size_t>(0, todo.size(), 1),
-          [&](const oneapi::tbb::blocked_range<size_t>& range) {
-            for (size_t k = range.begin(); k != range.end(); ++k) {
-              const int index = todo[k];
-              const TrialRecord record = RunOne(study.run, index, TrialSeed(study.seed, index));
-              // Distinct tasks write distinct slots: no lock needed.
-              result.trials[index] = writer.Append(record, header.fingerprint);
-              progress.Tick(!result.trials[index]->ok);
-            }
-          },
-          oneapi::tbb::simple_partitioner());
-    });
+    if (study.sequential) {
+      // One trial at a time, in index order; each may use the arena's threads inside.
+      arena.execute([&] {
+        for (const int index : todo) {
+          const TrialRecord record =
+              RunOne(study.run, index, TrialSeed(study.seed, index), &result.trials);
+          result.trials[index] = writer.Append(record, header.fingerprint);
+          progress.Tick(!result.trials[index]->ok);
+        }
+      });
+    } else {
+      arena.execute([&] {
+        oneapi::tbb::parallel_for(
+            oneapi::tbb::blocked_range<size_t>(0, todo.size(), 1),
+            [&](const oneapi::tbb::blocked_range<size_t>& range) {
+              for (size_t k = range.begin(); k != range.end(); ++k) {
+                const int index = todo[k];
+                const TrialRecord record =
+                    RunOne(study.run, index, TrialSeed(study.seed, index), nullptr);
+                // Distinct tasks write distinct slots: no lock needed.
+                result.trials[index] = writer.Append(record, header.fingerprint);
+                progress.Tick(!result.trials[index]->ok);
+              }
+            },
+            oneapi::tbb::simple_partitioner());
+      });
+    }
   } catch (...) {
     progress.Finish();
     throw;

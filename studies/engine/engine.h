@@ -44,6 +44,10 @@ namespace fotune::studies {
 struct TrialContext {
   int index = 0;      // 0 <= index < trial_count
   uint64_t seed = 0;  // TrialSeed(study seed, index): seed std::mt19937_64, nlopt::srand, ...
+  // A sequential study only (Study::sequential): the records of every trial, by index; the
+  // trials before `index` are all finished (resumed or just run; a failed one is a record with
+  // ok = false). Null for an ordinary study.
+  const std::vector<std::optional<TrialRecord>>* earlier = nullptr;
 };
 
 // Runs one trial; must be safe to call from several threads at once. The result should be a JSON
@@ -68,6 +72,12 @@ struct Study {
   int trial_count = 0;
   TrialFunction run;
   SummaryFunction summarize;  // optional
+  // Trials that continue each other (the generations of a genetic algorithm): they run one at a
+  // time in index order, trial i seeing the records of trials 0..i-1 (TrialContext::earlier), and
+  // may use the arena's threads inside (tbb::parallel_for). Journal, resume and retry are as for
+  // any study; a sequential study cannot be sharded (EngineOptions::shard must be 0/1). Not part
+  // of the fingerprint (a kind sets it from its definition).
+  bool sequential = false;
 
   // Every problem, one per line ("trial_count: -1 must be >= 0\n"); empty when fine.
   std::string Validate() const;

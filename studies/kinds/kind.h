@@ -69,6 +69,7 @@ LoadedStudy LoadMultistart(const StudyInputs& inputs, const io::JsonReader& stud
 LoadedStudy LoadSweep(const StudyInputs& inputs, const io::JsonReader& study);
 LoadedStudy LoadMonteCarlo(const StudyInputs& inputs, const io::JsonReader& study);
 LoadedStudy LoadCompare(const StudyInputs& inputs, const io::JsonReader& study);
+LoadedStudy LoadPareto(const StudyInputs& inputs, const io::JsonReader& study);
 
 // Helpers more than one kind uses.
 

@@ -9,6 +9,7 @@ const std::vector<StudyKind>& StudyKinds() {
       {"sweep", LoadSweep},
       {"montecarlo", LoadMonteCarlo},
       {"compare", LoadCompare},
+      {"pareto", LoadPareto},
   };
   return kinds;
 }

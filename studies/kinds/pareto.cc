@@ -1,0 +1,274 @@
+// The pareto kind: the trade-off between two or three metrics (each minimised), with the
+// study's conditions and limits as hard constraints. Two methods:
+//   epsilon  K levels of every objective after the first as hard limits (log or linear between
+//            given bounds), each level tuned from M starts (start 0 from the base gains, the
+//            others seeded random points): K^(n-1) * M trials, ordinary study trials (parallel,
+//            journalled, resumable, sharded);
+//   nsga2    pagmo2's NSGA-II (tuning/nsga2.h): trial 0 the first population, trial g generation
+//            g, a sequential study (engine.h): one trial at a time, each evaluating its
+//            offspring in parallel, journalled per generation, resumable, not shardable.
+// Every trial returns the nondominated points of what it evaluated; the front is the
+// nondominated set of all of them (pareto_front.h).
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include <cmath>
+#include <random>
+#include <stdexcept>
+
+#include "studies/kinds/kind.h"
+#include "studies/kinds/pareto_front.h"
+#include "tuning/feasibility.h"
+#include "tuning/nsga2.h"
+#include "tuning/optimizer.h"
+
+namespace fotune::studies {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+std::vector<std::string> ReadObjectives(const io::JsonReader& p) {
+  const json& o = p.Raw("objectives");
+  if (!o.is_array()) {
+    throw std::invalid_argument(p.PathOf("objectives") + ": must be an array of 2 or 3 metrics");
+  }
+  std::vector<std::string> names;
+  for (size_t k = 0; k < o.size(); ++k) {
+    if (!o[k].is_string()) {
+      throw std::invalid_argument(
+          fmt::format("{}[{}]: must be a string", p.PathOf("objectives"), k));
+    }
+    names.push_back(o[k].get<std::string>());
+  }
+  try {
+    tuning::ParetoAxes check(names);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(fmt::format("{}{}", p.PathOf(""), e.what()));
+  }
+  return names;
+}
+
+// The objective of the base problem: the study's objective with the first axis as its only term
+// and the pareto section's limits added; a limit on an axis is refused.
+json BaseObjectiveJson(const StudyInputs& c, const io::JsonReader& p,
+                       const std::vector<std::string>& axes) {
+  json j = c.objective.ToJson();
+  j["terms"] = json::array({{{"metric", axes[0]}, {"weight", 1.0}}});
+  json limits = j.value("limits", json::object());
+  const auto refuse_axis = [&](const std::string& name, const std::string& path) {
+    const auto it = std::find(axes.begin(), axes.end(), name);
+    if (it != axes.end()) {
+      throw std::invalid_argument(fmt::format(
+          "{}: a limit on '{}', which is a Pareto axis ({}[{}]): an axis is traded off, not "
+          "limited (the epsilon method sets its own levels)",
+          path, name, p.PathOf("objectives"), it - axes.begin()));
+    }
+  };
+  for (const auto& [name, bound] : limits.items()) refuse_axis(name, "study.objective.limits");
+  if (p.Has("limits")) {
+    const tuning::Objective extra = tuning::Objective::FromJson(
+        {{"terms", json::array({{{"metric", axes[0]}}})}, {"limits", p.Raw("limits")}}, p.path());
+    for (size_t k = 0; k < extra.limits().size(); ++k) {
+      const std::string& name = extra.limits()[k].name;
+      const std::string path = fmt::format("{}[{}]", p.PathOf("limits"), k);
+      refuse_axis(name, path);
+      if (limits.contains(name)) {
+        throw std::invalid_argument(
+            fmt::format("{}: '{}' is limited by the study's objective file already", path, name));
+      }
+      limits[name] = extra.limits()[k].bound;
+    }
+  }
+  if (!limits.empty()) j["limits"] = limits;
+  return j;
+}
+
+tuning::TuningProblem Problem(const StudyInputs& c, const json& objective,
+                              const tuning::ConstraintOptions& constraints) {
+  return tuning::TuningProblem(c.spec(), *c.space, tuning::Objective::FromJson(objective),
+                               constraints, c.filter);
+}
+
+// The epsilon method's trials: level combinations (axis 1 fastest), M starts each.
+void LoadEpsilon(const StudyInputs& c, const io::JsonReader& p, const json& base_objective,
+                 const tuning::ConstraintOptions& constraints, const ParetoSetup& setup,
+                 LoadedStudy& s) {
+  const io::JsonReader e(p.Raw("epsilon"), p.PathOf("epsilon"));
+  const int levels = e.Integer("levels", 8, 1, 1000);
+  const int starts = e.Integer("starts", 2, 1, 10000);
+  const std::string spacing = e.Choice("spacing", {"log", "linear"}, "log");
+  const std::string optimizer = e.String("optimizer", "nlopt:LN_COBYLA");
+  if (const std::string problem = tuning::OptimizerNameProblem(optimizer); !problem.empty()) {
+    throw std::invalid_argument(fmt::format("{}: {}", e.PathOf("optimizer"), problem));
+  }
+  tuning::OptimizerSettings settings;
+  settings.max_evaluations = e.Integer("max_evals", 100, 1, 10000000);
+  settings.threads = 1;
+  const auto& axes = setup.axes.metrics();
+  const json& bounds = e.Raw("bounds");
+  if (!bounds.is_array() || bounds.size() != axes.size() - 1) {
+    throw std::invalid_argument(fmt::format(
+        "{}: must list {} pair(s) [lo, hi], one per objective after the first ({})",
+        e.PathOf("bounds"), axes.size() - 1, fmt::join(axes.begin() + 1, axes.end(), ", ")));
+  }
+  std::vector<std::vector<double>> values(axes.size() - 1);  // the levels of each limited axis
+  for (size_t a = 0; a < bounds.size(); ++a) {
+    const std::string path = fmt::format("{}[{}]", e.PathOf("bounds"), a);
+    const json& b = bounds[a];
+    if (!b.is_array() || b.size() != 2 || !b[0].is_number() || !b[1].is_number()) {
+      throw std::invalid_argument(path + ": must be [lo, hi], two numbers");
+    }
+    const double lo = b[0].get<double>(), hi = b[1].get<double>();
+    if (!(lo > 0 && std::isfinite(hi) && hi >= lo)) {
+      throw std::invalid_argument(
+          fmt::format("{}: [{}, {}] must have 0 < lo <= hi (finite)", path, lo, hi));
+    }
+    for (int k = 0; k < levels; ++k) {
+      const double t = levels == 1 ? 0.0 : static_cast<double>(k) / (levels - 1);
+      values[a].push_back(spacing == "log" ? lo * std::pow(hi / lo, t) : lo + (hi - lo) * t);
+    }
+  }
+  e.Finish();
+  int combinations = 1;
+  for (size_t a = 1; a < axes.size(); ++a) combinations *= levels;
+  std::vector<std::shared_ptr<const tuning::TuningProblem>> problems;
+  std::vector<json> level_json;
+  for (int l = 0; l < combinations; ++l) {
+    json objective = base_objective, at = json::object();
+    objective["limits"] = base_objective.value("limits", json::object());
+    for (size_t a = 1, rest = static_cast<size_t>(l); a < axes.size(); ++a, rest /= levels) {
+      const double bound = values[a - 1][rest % static_cast<size_t>(levels)];
+      objective["limits"][axes[a]] = bound;
+      at[axes[a]] = bound;
+    }
+    problems.push_back(std::make_shared<tuning::TuningProblem>(Problem(c, objective, constraints)));
+    level_json.push_back(at);
+  }
+  try {
+    tuning::MakeOptimizer(optimizer, settings)->CheckProblem(*problems[0]);
+  } catch (const std::invalid_argument& err) {
+    throw std::invalid_argument(fmt::format("{}: {}", e.PathOf("optimizer"), err.what()));
+  }
+  const std::vector<double> base_x = c.space->Clamp(c.space->FromGains(c.gains));
+  const tuning::ParetoAxes axes_of_trial(axes, {axes.begin() + 1, axes.end()});
+  s.study.trial_count = combinations * starts;
+  s.study.run = [problems, level_json, starts, optimizer, settings, base_x,
+                 axes_of_trial](const TrialContext& t) {
+    const int level = t.index / starts, start = t.index % starts;
+    const tuning::TuningProblem& problem = *problems[static_cast<size_t>(level)];
+    std::vector<double> x0 = base_x;
+    if (start > 0) {
+      std::mt19937_64 rng(t.seed);
+      const auto lo = problem.LowerBounds(), hi = problem.UpperBounds();
+      for (size_t k = 0; k < lo.size(); ++k)
+        x0[k] = std::uniform_real_distribution<double>(lo[k], hi[k])(rng);
+    }
+    tuning::Tracker tracker;
+    tuning::TuningProblem::Workspace ws;
+    tracker.Record(problem.Evaluate(x0, ws));
+    tuning::OptimizerSettings trial_settings = settings;
+    trial_settings.seed = static_cast<unsigned>(t.seed);
+    tuning::MakeOptimizer(optimizer, trial_settings)->Run(problem, x0, tracker);
+    tuning::Evaluation best;
+    tracker.Best(best);
+    json out = ArchiveJson(axes_of_trial, tracker.History());
+    out["level"] = level_json[static_cast<size_t>(level)];
+    out["start"] = start;
+    out["tuned"] = {{"cost", best.cost}, {"feasible", best.feasible}};
+    return out;
+  };
+}
+
+// The nsga2 method's trials: 0 the first population, g >= 1 generation g from g - 1's.
+void LoadNsga2(const StudyInputs& c, const io::JsonReader& p, const ParetoSetup& setup,
+               LoadedStudy& s) {
+  const io::JsonReader n(p.Raw("nsga2"), p.PathOf("nsga2"));
+  tuning::Nsga2Options o;
+  o.population = n.Integer("population", o.population, 8, 100000);
+  if (o.population % 4 != 0) {
+    throw std::invalid_argument(fmt::format("{}: {} must be a multiple of 4 (pagmo's NSGA-II)",
+                                            n.PathOf("population"), o.population));
+  }
+  o.generations = n.Integer("generations", o.generations, 1, 100000);
+  o.crossover_probability = n.Number("crossover_probability", o.crossover_probability);
+  o.crossover_eta = n.Number("crossover_eta", o.crossover_eta);
+  if (n.Has("mutation_probability")) o.mutation_probability = n.Number("mutation_probability");
+  o.mutation_eta = n.Number("mutation_eta", o.mutation_eta);
+  n.Finish();
+  if (const std::string problems = o.Validate(); !problems.empty()) {
+    throw std::invalid_argument(
+        fmt::format("{}.{}", n.path(), problems.substr(0, problems.find('\n'))));
+  }
+  const std::shared_ptr<const tuning::TuningProblem> problem = setup.base;
+  const tuning::ParetoAxes axes = setup.axes;
+  const std::vector<double> base_x = c.space->FromGains(c.gains);
+  s.study.trial_count = o.generations + 1;
+  s.study.sequential = true;
+  s.study.run = [problem, axes, o, base_x](const TrialContext& t) {
+    std::vector<tuning::Evaluation> seen;
+    tuning::Nsga2Population pop;
+    if (t.index == 0) {
+      pop = tuning::Nsga2Initial(*problem, axes, o, base_x, t.seed, &seen);
+    } else {
+      const auto& before = (*t.earlier)[static_cast<size_t>(t.index - 1)];
+      if (!before || !before->ok) {
+        throw std::runtime_error(fmt::format("generation {} has no population (it failed: {})",
+                                             t.index - 1, before ? before->error : "missing"));
+      }
+      const json& parents = before->result["population"];
+      pop.x = parents["x"].get<std::vector<std::vector<double>>>();
+      pop.fitness = parents["fitness"].get<std::vector<std::vector<double>>>();
+      pop = tuning::Nsga2Generation(*problem, axes, o, pop, static_cast<unsigned>(t.seed), &seen);
+    }
+    json out = ArchiveJson(axes, seen);
+    out["generation"] = t.index;
+    out["population"] = {{"x", pop.x}, {"fitness", pop.fitness}};
+    return out;
+  };
+}
+
+}  // namespace
+
+LoadedStudy LoadPareto(const StudyInputs& c, const io::JsonReader& in) {
+  if (!c.space) throw std::invalid_argument("study.space: is required for kind pareto");
+  const io::JsonReader p(in.Raw("pareto"), in.PathOf("pareto"));
+  const std::vector<std::string> axes = ReadObjectives(p);
+  const std::string method = p.Choice("method", {"epsilon", "nsga2"}, "epsilon");
+  for (const char* other : {"epsilon", "nsga2"}) {
+    if (other != method && p.Has(other)) {
+      throw std::invalid_argument(
+          fmt::format("{}: only with \"method\": \"{}\" (this study's is \"{}\")", p.PathOf(other),
+                      other, method));
+    }
+  }
+  tuning::ConstraintOptions constraints;
+  const std::string conditions = p.String("conditions", "none");
+  if (conditions != "none")
+    constraints.conditions = tuning::ParseConditionList(conditions, c.spec().order());
+  const json base_objective = BaseObjectiveJson(c, p, axes);
+  auto setup = std::make_shared<ParetoSetup>();
+  setup->method = method;
+  setup->axes = tuning::ParetoAxes(axes);
+  setup->base = std::make_shared<tuning::TuningProblem>(Problem(c, base_objective, constraints));
+  if (p.Has("reference")) {
+    setup->reference = p.Numbers("reference", static_cast<int>(axes.size()));
+  }
+  setup->case_file = c.case_file;
+  setup->base_gains = c.gains;
+  setup->settings = in.Raw("pareto");
+  LoadedStudy s;
+  if (method == "epsilon") {
+    if (!p.Has("epsilon")) throw std::invalid_argument(p.PathOf("epsilon") + ": is required");
+    LoadEpsilon(c, p, base_objective, constraints, *setup, s);
+  } else {
+    if (!p.Has("nsga2")) throw std::invalid_argument(p.PathOf("nsga2") + ": is required");
+    LoadNsga2(c, p, *setup, s);
+  }
+  p.Finish();
+  AddParetoOutputs(s, setup);
+  return s;
+}
+
+}  // namespace fotune::studies

@@ -1,0 +1,70 @@
+// NSGA-II over a TuningProblem with pagmo2 (pagmo::nsga2), one generation per call, so that a
+// caller can journal every generation and continue from any of them:
+//
+//   ParetoAxes axes({"ise", "max_abs_u"});
+//   std::vector<Evaluation> seen;
+//   Nsga2Population pop = Nsga2Initial(problem, axes, options, base_x, seed0, &seen);
+//   for (g = 1..G) pop = Nsga2Generation(problem, axes, options, pop, seed_g, &seen);
+//
+// pagmo's nsga2 refuses constrained problems, so it sees the feasibility-first fitness of
+// ParetoAxes::RankedFitness: every feasible point ranks ahead of every infeasible one, the less
+// violating ahead of the more violating, failed runs last. A generation's offspring are one batch
+// (a pagmo user-defined batch fitness evaluator) evaluated by EvaluateBatch: in parallel with
+// oneTBB in the calling arena, each evaluation written to its own slot by index, so results do
+// not depend on the number of threads. Each generation's randomness comes from its own seed (a
+// fresh nsga2(1 generation, ..., seed)), so generation g is a function of generation g-1 and
+// seed g alone: what resuming from a journal needs.
+//
+// Thread safety: the functions may run concurrently on distinct problems or the same const
+// problem; each uses TBB inside.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "tuning/pareto.h"
+#include "tuning/problem.h"
+
+namespace fotune::tuning {
+
+// Evaluates every point of `points` (optimiser coordinates) in parallel (tbb::parallel_for in the
+// current arena, one workspace per thread); result k is points[k]'s, whatever the threads.
+std::vector<Evaluation> EvaluateBatch(const TuningProblem& problem,
+                                      const std::vector<std::vector<double>>& points);
+
+// pagmo::nsga2's parameters (the same ranges pagmo checks).
+struct Nsga2Options {
+  int population = 32;                  // >= 8 and a multiple of 4 (pagmo: >= 5, multiple of 4)
+  int generations = 20;                 // >= 1 (used by the callers: one call per generation)
+  double crossover_probability = 0.95;  // in [0, 1)
+  double crossover_eta = 10.0;          // SBX distribution index, in [1, 100]
+  double mutation_probability = -1.0;   // in [0, 1]; < 0: 1 / dimension
+  double mutation_eta = 50.0;           // polynomial mutation distribution index, in [1, 100]
+
+  // One problem per line ("population: ..."), empty when valid.
+  std::string Validate() const;
+};
+
+// A population: the decision vectors (optimiser coordinates) and their RankedFitness.
+struct Nsga2Population {
+  std::vector<std::vector<double>> x;
+  std::vector<std::vector<double>> fitness;
+};
+
+// The first population: `base` (clamped into the space) first when given, then uniform draws in
+// the bounds from std::mt19937_64(seed); evaluated as one batch, appended to *evaluated.
+Nsga2Population Nsga2Initial(const TuningProblem& problem, const ParetoAxes& axes,
+                             const Nsga2Options& options,
+                             const std::optional<std::vector<double>>& base, uint64_t seed,
+                             std::vector<Evaluation>* evaluated);
+
+// One generation of pagmo::nsga2 from `parents` (options.population members) with `seed`:
+// offspring evaluated as one batch (appended to *offspring in batch order), then the best
+// population-many of parents and offspring. Throws std::invalid_argument for a population of
+// the wrong size or invalid options.
+Nsga2Population Nsga2Generation(const TuningProblem& problem, const ParetoAxes& axes,
+                                const Nsga2Options& options, const Nsga2Population& parents,
+                                unsigned seed, std::vector<Evaluation>* offspring);
+
+}  // namespace fotune::tuning

@@ -1,0 +1,141 @@
+#include "tuning/pareto.h"
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include <algorithm>
+#include <cmath>
+#include <pagmo/utils/hypervolume.hpp>
+#include <stdexcept>
+
+#include "sim/model/metrics.h"
+
+namespace fotune::tuning {
+
+ParetoAxes::ParetoAxes(std::vector<std::string> metrics, std::vector<std::string> level_margins)
+    : metrics_(std::move(metrics)), level_margins_(std::move(level_margins)) {
+  if (metrics_.size() < 2 || metrics_.size() > 3) {
+    throw std::invalid_argument(
+        fmt::format("objectives: {} given, a front has 2 or 3 objectives", metrics_.size()));
+  }
+  for (size_t k = 0; k < metrics_.size(); ++k) {
+    if (model::FindMetric(metrics_[k]) == nullptr) {
+      throw std::invalid_argument(fmt::format("objectives[{}]: unknown metric '{}' (valid: {})", k,
+                                              metrics_[k], fmt::join(model::MetricNames(), ", ")));
+    }
+    for (size_t j = 0; j < k; ++j) {
+      if (metrics_[j] == metrics_[k]) {
+        throw std::invalid_argument(
+            fmt::format("objectives[{}]: '{}' is objectives[{}] already", k, metrics_[k], j));
+      }
+    }
+  }
+}
+
+std::vector<double> ParetoAxes::Values(const Evaluation& e) const {
+  std::vector<double> values(metrics_.size(), NAN);
+  for (size_t k = 0; k < metrics_.size(); ++k) {
+    for (const auto& [name, value] : e.metrics) {
+      if (name == metrics_[k]) values[k] = value;
+    }
+  }
+  return values;
+}
+
+std::vector<std::pair<std::string, double>> ParetoAxes::FrontMargins(const Evaluation& e) const {
+  std::vector<std::pair<std::string, double>> out;
+  for (const auto& m : e.margins) {
+    if (std::find(level_margins_.begin(), level_margins_.end(), m.first) == level_margins_.end())
+      out.push_back(m);
+  }
+  return out;
+}
+
+double ParetoAxes::Violation(const Evaluation& e) const {
+  double violation = 0.0;
+  for (const auto& [name, m] : FrontMargins(e)) violation += std::max(0.0, -m);
+  return violation;
+}
+
+bool ParetoAxes::IsPoint(const Evaluation& e) const {
+  if (e.failed) return false;
+  for (const double v : Values(e)) {
+    if (!std::isfinite(v)) return false;
+  }
+  for (const auto& [name, m] : FrontMargins(e)) {
+    if (!(m > 0.0)) return false;
+  }
+  return true;
+}
+
+std::vector<double> ParetoAxes::RankedFitness(const Evaluation& e,
+                                              double divergence_penalty) const {
+  std::vector<double> f = Values(e);
+  bool finite = true;
+  for (const double v : f) finite = finite && std::isfinite(v);
+  if (e.failed || !finite) {
+    const double level = std::clamp(e.objective / divergence_penalty, 1.0, 2.0);
+    std::fill(f.begin(), f.end(), std::isfinite(level) ? 1e200 * level : 2e200);
+    return f;
+  }
+  if (!IsPoint(e)) {
+    const double v = Violation(e);
+    std::fill(f.begin(), f.end(), std::isfinite(v) ? std::min(1e100 * (1.0 + v), 1e150) : 1e150);
+    return f;
+  }
+  for (double& v : f) v = std::min(v, 1e99);
+  return f;
+}
+
+bool Dominates(const std::vector<double>& a, const std::vector<double>& b) {
+  bool strictly = false;
+  for (size_t k = 0; k < a.size(); ++k) {
+    if (a[k] > b[k]) return false;
+    if (a[k] < b[k]) strictly = true;
+  }
+  return strictly;
+}
+
+std::vector<size_t> NondominatedIndices(const std::vector<std::vector<double>>& points) {
+  std::vector<size_t> out;
+  for (size_t i = 0; i < points.size(); ++i) {
+    bool keep = true;
+    for (size_t j = 0; j < points.size() && keep; ++j) {
+      if (j == i) continue;
+      if (Dominates(points[j], points[i])) keep = false;
+      if (j < i && points[j] == points[i]) keep = false;  // an equal one came first
+    }
+    if (keep) out.push_back(i);
+  }
+  return out;
+}
+
+HypervolumeResult Hypervolume(const std::vector<std::vector<double>>& points,
+                              const std::vector<double>& reference) {
+  HypervolumeResult r;
+  for (const double v : reference) {
+    if (!std::isfinite(v)) throw std::invalid_argument("hypervolume: reference not finite");
+  }
+  std::vector<pagmo::vector_double> counted;
+  for (const auto& p : points) {
+    if (p.size() != reference.size()) {
+      throw std::invalid_argument(fmt::format(
+          "hypervolume: a point has {} values, the reference {}", p.size(), reference.size()));
+    }
+    bool below = true;
+    for (size_t k = 0; k < p.size(); ++k) {
+      if (!std::isfinite(p[k])) throw std::invalid_argument("hypervolume: a value is not finite");
+      below = below && p[k] < reference[k];
+    }
+    if (below) {
+      counted.push_back(p);
+    } else {
+      ++r.excluded;
+    }
+  }
+  r.counted = static_cast<int>(counted.size());
+  if (!counted.empty()) r.value = pagmo::hypervolume(counted, true).compute(reference);
+  return r;
+}
+
+}  // namespace fotune::tuning

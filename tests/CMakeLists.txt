@@ -51,3 +51,10 @@ fotune_add_test(files_doc_test SOURCES docs/files_doc_test.cc LIBS fotune_study_
 fotune_add_test(fuzz_inputs_test SOURCES cli/fuzz_inputs_test.cc LIBS nlohmann_json::nlohmann_json)
 target_compile_definitions(fuzz_inputs_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
 add_dependencies(fuzz_inputs_test fotune)
+# The pareto study kind: front, hypervolume, refusals, NSGA-II at 1 and 2 threads, resume; and
+# through the binary, bad input and re-simulating the exported points.
+fotune_add_test(pareto_test SOURCES studies/pareto_test.cc LIBS fotune_study_kinds)
+fotune_add_test(pareto_command_test SOURCES cli/pareto_command_test.cc
+                LIBS nlohmann_json::nlohmann_json)
+target_compile_definitions(pareto_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
+add_dependencies(pareto_command_test fotune)

@@ -10,6 +10,8 @@
 #   results/paper/tune_*/ short tunings (NLopt and Ceres) with ab, bb hard, and the tuned run
 #   results/<study>/      the shipped studies: robustness Monte Carlo, filter comparison, observer
 #                         sweep, multistart tuning
+#   results/paper_pareto/ the ISE against max|u| front (NSGA-II, ab and bb hard): pareto.csv,
+#                         front/point_K.json, front.png, the hypervolume in summary.json
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
@@ -57,4 +59,7 @@ for study in robustness_mc filter_comparison sweep_observer paper_multistart; do
   rm -rf "results/${study}"  # a fresh run each time (use --resume to continue a study instead)
   "$fotune" study "studies/${study}.json" --out "results/${study}"
 done
+echo "== 6. the ISE against max|u| Pareto front (NSGA-II, 4000 simulations)"
+rm -rf results/paper_pareto
+"$fotune" study studies/paper_pareto.json --out results/paper_pareto --quiet
 echo "main job: results written under results/"

@@ -4,7 +4,7 @@
 //
 //   {
 //     "name": "paper_multistart",           results go to results/<name>/ unless --out
-//     "kind": "multistart" | "sweep" | "montecarlo" | "compare",
+//     "kind": "multistart" | "sweep" | "montecarlo" | "compare" | "pareto",
 //     "seed": 1,
 //     "case": "cases/paper_chua.json", "gains": "gains/paper.json",
 //     "space": "spaces/paper_core.json",    multistart, sweep
@@ -19,7 +19,11 @@
 //                    "envelope_dt_s": 0.1},
 //     "compare": {"samples": 64, "uncertainty": {...}, "pass": {...},
 //                 "variants": [{"name": "nonlinear", "filter": "nonlinear"},
-//                              {"name": "linear", "filter": "linear", "gains": "gains/x.json"}]}
+//                              {"name": "linear", "filter": "linear", "gains": "gains/x.json"}]},
+//     "pareto": {"objectives": ["ise", "max_abs_u"], "method": "epsilon" | "nsga2",
+//                "conditions": "ab,bb", "limits": [...], "reference": [1, 500],
+//                "epsilon": {"levels": 8, "bounds": [[40, 400]], "starts": 2, ...},
+//                "nsga2": {"population": 32, "generations": 20, ...}}     (pareto.cc)
 //   }
 // Uncertainty (every entry optional, uniform draws; sampling.h): "plant_parameters_pct" (the
 // plant's parameters times 1 +- p/100: built-in p0..p3 or an expression plant's named ones),

@@ -1,0 +1,59 @@
+// A population of 32 evaluations of the paper's case (T = 2 s, paper_core, ISE and max|u|) as
+// one batch (tuning::EvaluateBatch, what NSGA-II's offspring go through), in a oneTBB arena of 1
+// and 2 threads. The ratio of the two is the batch's parallel speed-up (the issue asks >= 1.8x
+// on two idle cores; a benchmark, not a timed test).
+//
+//   FOTUNE_SOURCE_DIR=. ./build/bench/pareto_bench
+#include <benchmark/benchmark.h>
+#include <oneapi/tbb/global_control.h>
+#include <oneapi/tbb/task_arena.h>
+
+#include <cstdlib>
+#include <random>
+#include <string>
+
+#include "sim/io/case_file.h"
+#include "sim/io/gain_file.h"
+#include "tuning/nsga2.h"
+#include "tuning/problem.h"
+
+namespace {
+
+using namespace fotune;
+
+std::string Source(const std::string& relative) {
+  const char* root = std::getenv("FOTUNE_SOURCE_DIR");
+  return std::string(root ? root : ".") + "/" + relative;
+}
+
+void BM_Population32(benchmark::State& state) {
+  const int threads = static_cast<int>(state.range(0));
+  io::CaseSpec spec = io::LoadCaseFile(Source("studies/cases/paper_chua.json"));
+  spec.solver.final_time_s = 2.0;
+  const model::GainSet base = io::LoadGainFile(Source("studies/gains/paper.json"));
+  const tuning::Space space = tuning::Space::Load(Source("studies/spaces/paper_core.json"), base);
+  tuning::ConstraintOptions constraints;
+  constraints.conditions = {"ab1", "ab2", "ab3", "bb1", "bb2", "bb3"};
+  const tuning::TuningProblem problem(spec, space, tuning::Objective(), constraints);
+  std::mt19937_64 rng(7);
+  const auto lo = problem.LowerBounds(), hi = problem.UpperBounds();
+  std::vector<std::vector<double>> population(32);
+  for (auto& x : population) {
+    for (size_t k = 0; k < lo.size(); ++k)
+      x.push_back(std::uniform_real_distribution<double>(lo[k], hi[k])(rng));
+  }
+  oneapi::tbb::global_control allow(oneapi::tbb::global_control::max_allowed_parallelism,
+                                    static_cast<size_t>(threads));
+  oneapi::tbb::task_arena arena(threads);
+  for (auto _ : state) {
+    arena.execute([&] { benchmark::DoNotOptimize(tuning::EvaluateBatch(problem, population)); });
+  }
+  state.counters["evaluations/s"] = benchmark::Counter(
+      static_cast<double>(state.iterations() * population.size()), benchmark::Counter::kIsRate);
+}
+
+BENCHMARK(BM_Population32)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace
+
+BENCHMARK_MAIN();

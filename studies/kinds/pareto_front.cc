@@ -215,7 +215,10 @@ GnuplotFigures Figures(const json& summary) {
   };
   std::string log;
   for (const auto& [axis, name] : {std::pair{"x", names[1]}, std::pair{"y", names[0]}}) {
-    double lo = Number(r["base_gains"][name]), hi = lo;
+    double lo = INFINITY, hi = -INFINITY;
+    if (const double base = Number(r["base_gains"].value(name, json())); std::isfinite(base)) {
+      lo = hi = base;
+    }
     for (const json& p : r["front"]) {
       lo = std::min(lo, Number(p["objectives"][name]));
       hi = std::max(hi, Number(p["objectives"][name]));

@@ -188,7 +188,7 @@ TEST_F(StudyCommandTest, UnknownKindIsExitCode2ListingTheRegisteredKinds) {
   const Outcome r = Study(Quote(tmp_ / "grid.json"), "--out grid");
   EXPECT_EQ(r.code, 2) << r.out << r.err;
   EXPECT_NE(r.err.find("study.kind: unknown value 'grid' (valid: multistart, sweep, montecarlo, "
-                       "compare)"),
+                       "compare, pareto)"),
             std::string::npos)
       << r.err;
   EXPECT_FALSE(fs::exists(tmp_ / "grid"));

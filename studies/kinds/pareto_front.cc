@@ -118,18 +118,21 @@ std::vector<std::string> WriteOutputs(const ParetoSetup& s, const fs::path& out,
   const std::vector<std::string> metrics = model::MetricNames();
   const std::vector<std::string>& margins = problem.hard_constraint_names();
   std::string csv = "point,trial";
-  for (const auto& m : metrics) csv += "," + m;
-  for (const auto& m : margins) csv += ",margin." + m;
-  for (const auto& c : coords) csv += "," + c.label;
+  for (const auto& m : metrics) csv.append(",").append(m);
+  for (const auto& m : margins) csv.append(",margin.").append(m);
+  for (const auto& c : coords) csv.append(",").append(c.label);
   csv += "\n";
   std::vector<std::vector<double>> xs;
   for (size_t k = 0; k < front.size(); ++k) {
     const json& p = *front[k].point;
     csv += fmt::format("{},{}", k, front[k].trial);
-    for (const auto& m : metrics) csv += "," + Cell(Number(p["metrics"].value(m, json())));
-    for (const auto& m : margins) csv += "," + Cell(Number(p["margins"].value(m, json())));
+    for (const auto& m : metrics)
+      csv.append(",").append(Cell(Number(p["metrics"].value(m, json()))));
+    for (const auto& m : margins)
+      csv.append(",").append(Cell(Number(p["margins"].value(m, json()))));
     xs.push_back(p["x"].get<std::vector<double>>());
-    for (size_t i = 0; i < coords.size(); ++i) csv += "," + Cell(coords[i].FromOptimizer(xs[k][i]));
+    for (size_t i = 0; i < coords.size(); ++i)
+      csv.append(",").append(Cell(coords[i].FromOptimizer(xs[k][i])));
     csv += "\n";
   }
   util::WriteFileAtomically(out / "pareto.csv", csv);
@@ -137,7 +140,7 @@ std::vector<std::string> WriteOutputs(const ParetoSetup& s, const fs::path& out,
 
   const std::vector<double> base = BaseValues(s);
   std::string base_csv = fmt::format("{}\n", fmt::join(s.axes.metrics(), ","));
-  for (size_t k = 0; k < base.size(); ++k) base_csv += (k ? "," : "") + Cell(base[k]);
+  for (size_t k = 0; k < base.size(); ++k) base_csv.append(k ? "," : "").append(Cell(base[k]));
   util::WriteFileAtomically(out / "base.csv", base_csv + "\n");
   files.push_back((out / "base.csv").string());
 

@@ -5,11 +5,8 @@ namespace fotune::studies {
 
 const std::vector<StudyKind>& StudyKinds() {
   static const std::vector<StudyKind> kinds = {
-      {"multistart", LoadMultistart},
-      {"sweep", LoadSweep},
-      {"montecarlo", LoadMonteCarlo},
-      {"compare", LoadCompare},
-      {"pareto", LoadPareto},
+      {"multistart", LoadMultistart}, {"sweep", LoadSweep},   {"montecarlo", LoadMonteCarlo},
+      {"compare", LoadCompare},       {"pareto", LoadPareto},
   };
   return kinds;
 }

@@ -59,3 +59,11 @@ add_test(NAME Install.OutsideProjectBuildsAgainstTheInstalledPackage
                  -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_test -P
                  ${CMAKE_CURRENT_SOURCE_DIR}/install/install_test.cmake)
 set_tests_properties(Install.OutsideProjectBuildsAgainstTheInstalledPackage PROPERTIES TIMEOUT 600)
+
+# The pareto study kind: front, hypervolume, refusals, NSGA-II at 1 and 2 threads, resume; and
+# through the binary, bad input and re-simulating the exported points.
+fotune_add_test(pareto_test SOURCES studies/pareto_test.cc LIBS fotune_study_kinds)
+fotune_add_test(pareto_command_test SOURCES cli/pareto_command_test.cc
+                LIBS nlohmann_json::nlohmann_json)
+target_compile_definitions(pareto_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
+add_dependencies(pareto_command_test fotune)

@@ -10,6 +10,8 @@
 #   results/paper/tune_*/ short tunings (NLopt and Ceres) with ab, bb hard, and the tuned run
 #   results/<study>/      the shipped studies: robustness Monte Carlo, filter comparison, observer
 #                         sweep, multistart tuning
+#   results/paper_robust/ the robust tuning (33 scenarios) and results/paper_robust_validation/
+#                         paper, nominal and robust gains on 256 fresh samples (docs/tuning.md)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
@@ -55,6 +57,11 @@ echo "== 4. short tunings with ab, bb as hard constraints, and the tuned closed 
 echo "== 5. studies (parallel on every core, deterministic, journalled)"
 for study in robustness_mc filter_comparison sweep_observer paper_multistart; do
   rm -rf "results/${study}"  # a fresh run each time (use --resume to continue a study instead)
+  "$fotune" study "studies/${study}.json" --out "results/${study}"
+done
+echo "== 6. robust tuning over 33 scenarios, validated on 256 fresh samples"
+for study in paper_robust paper_robust_validation; do
+  rm -rf "results/${study}"
   "$fotune" study "studies/${study}.json" --out "results/${study}"
 done
 echo "main job: results written under results/"

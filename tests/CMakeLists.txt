@@ -31,6 +31,7 @@ target_compile_definitions(studies_engine_test
                            PRIVATE FOTUNE_STUDY_KILL_HELPER="$<TARGET_FILE:study_kill_helper>")
 add_dependencies(studies_engine_test study_kill_helper)
 fotune_add_test(tuning_test SOURCES tuning/tuning_test.cc tuning/step_check_test.cc
+  tuning/robust_test.cc
   LIBS fotune_tuning)
 fotune_add_test(study_kinds_test SOURCES studies/study_kinds_test.cc LIBS fotune_study_kinds)
 fotune_add_test(simulate_tune_command_test SOURCES cli/simulate_tune_command_test.cc

@@ -9,6 +9,9 @@ add_library(fotune_tuning
   nlopt_guard.cc
   space.cc
   space_reader.cc
+  uncertainty.cc
+  robust.cc
+  robust_problem.cc
   objective.cc
   problem.cc
   nlopt_backend.cc

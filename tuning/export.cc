@@ -54,6 +54,11 @@ nlohmann::json BestGainsJson(const TuningProblem& problem, const Evaluation& bes
                      {"fotune", {{"version", FotuneVersion()}, {"git_commit", FotuneGitCommit()}}},
                      {"created_utc", stamp}};
   if (!p.step_check.is_null()) j["provenance"]["step_check"] = p.step_check;
+  if (best.scenarios > 0) {
+    j["provenance"]["robust"] = {{"scenarios", best.scenarios},
+                                 {"yield", best.yield},
+                                 {"failed_scenarios", best.failed_scenarios}};
+  }
   return j;
 }
 

@@ -51,12 +51,13 @@ double MetricValue(const model::Metrics& m, const std::string& name) {
 }
 
 // The "limits" of an objective file: a list [{"metric", "max"}, ...] or an object {name: max}.
-std::vector<ObjectiveLimit> ReadLimits(const nlohmann::json& limits, const std::string& path) {
+std::vector<ObjectiveLimit> ReadLimits(const nlohmann::json& limits, const std::string& path,
+                                       bool robust) {
   std::vector<ObjectiveLimit> out;
   if (limits.is_object()) {
     const io::JsonReader l(limits, path);
     for (const auto& name : ObjectiveLimitNames()) {
-      if (l.Has(name)) out.push_back({name, l.Positive(name)});
+      if (l.Has(name)) out.push_back({name, l.Positive(name), std::nullopt});
     }
     l.Finish();
     return out;
@@ -79,7 +80,15 @@ std::vector<ObjectiveLimit> ReadLimits(const nlohmann::json& limits, const std::
                                                 item.PathOf("metric"), name, path, j));
       }
     }
-    out.push_back({name, item.Positive("max")});
+    ObjectiveLimit limit{name, item.Positive("max"), std::nullopt};
+    if (item.Has("aggregate")) {
+      if (!robust) {
+        throw std::invalid_argument(item.PathOf("aggregate") +
+                                    ": only in a robust objective (objective.robust)");
+      }
+      limit.aggregate = Aggregate::Parse(item.String("aggregate"), item.PathOf("aggregate"), false);
+    }
+    out.push_back(limit);
     item.Finish();
   }
   return out;
@@ -132,7 +141,12 @@ Objective Objective::FromJson(const nlohmann::json& json, const std::string& pat
     t.Finish();
     o.terms_.push_back(term);
   }
-  if (in.Has("limits")) o.limits_ = ReadLimits(in.Raw("limits"), in.PathOf("limits"));
+  if (in.Has("robust")) {
+    o.robust_ = RobustSpec::FromJson(io::JsonReader(in.Raw("robust"), in.PathOf("robust")));
+  }
+  if (in.Has("limits")) {
+    o.limits_ = ReadLimits(in.Raw("limits"), in.PathOf("limits"), o.robust_.has_value());
+  }
   if (in.Has("metric_options")) {
     const io::JsonReader mo(in.Raw("metric_options"), in.PathOf("metric_options"));
     model::MetricOptions& opt = o.metric_options_;
@@ -206,7 +220,16 @@ nlohmann::json Objective::ToJson() const {
   if (end_s_ >= 0) j["window"]["end_s"] = end_s_;
   j["terms"] = nlohmann::json::array();
   for (const auto& t : terms_) j["terms"].push_back({{"metric", t.metric}, {"weight", t.weight}});
-  if (!limits_.empty()) {
+  const bool limit_aggregates = std::any_of(limits_.begin(), limits_.end(),
+                                            [](const ObjectiveLimit& l) { return l.aggregate; });
+  if (limit_aggregates) {
+    j["limits"] = nlohmann::json::array();
+    for (const auto& l : limits_) {
+      nlohmann::json item = {{"metric", l.name}, {"max", l.bound}};
+      if (l.aggregate) item["aggregate"] = l.aggregate->Name();
+      j["limits"].push_back(item);
+    }
+  } else if (!limits_.empty()) {
     j["limits"] = nlohmann::json::object();
     for (const auto& l : limits_) j["limits"][l.name] = l.bound;
   }
@@ -215,6 +238,7 @@ nlohmann::json Objective::ToJson() const {
                            {"settle_band", metric_options_.settle_band}};
   }
   j["divergence_penalty"] = divergence_penalty_;
+  if (robust_) j["robust"] = robust_->ToJson();
   return j;
 }
 
@@ -227,7 +251,10 @@ ObjectiveValue Objective::Evaluate(const model::SimulationResult& run, double ho
     const double reached = std::clamp(run.solve.failure_time_s / horizon_s, 0.0, 1.0);
     v.cost = divergence_penalty_ * (2.0 - reached);
     for (const auto& t : terms_) v.parts.emplace_back(t.metric, NAN);
-    for (const auto& l : limits_) v.limit_margins.emplace_back(l.name, -1.0);
+    for (const auto& l : limits_) {
+      v.limit_margins.emplace_back(l.name, -1.0);
+      v.limit_values.push_back(NAN);
+    }
     for (const model::MetricInfo& info : model::MetricTable())
       v.metrics.emplace_back(info.name, NAN);
     return v;
@@ -261,6 +288,7 @@ ObjectiveValue Objective::Evaluate(const model::SimulationResult& run, double ho
   for (const auto& l : limits_) {
     const double value = l.name == "tail_abs_s1" ? tail_s1 : MetricValue(m, l.name);
     v.limit_margins.emplace_back(l.name, (l.bound - value) / l.bound);
+    v.limit_values.push_back(value);
   }
   if (!std::isfinite(v.cost)) {
     v.failed = true;

@@ -7,7 +7,8 @@
 //     "terms": [{"metric": "ise", "weight": 1}, ...],        at least one, weights >= 0
 //     "limits": [{"metric": "max_abs_u", "max": 85}, ...],   optional hard limits, max > 0
 //     "metric_options": {"settle_time_s": 5, "settle_band": 0.05},   optional (MetricOptions)
-//     "divergence_penalty": 1e6                              optional, > 0
+//     "divergence_penalty": 1e6,                             optional, > 0
+//     "robust": {"samples": 32, "uncertainty": {...}, ...}   optional: robust.h
 //   }
 //
 // Metrics: every name of the metric table (sim/model/metrics.h: ise, iae, itae, itse,
@@ -19,16 +20,21 @@
 // {"max_abs_u": 150, "tail_abs_s1": 0.2} is read too. tail_abs_s1 (either form) is the older
 // limit max |S_1| on [T/2, T] of the whole run, whatever the window (max_abs_s1_tail is the same
 // on the window). A limit's margin is (max - value) / max.
+// With "robust" the objective is evaluated over a scenario set and aggregated (robust.h, where
+// the cost of a robust objective is defined); a list-form limit may then name its own
+// "aggregate" ("mean", "worst", "cvar:BETA"). Objective::Evaluate scores one run, always.
 // The cost is sum_k weight_k metric_k. A run that diverges or fails has cost
 // divergence_penalty * (2 - t_fail / T): finite, larger the earlier it fails.
 #pragma once
 
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include "sim/model/simulation.h"
+#include "tuning/robust.h"
 
 namespace fotune::tuning {
 
@@ -46,12 +52,16 @@ struct ObjectiveTerm {
 struct ObjectiveLimit {
   std::string name;  // a metric of the table, or "tail_abs_s1"
   double bound = 0;  // > 0: the limit is value <= bound
+  // Robust objectives: how the limit aggregates its values over the scenarios (unset: the
+  // objective's metric aggregate, RobustSpec::MetricAggregate). Never yield.
+  std::optional<Aggregate> aggregate;
 };
 
 struct ObjectiveValue {
   double cost = 0.0;                                  // finite always
   std::vector<std::pair<std::string, double>> parts;  // metric -> value (unweighted), term order
   std::vector<std::pair<std::string, double>> limit_margins;  // (bound - value) / bound
+  std::vector<double> limit_values;  // the limited values, limit order; NaN when the run failed
   // Every metric of the table over the window, in table order; NaN when the run failed.
   std::vector<std::pair<std::string, double>> metrics;
   bool failed = false;
@@ -81,6 +91,8 @@ class Objective {
   double divergence_penalty() const { return divergence_penalty_; }
   const model::MetricOptions& metric_options() const { return metric_options_; }
   const std::string& description() const { return description_; }
+  // The scenario set and aggregation of a robust objective (robust.h); unset: nominal.
+  const std::optional<RobustSpec>& robust() const { return robust_; }
   nlohmann::json ToJson() const;
 
   // Whether every term is an integral of squares (MetricInfo::least_squares: ise, itse,
@@ -103,6 +115,7 @@ class Objective {
   model::MetricOptions metric_options_;
   bool metric_options_given_ = false;  // ToJson writes them only then
   double divergence_penalty_ = 1e6;
+  std::optional<RobustSpec> robust_;
 };
 
 }  // namespace fotune::tuning

@@ -81,6 +81,11 @@ class CeresOptimizer : public Optimizer {
   }
   void CheckProblem(const TuningProblem& problem) const override {
     util::ThrowIfProblems(CeresBudgetProblem(options_, problem.dimension()), "optimizer ceres");
+    if (problem.objective().robust()) {
+      throw std::invalid_argument(
+          "objective.robust: optimizer ceres cannot tune a robust objective (its residuals are "
+          "one run's); use an NLopt algorithm such as nlopt:LN_COBYLA");
+    }
     if (!problem.objective().IsLeastSquares()) {
       throw std::invalid_argument(
           fmt::format("optimizer ceres: the objective must be a sum of squares (terms among {})",

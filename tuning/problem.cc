@@ -39,6 +39,7 @@ TuningProblem::TuningProblem(io::CaseSpec spec, Space space, Objective objective
         "penalty_weight: {} is outside the allowed range (0, 1e100]", constraints_.penalty_weight));
   }
   objective_.CheckHorizon(spec_.solver.final_time_s);
+  if (objective_.robust()) scenarios_ = MakeScenarios(*objective_.robust(), spec_);
   for (const auto& c : constraints_.conditions) hard_names_.push_back(c);
   for (const auto& l : objective_.limits()) hard_names_.push_back(l.name);
   if (constraints_.mode == ConstraintMode::kPenalty) hard_names_.clear();
@@ -65,20 +66,26 @@ std::vector<std::pair<std::string, double>> TuningProblem::ConditionMargins(
 
 model::SimulationResult TuningProblem::Simulate(const model::GainSet& gains, Workspace& workspace,
                                                 bool record_trace) const {
+  return SimulateCase(spec_, gains, workspace, record_trace);
+}
+
+model::SimulationResult TuningProblem::SimulateCase(const io::CaseSpec& spec,
+                                                    const model::GainSet& gains,
+                                                    Workspace& workspace, bool record_trace) const {
   if (!workspace.loop || workspace.loop_owner != this) {
-    workspace.loop = std::make_unique<model::ClosedLoop>(spec_.plant, gains, spec_.reference,
-                                                         spec_.alpha, filter_);
+    workspace.loop =
+        std::make_unique<model::ClosedLoop>(spec.plant, gains, spec.reference, spec.alpha, filter_);
     workspace.loop_owner = this;
   } else {
     workspace.loop->SetGains(gains);
   }
   const model::ClosedLoop& loop = *workspace.loop;
   if (!workspace.solver || workspace.solver->dim() != loop.dim()) {
-    workspace.solver = std::make_unique<fde::FdeSolver>(spec_.solver, loop.dim());
+    workspace.solver = std::make_unique<fde::FdeSolver>(spec.solver, loop.dim());
   }
   model::SimulationOptions options;
   options.record_trace = record_trace;
-  return model::Simulate(loop, spec_.x0, spec_.solver, options, workspace.solver.get());
+  return model::Simulate(loop, spec.x0, spec.solver, options, workspace.solver.get());
 }
 
 Evaluation TuningProblem::Evaluate(const std::vector<double>& x, Workspace& workspace) const {
@@ -92,19 +99,29 @@ Evaluation TuningProblem::Evaluate(const std::vector<double>& x, Workspace& work
         "objective: Ceres needs a least-squares objective (terms among ise, itse, "
         "control_energy, observer_error_ise)");
   }
+  if (residuals != nullptr && objective_.robust()) {
+    throw std::invalid_argument(
+        "objective.robust: the least-squares residuals (Ceres) of a robust objective are not "
+        "available; tune it with an NLopt algorithm");
+  }
   Evaluation e;
   e.x = x;
   const model::GainSet gains = space_.ToGains(x);
-  const model::SimulationResult run = Simulate(gains, workspace);
-  const ObjectiveValue v = objective_.Evaluate(run, spec_.solver.final_time_s);
-  e.objective = v.cost;
-  e.parts = v.parts;
-  e.metrics = v.metrics;
-  e.failed = v.failed;
-  e.failure = v.failure;
-  e.rhs_evals = run.solve.rhs_evaluations;
   e.margins = ConditionMargins(gains);
-  for (const auto& l : v.limit_margins) e.margins.push_back(l);
+  model::SimulationResult run;
+  if (objective_.robust()) {
+    EvaluateRobust(gains, workspace, e);
+  } else {
+    run = Simulate(gains, workspace);
+    const ObjectiveValue v = objective_.Evaluate(run, spec_.solver.final_time_s);
+    e.objective = v.cost;
+    e.parts = v.parts;
+    e.metrics = v.metrics;
+    e.failed = v.failed;
+    e.failure = v.failure;
+    e.rhs_evals = run.solve.rhs_evaluations;
+    for (const auto& l : v.limit_margins) e.margins.push_back(l);
+  }
   e.feasible = !e.failed;
   double penalty = 0.0;
   for (const auto& [name, m] : e.margins) {

@@ -7,6 +7,10 @@
 // c_k = -normalised margin) or penalties added to the cost:
 //   cost = objective + penalty_weight * sum_k min(0, margin_k)^2.
 // A run that diverges gets the objective's finite divergence penalty; nothing returned is NaN.
+// A robust objective (robust.h) makes one evaluation simulate every scenario of its fixed set
+// (drawn here, at construction) in parallel with oneTBB, one per-scenario workspace each, and
+// aggregate serially in scenario order: the result is bitwise the same at any thread count
+// (robust_problem.cc). Condition margins depend on the gains only and are computed once.
 //
 // Thread safety: Evaluate() is const and thread-safe when each thread passes its own Workspace
 // (which holds the FDE solver, reused across evaluations). The Tracker records evaluations in
@@ -52,6 +56,12 @@ struct Evaluation {
   bool failed = false;              // the run diverged or failed
   std::string failure;
   long rhs_evals = 0;
+  // Robust objectives (robust.h): the scenario count S (0: a nominal objective, and the two
+  // fields below are unused), the fraction of scenarios that passed, and how many failed
+  // (diverged or did not reach T). A robust evaluation is `failed` when every scenario failed.
+  int scenarios = 0;
+  double yield = 0.0;
+  int failed_scenarios = 0;
 };
 
 class TuningProblem {
@@ -63,11 +73,15 @@ class TuningProblem {
     std::unique_ptr<fde::FdeSolver> solver;
     std::unique_ptr<model::ClosedLoop> loop;
     const TuningProblem* loop_owner = nullptr;  // the problem `loop` was built for
+    // Robust objectives: one workspace per scenario (index = scenario), made on first use.
+    std::vector<Workspace> scenarios;
+    const TuningProblem* scenarios_owner = nullptr;
   };
 
   // Throws std::invalid_argument naming the field when the pieces do not fit: the space's order
   // differs from the case's, penalty_weight <= 0, or the objective's window is not inside the
-  // case's [0, T] (Objective::CheckHorizon: "objective.window.end_s: ...").
+  // case's [0, T] (Objective::CheckHorizon: "objective.window.end_s: ..."), or a robust
+  // objective's uncertainty cannot apply to the case ("objective.robust.uncertainty.x: ...").
   TuningProblem(io::CaseSpec spec, Space space, Objective objective, ConstraintOptions constraints,
                 model::FilterKind filter = model::FilterKind::kNonlinear);
 
@@ -84,13 +98,14 @@ class TuningProblem {
   // reach T, and the residuals are then not filled.
   Evaluation Evaluate(const std::vector<double>& x, Workspace& workspace, double* residuals,
                       bool* residuals_ok) const;
-  // The simulation behind an evaluation (for exports and residuals).
+  // The simulation behind an evaluation (for exports, residuals and the step check): always of
+  // the nominal case, also for a robust objective.
   model::SimulationResult Simulate(const model::GainSet& gains, Workspace& workspace,
                                    bool record_trace = false) const;
 
   // Least squares (Ceres): residuals whose squares sum to the objective, then one penalty
   // residual sqrt(penalty_weight) min(0, margin_k) per chosen constraint (hard constraints are
-  // penalties there). Requires objective().IsLeastSquares().
+  // penalties there). Requires objective().IsLeastSquares() and a nominal objective.
   int ResidualCount() const;
   // Returns false when the run fails (the backend rejects the step).
   bool Residuals(const std::vector<double>& x, Workspace& workspace, double* residuals) const;
@@ -100,9 +115,17 @@ class TuningProblem {
   const Objective& objective() const { return objective_; }
   const ConstraintOptions& constraints() const { return constraints_; }
   model::FilterKind filter() const { return filter_; }
+  // A robust objective's scenarios (scenario 0 the nominal case when include_nominal); empty for
+  // a nominal objective.
+  const std::vector<io::CaseSpec>& scenarios() const { return scenarios_; }
 
  private:
   std::vector<std::pair<std::string, double>> ConditionMargins(const model::GainSet& g) const;
+  model::SimulationResult SimulateCase(const io::CaseSpec& spec, const model::GainSet& gains,
+                                       Workspace& workspace, bool record_trace) const;
+  // Fills e.objective, parts, metrics, failed, failure, rhs_evals, scenarios, yield,
+  // failed_scenarios and appends the limit margins to e.margins (robust_problem.cc).
+  void EvaluateRobust(const model::GainSet& gains, Workspace& workspace, Evaluation& e) const;
 
   io::CaseSpec spec_;
   Space space_;
@@ -110,6 +133,7 @@ class TuningProblem {
   ConstraintOptions constraints_;
   model::FilterKind filter_;
   std::vector<std::string> hard_names_;
+  std::vector<io::CaseSpec> scenarios_;
 };
 
 // Evaluations in the order recorded, the best point, and counts. Thread-safe.

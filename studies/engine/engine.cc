@@ -18,6 +18,7 @@
 #include "studies/engine/progress.h"
 #include "studies/engine/tables.h"
 #include "util/atomic_file.h"
+#include "util/seed.h"
 #include "util/validation.h"
 
 namespace fotune::studies {
@@ -71,10 +72,7 @@ bool SameRecord(const TrialRecord& a, const TrialRecord& b) {
 }  // namespace
 
 uint64_t TrialSeed(uint64_t study_seed, int index) {
-  uint64_t z = study_seed + 0x9e3779b97f4a7c15ULL * (static_cast<uint64_t>(index) + 1);
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-  return z ^ (z >> 31);
+  return util::SplitMix64Seed(study_seed, index);
 }
 
 std::string Study::Validate() const {

@@ -54,9 +54,9 @@ using TrialFunction = std::function<nlohmann::json(const TrialContext&)>;
 using SummaryFunction =
     std::function<nlohmann::json(const std::vector<std::optional<TrialRecord>>& trials)>;
 
-// The (index+1)-th output of splitmix64 started at study_seed (Steele, Lea, Flood 2014; the
-// seeding generator of xoshiro): distinct for distinct indices of one study, well mixed even for
-// study seeds 0, 1, 2. Requires index >= 0.
+// The (index+1)-th output of splitmix64 started at study_seed (util::SplitMix64Seed; Steele, Lea,
+// Flood 2014; the seeding generator of xoshiro): distinct for distinct indices of one study, well
+// mixed even for study seeds 0, 1, 2. Requires index >= 0.
 uint64_t TrialSeed(uint64_t study_seed, int index);
 
 // What is computed: all of it but `name` and the functions enters the fingerprint.

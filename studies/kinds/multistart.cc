@@ -1,5 +1,6 @@
 // The multistart kind: every trial is one tuning (NLopt or Ceres, optimizers[i % k]) from a
-// random start drawn with the trial's seed; the summary is the best feasible trial, the spread
+// random start drawn with the trial's seed (trial 0 from the base gains with base_start); the
+// summary is the best feasible trial, the spread
 // of the feasible trials' costs with the infeasible trials counted (and spread) apart, and
 // best_gains.json the best trial's gain set.
 #include <fmt/format.h>
@@ -45,6 +46,7 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
     }
   }
   const int max_evals = m.Integer("max_evals", 100, 1, 10000000);
+  const bool base_start = m.Boolean("base_start", false);
   tuning::ConstraintOptions constraints;
   const std::string conditions = m.String("conditions", "none");
   if (conditions != "none")
@@ -68,7 +70,7 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
 
   LoadedStudy s;
   s.study.trial_count = starts;
-  s.study.run = [problem, optimizers, settings](const TrialContext& t) {
+  s.study.run = [problem, optimizers, settings, base_start](const TrialContext& t) {
     const tuning::Space& space = problem->space();
     std::mt19937_64 rng(t.seed);
     std::vector<double> x0;
@@ -76,6 +78,7 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
     for (size_t k = 0; k < lo.size(); ++k) {
       x0.push_back(std::uniform_real_distribution<double>(lo[k], hi[k])(rng));
     }
+    if (base_start && t.index == 0) x0 = space.Clamp(space.FromGains(space.base()));
     const std::string optimizer = optimizers[static_cast<size_t>(t.index) % optimizers.size()];
     tuning::Tracker tracker;
     tuning::TuningProblem::Workspace ws;
@@ -88,7 +91,7 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
     tracker.Best(best);
     json parts = json::object();
     for (const auto& [k, v] : best.parts) parts[k] = v;
-    return json{{"optimizer", optimizer},
+    json result{{"optimizer", optimizer},
                 {"start_cost", start.cost},
                 {"cost", best.cost},
                 {"objective", best.objective},
@@ -98,6 +101,11 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
                 {"margins", MarginsJson(best.margins)},
                 {"x", best.x},
                 {"parameters", space.PointToJson(best.x)}};
+    if (best.scenarios > 0) {  // a robust objective: the best point's scenario outcome
+      result["yield"] = best.yield;
+      result["failed_scenarios"] = best.failed_scenarios;
+    }
+    return result;
   };
   // Feasible and infeasible trials apart: one infeasible trial (a huge penalised or diverged
   // cost) would otherwise dominate the mean and the upper quantiles of the feasible ones.

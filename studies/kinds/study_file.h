@@ -12,7 +12,8 @@
 //     "horizon_s": 20,                      optional: overrides the case's T
 //     "filter": "nonlinear",                optional
 //     "multistart": {"starts": 8, "optimizers": ["nlopt:LN_COBYLA", "ceres"],
-//                    "max_evals": 100, "conditions": "ab,bb", "constraint_mode": "hard"},
+//                    "max_evals": 100, "conditions": "ab,bb", "constraint_mode": "hard",
+//                    "base_start": false},       true: trial 0 starts from the base gains
 //     "sweep": {"axes": [{"coordinate": "c[0]", "points": 9},
 //                        {"coordinate": "observer_poles.real[0]", "points": 9}]},
 //     "montecarlo": {"samples": 256, "uncertainty": {...}, "pass": {...},
@@ -21,8 +22,8 @@
 //                 "variants": [{"name": "nonlinear", "filter": "nonlinear"},
 //                              {"name": "linear", "filter": "linear", "gains": "gains/x.json"}]}
 //   }
-// Uncertainty (every entry optional, uniform draws; sampling.h): "plant_parameters_pct" (the
-// plant's parameters times 1 +- p/100: built-in p0..p3 or an expression plant's named ones),
+// Uncertainty (every entry optional, uniform draws; tuning/uncertainty.h): "plant_parameters_pct"
+// (the plant's parameters times 1 +- p/100: built-in p0..p3 or an expression plant's named ones),
 // "disturbance_amplitude_pct" (sinusoid and expression terms), "disturbance_frequency_pct",
 // "disturbance_phase_rad" (+- range; sinusoidal terms), "x0_abs" (+- range on each x_i(0)),
 // "alpha": [lo, hi], "reference_amplitude_pct", "reference_frequency_pct". An entry that cannot
@@ -31,10 +32,11 @@
 // "rms_s1_tail", "max_abs_u", "ise", ...); a diverged run never passes.
 //
 // Trial results (JSON) per kind: multistart {optimizer, start_cost, cost, objective, feasible,
-// evaluations, x, parameters, margins, parts}; sweep {coordinates, cost, failed, margins (every
-// condition, normalised), raw margins}; montecarlo/compare {sample, metrics, pass, (variants)}.
-// Summaries: multistart best trial and cost spread; sweep the grid; montecarlo the yield with a
-// 95% Wilson interval, metric quantiles and y - y_d envelopes; compare the same per variant.
+// evaluations, x, parameters, margins, parts; yield and failed_scenarios with a robust objective};
+// sweep {coordinates, cost, failed, margins (every condition, normalised), raw margins};
+// montecarlo/compare {sample, metrics, pass, (variants)}. Summaries: multistart best trial and cost
+// spread; sweep the grid; montecarlo the yield with a 95% Wilson interval, metric quantiles and y -
+// y_d envelopes; compare the same per variant.
 //
 // Each kind lives in its own file (multistart.cc, sweep.cc, montecarlo.cc, compare.cc; the last
 // two share sampling.h) and is one entry of the registry (kind.h, registry.cc): LoadStudy knows

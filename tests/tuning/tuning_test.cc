@@ -142,7 +142,7 @@ TEST(Objective, UnknownKeyErrorsListEveryAcceptedKey) {
   };
   EXPECT_NE(message(R"({"terms": [{"metric": "ise"}], "limit": 1})")
                 .find("objective.limit: unknown key (allowed: description, divergence_penalty, "
-                      "limits, metric_options, terms, window)"),
+                      "limits, metric_options, robust, terms, window)"),
             std::string::npos)
       << message(R"({"terms": [{"metric": "ise"}], "limit": 1})");
   EXPECT_NE(message(R"({"terms": [{"metric": "ise"}], "limits": {"max_u": 3}})")

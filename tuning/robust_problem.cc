@@ -1,0 +1,114 @@
+// TuningProblem's robust evaluation (robust.h): every scenario in parallel into its own slot,
+// then the aggregation, serially in scenario order.
+#include <oneapi/tbb/blocked_range.h>
+#include <oneapi/tbb/parallel_for.h>
+
+#include <cmath>
+
+#include "tuning/problem.h"
+
+namespace fotune::tuning {
+
+namespace {
+
+// What the aggregation needs of one scenario's run.
+struct ScenarioOutcome {
+  ObjectiveValue value;
+  double pass_margin = 0.0;
+  long rhs_evals = 0;
+};
+
+// `value` if finite and the run did not fail, else the scenario's divergence cost.
+double Counted(double value, const ObjectiveValue& v, double failed_cost) {
+  return !v.failed && std::isfinite(value) ? value : failed_cost;
+}
+
+}  // namespace
+
+void TuningProblem::EvaluateRobust(const model::GainSet& gains, Workspace& workspace,
+                                   Evaluation& e) const {
+  const RobustSpec& robust = *objective_.robust();
+  const size_t count = scenarios_.size();
+  if (workspace.scenarios_owner != this || workspace.scenarios.size() != count) {
+    workspace.scenarios.clear();
+    workspace.scenarios.resize(count);
+    workspace.scenarios_owner = this;
+  }
+  const double T = spec_.solver.final_time_s;
+  std::vector<ScenarioOutcome> outcomes(count);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, count), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t s = r.begin(); s != r.end(); ++s) {
+      const model::SimulationResult run =
+          SimulateCase(scenarios_[s], gains, workspace.scenarios[s], false);
+      ScenarioOutcome& out = outcomes[s];
+      out.value = objective_.Evaluate(run, T);
+      out.rhs_evals = run.solve.rhs_evaluations;
+      out.pass_margin = out.value.failed ? -INFINITY : PassMargin(robust.pass, out.value.metrics);
+    }
+  });
+
+  // Serial, in scenario order: the same sums at any thread count.
+  int passed = 0;
+  double surrogate = 0.0;
+  e.failed_scenarios = 0;
+  for (const ScenarioOutcome& o : outcomes) {
+    e.rhs_evals += o.rhs_evals;
+    if (o.value.failed) {
+      ++e.failed_scenarios;
+      if (e.failure.empty()) e.failure = o.value.failure;
+    } else if (o.pass_margin >= 0) {
+      ++passed;
+    }
+    surrogate += YieldSurrogate(o.pass_margin, robust.yield_temperature);
+  }
+  const double S = static_cast<double>(count);
+  e.scenarios = static_cast<int>(count);
+  e.yield = passed / S;
+  e.failed = e.failed_scenarios == e.scenarios;
+  if (!e.failed) e.failure.clear();
+  if (e.failed_scenarios > 0 && !e.failed) {
+    e.failure =
+        std::to_string(e.failed_scenarios) + " of " + std::to_string(count) + " scenarios failed";
+  }
+
+  const Aggregate metric_aggregate = robust.MetricAggregate();
+  std::vector<double> values(count);
+  const auto aggregate_metric = [&](size_t index, const Aggregate& a) {
+    for (size_t s = 0; s < count; ++s) {
+      const ObjectiveValue& v = outcomes[s].value;
+      values[s] = Counted(v.metrics[index].second, v, v.cost);
+    }
+    return a.Of(values);
+  };
+  const auto& metric_names = outcomes.front().value.metrics;
+  e.metrics.clear();
+  for (size_t k = 0; k < metric_names.size(); ++k) {
+    e.metrics.emplace_back(metric_names[k].first, aggregate_metric(k, metric_aggregate));
+  }
+  double weighted = 0.0;
+  e.parts.clear();
+  for (const ObjectiveTerm& term : objective_.terms()) {
+    double value = 0.0;
+    for (const auto& [name, v] : e.metrics) {
+      if (name == term.metric) value = v;
+    }
+    e.parts.emplace_back(term.metric, value);
+    weighted += term.weight * value;
+  }
+  if (robust.aggregate.kind == AggregateKind::kYield) {
+    e.objective = 1.0 - surrogate / S + robust.tie_break * weighted;
+  } else {
+    e.objective = weighted;
+  }
+  const auto& limits = objective_.limits();
+  for (size_t l = 0; l < limits.size(); ++l) {
+    for (size_t s = 0; s < count; ++s) {
+      const ObjectiveValue& v = outcomes[s].value;
+      values[s] = Counted(v.limit_values[l], v, v.cost);
+    }
+    const double value = limits[l].aggregate.value_or(metric_aggregate).Of(values);
+    e.margins.emplace_back(limits[l].name, (limits[l].bound - value) / limits[l].bound);
+  }
+}
+
+}  // namespace fotune::tuning

@@ -83,8 +83,8 @@ class CeresOptimizer : public Optimizer {
     util::ThrowIfProblems(CeresBudgetProblem(options_, problem.dimension()), "optimizer ceres");
     if (problem.objective().robust()) {
       throw std::invalid_argument(
-          "objective.robust: optimizer ceres cannot tune a robust objective (its residuals are "
-          "one run's); use an NLopt algorithm such as nlopt:LN_COBYLA");
+          "optimizer ceres: objective.robust: Ceres cannot tune a robust objective (its residuals "
+          "are one run's); use an NLopt algorithm such as nlopt:LN_COBYLA");
     }
     if (!problem.objective().IsLeastSquares()) {
       throw std::invalid_argument(

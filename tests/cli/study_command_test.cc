@@ -180,6 +180,42 @@ TEST_F(StudyCommandTest, PlantUncertaintyOfAnExpressionPlantNeedsItsParameters) 
   EXPECT_FALSE(fs::exists(tmp_ / "bare"));
 }
 
+// A robust objective whose uncertainty cannot apply to the case, and one given to Ceres, are
+// refused before any trial: exit 2, naming the field, nothing written.
+TEST_F(StudyCommandTest, RobustObjectivesThatCannotRunAreRefusedWithExitCode2) {
+  json objective = {
+      {"terms", {{{"metric", "ise"}}}},
+      {"robust", {{"samples", 2}, {"uncertainty", {{"disturbance_frequency_pct", 10}}}}}};
+  std::ofstream(tmp_ / "robust_objective.json") << objective.dump(2);
+  json study = {{"name", "robust"},
+                {"kind", "multistart"},
+                {"case", (source_ / "studies/cases/chain_expression.json").string()},
+                {"gains", (source_ / "studies/gains/paper.json").string()},
+                {"space", (source_ / "studies/spaces/paper_core.json").string()},
+                {"objective", (tmp_ / "robust_objective.json").string()},
+                {"horizon_s", 0.5},
+                {"multistart", {{"starts", 1}, {"max_evals", 2}}}};
+  std::ofstream(tmp_ / "robust.json") << study.dump(2);
+  const Outcome frequency = Study(Quote(tmp_ / "robust.json"), "--out robust");
+  EXPECT_EQ(frequency.code, 2) << frequency.out << frequency.err;
+  EXPECT_NE(frequency.err.find("objective.robust.uncertainty.disturbance_frequency_pct: 10 would "
+                               "change nothing"),
+            std::string::npos)
+      << frequency.err;
+  EXPECT_FALSE(fs::exists(tmp_ / "robust"));
+
+  objective["robust"]["uncertainty"] = {{"x0_abs", 0.1}};
+  std::ofstream(tmp_ / "robust_objective.json") << objective.dump(2);
+  study["multistart"] = {{"starts", 1}, {"max_evals", 100}, {"optimizers", {"ceres"}}};
+  std::ofstream(tmp_ / "robust.json") << study.dump(2);
+  const Outcome ceres = Study(Quote(tmp_ / "robust.json"), "--out robust");
+  EXPECT_EQ(ceres.code, 2) << ceres.out << ceres.err;
+  EXPECT_NE(ceres.err.find("study.multistart.optimizers[0]: optimizer ceres: objective.robust: "),
+            std::string::npos)
+      << ceres.err;
+  EXPECT_FALSE(fs::exists(tmp_ / "robust"));
+}
+
 TEST_F(StudyCommandTest, UnknownKindIsExitCode2ListingTheRegisteredKinds) {
   WriteStudy();
   json study = json::parse(ReadFile(tmp_ / "mc.json"));

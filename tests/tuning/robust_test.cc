@@ -139,7 +139,7 @@ TEST(RobustObjective, CeresRefusesARobustObjective) {
                               RobustObjective({{"samples", 2}, {"uncertainty", kUncertainty}}), {});
   const auto ceres = MakeOptimizer("ceres", {});
   EXPECT_NE(
-      ErrorOf([&] { ceres->CheckProblem(problem); }).find("objective.robust: optimizer ceres"),
+      ErrorOf([&] { ceres->CheckProblem(problem); }).find("optimizer ceres: objective.robust: "),
       std::string::npos);
   EXPECT_NO_THROW(MakeOptimizer("nlopt:LN_COBYLA", {})->CheckProblem(problem));
 }

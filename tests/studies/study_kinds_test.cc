@@ -15,6 +15,7 @@
 #include "studies/kinds/stats.h"
 #include "studies/kinds/study_file.h"
 #include "tuning/problem.h"
+#include "tuning/robust.h"
 
 namespace fotune::studies {
 namespace {
@@ -230,6 +231,26 @@ TEST_F(StudyFiles, ExpressionPlantMonteCarloIsBitwiseEqualAtOneAndTwoThreads) {
 
 // An uncertainty entry that cannot change the case is refused when the study is loaded, naming
 // its JSON path.
+// A robust objective's draw i is the case that trial i of a montecarlo study with the same seed
+// and uncertainty runs (docs/files.md): the scenario seeds are the engine's trial seeds.
+TEST(RobustScenarios, DrawIIsTheCaseOfMontecarloTrialI) {
+  const io::CaseSpec base = io::LoadCaseFile(Source("studies/cases/paper_chua.json"));
+  const tuning::Objective objective = tuning::Objective::FromJson(nlohmann::json::parse(R"({
+      "terms": [{"metric": "ise"}],
+      "robust": {"samples": 3, "seed": 11, "include_nominal": false,
+                 "uncertainty": {"x0_abs": 0.2, "plant_parameters_pct": 10}}})"));
+  const std::vector<io::CaseSpec> scenarios = tuning::MakeScenarios(*objective.robust(), base);
+  ASSERT_EQ(scenarios.size(), 3u);
+  for (int i = 0; i < 3; ++i) {
+    nlohmann::json desc;
+    const io::CaseSpec trial =
+        tuning::Perturb(base, objective.robust()->uncertainty, studies::TrialSeed(11, i), desc);
+    EXPECT_EQ(scenarios[static_cast<size_t>(i)].x0, trial.x0) << i;
+    EXPECT_EQ(scenarios[static_cast<size_t>(i)].plant.parameters(), trial.plant.parameters()) << i;
+  }
+  EXPECT_NE(scenarios[0].x0, scenarios[1].x0);
+}
+
 TEST_F(StudyFiles, UncertaintyThatCannotApplyIsRefusedWithItsJsonPath) {
   nlohmann::json bare = ReadJsonFileForTest(Source("studies/cases/chain_expression.json"));
   bare["plant"].erase("parameters");

@@ -14,6 +14,8 @@
 #                         sweep, multistart tuning
 #   results/paper_pareto/ the ISE against max|u| front (NSGA-II, ab and bb hard): pareto.csv,
 #                         front/point_K.json, front.png, the hypervolume in summary.json
+#   results/paper_robust/ the robust tuning (33 scenarios) and results/paper_robust_validation/
+#                         paper, nominal and robust gains on 256 fresh samples (docs/tuning.md)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
@@ -69,4 +71,9 @@ done
 echo "== 6. the ISE against max|u| Pareto front (NSGA-II, 4000 simulations)"
 rm -rf results/paper_pareto
 "$fotune" study studies/paper_pareto.json --out results/paper_pareto --quiet
+echo "== 7. robust tuning over 33 scenarios, validated on 256 fresh samples"
+for study in paper_robust paper_robust_validation; do
+  rm -rf "results/${study}"
+  "$fotune" study "studies/${study}.json" --out "results/${study}"
+done
 echo "main job: results written under results/"

@@ -1,5 +1,6 @@
 // The multistart kind: every trial is one tuning (NLopt or Ceres, optimizers[i % k]) from a
-// random start drawn with the trial's seed; the summary is the best feasible trial, the spread
+// random start drawn with the trial's seed (trial 0 from the base gains with base_start); the
+// summary is the best feasible trial, the spread
 // of the feasible trials' costs with the infeasible trials counted (and spread) apart, and
 // best_gains.json the best trial's gain set.
 #include <fmt/format.h>
@@ -52,6 +53,7 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
     throw std::invalid_argument(
         fmt::format("{}: must be in (0, 1] (1: the whole box)", m.PathOf("start_spread")));
   }
+  const bool base_start = m.Boolean("base_start", false);
   tuning::ConstraintOptions constraints;
   const std::string conditions = m.String("conditions", "none");
   if (conditions != "none")
@@ -76,7 +78,7 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
   LoadedStudy s;
   s.study.trial_count = starts;
   const std::vector<double> base = c.space->Clamp(c.space->FromGains(c.gains));
-  s.study.run = [problem, optimizers, settings, spread, base](const TrialContext& t) {
+  s.study.run = [problem, optimizers, settings, spread, base, base_start](const TrialContext& t) {
     const tuning::Space& space = problem->space();
     std::mt19937_64 rng(t.seed);
     std::vector<double> x0;
@@ -90,6 +92,7 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
         x0.push_back(std::uniform_real_distribution<double>(a, b)(rng));
       }
     }
+    if (base_start && t.index == 0) x0 = space.Clamp(space.FromGains(space.base()));
     const std::string optimizer = optimizers[static_cast<size_t>(t.index) % optimizers.size()];
     tuning::Tracker tracker;
     tuning::TuningProblem::Workspace ws;
@@ -105,7 +108,7 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
     for (const tuning::Evaluation& e : tracker.History()) history.push_back({e.cost, e.feasible});
     json parts = json::object();
     for (const auto& [k, v] : best.parts) parts[k] = v;
-    return json{{"optimizer", optimizer},
+    json result{{"optimizer", optimizer},
                 {"start_cost", start.cost},
                 {"cost", best.cost},
                 {"objective", best.objective},
@@ -116,6 +119,11 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
                 {"x", best.x},
                 {"parameters", space.PointToJson(best.x)},
                 {"history", history}};
+    if (best.scenarios > 0) {  // a robust objective: the best point's scenario outcome
+      result["yield"] = best.yield;
+      result["failed_scenarios"] = best.failed_scenarios;
+    }
+    return result;
   };
   // Feasible and infeasible trials apart: one infeasible trial (a huge penalised or diverged
   // cost) would otherwise dominate the mean and the upper quantiles of the feasible ones.

@@ -98,12 +98,12 @@ std::vector<std::string> PlotTuning(const std::filesystem::path& out,
     const size_t rows = std::max(before.trace.size(), after.trace.size());
     for (size_t k = 0; k < rows; ++k) {
       const auto& longer = k < before.trace.size() ? before.trace[k] : after.trace[k];
-      o << fmt::format("{:.10g}", longer[0]);
+      o << fmt::format("{}", longer[0]);  // shortest round trip, as trace.csv
       for (const model::SimulationResult* run : runs) {
         for (const char* column : {"S1", "u"}) {
           const int c = TraceColumn(*run, column);
           const bool have = c > 0 && k < run->trace.size();
-          o << (have ? fmt::format(",{:.10g}", run->trace[k][static_cast<size_t>(c - 1)]) : ",nan");
+          o << (have ? fmt::format(",{}", run->trace[k][static_cast<size_t>(c - 1)]) : ",nan");
         }
       }
       o << "\n";

@@ -71,25 +71,25 @@ std::vector<Evaluation> EvaluateBatch(const TuningProblem& problem,
   return out;
 }
 
-std::string Nsga2Options::Validate() const {
-  std::string out;
+util::Problems Nsga2Options::Validate() const {
+  util::Problems out;
   if (population < 8 || population % 4 != 0 || population > 100000) {
-    out += fmt::format("population: {} must be a multiple of 4 in [8, 100000]\n", population);
+    out.Add("population", fmt::format("{} must be a multiple of 4 in [8, 100000]", population));
   }
   if (generations < 1 || generations > 100000) {
-    out += fmt::format("generations: {} must be in [1, 100000]\n", generations);
+    out.Add("generations", fmt::format("{} must be in [1, 100000]", generations));
   }
   if (!(crossover_probability >= 0.0 && crossover_probability < 1.0)) {
-    out += fmt::format("crossover_probability: {} must be in [0, 1)\n", crossover_probability);
+    out.Add("crossover_probability", fmt::format("{} must be in [0, 1)", crossover_probability));
   }
   if (!(crossover_eta >= 1.0 && crossover_eta <= 100.0)) {
-    out += fmt::format("crossover_eta: {} must be in [1, 100]\n", crossover_eta);
+    out.Add("crossover_eta", fmt::format("{} must be in [1, 100]", crossover_eta));
   }
   if (!(mutation_probability < 0.0 || mutation_probability <= 1.0)) {
-    out += fmt::format("mutation_probability: {} must be in [0, 1]\n", mutation_probability);
+    out.Add("mutation_probability", fmt::format("{} must be in [0, 1]", mutation_probability));
   }
   if (!(mutation_eta >= 1.0 && mutation_eta <= 100.0)) {
-    out += fmt::format("mutation_eta: {} must be in [1, 100]\n", mutation_eta);
+    out.Add("mutation_eta", fmt::format("{} must be in [1, 100]", mutation_eta));
   }
   return out;
 }

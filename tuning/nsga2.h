@@ -25,6 +25,7 @@
 
 #include "tuning/pareto.h"
 #include "tuning/problem.h"
+#include "util/validation.h"
 
 namespace fotune::tuning {
 
@@ -42,8 +43,8 @@ struct Nsga2Options {
   double mutation_probability = -1.0;   // in [0, 1]; < 0: 1 / dimension
   double mutation_eta = 50.0;           // polynomial mutation distribution index, in [1, 100]
 
-  // One problem per line ("population: ..."), empty when valid.
-  std::string Validate() const;
+  // Every problem ({"population", ...}, util/validation.h), empty when valid.
+  util::Problems Validate() const;
 };
 
 // A population: the decision vectors (optimiser coordinates) and their RankedFitness.

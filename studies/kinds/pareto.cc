@@ -197,10 +197,9 @@ void LoadNsga2(const StudyInputs& c, const io::JsonReader& p, const ParetoSetup&
   if (n.Has("mutation_probability")) o.mutation_probability = n.Number("mutation_probability");
   o.mutation_eta = n.Number("mutation_eta", o.mutation_eta);
   n.Finish();
-  if (const std::string problems = o.Validate(); !problems.empty()) {
-    throw std::invalid_argument(
-        fmt::format("{}.{}", n.path(), problems.substr(0, problems.find('\n'))));
-  }
+  util::Problems problems;
+  problems.Append(o.Validate(), n.path());
+  util::ThrowIfProblems(problems);
   const std::shared_ptr<const tuning::TuningProblem> problem = setup.base;
   const tuning::ParetoAxes axes = setup.axes;
   const std::vector<double> base_x = c.space->FromGains(c.gains);

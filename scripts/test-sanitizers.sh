@@ -15,4 +15,6 @@ cmake --build build-asan -j "$jobs"
 export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:strict_string_checks=1:detect_stack_use_after_return=0"
 cd build-asan
-ctest --output-on-failure -j "$jobs" --timeout 1800 "$@"
+# The install test is left out: its outside project links the installed (sanitized) libraries
+# without the sanitizer runtime; the release suite runs it.
+ctest --output-on-failure -j "$jobs" --timeout 1800 -E '^Install\.' "$@"

@@ -153,6 +153,7 @@ const char* Verdict(double margin) { return margin > 0.0 ? "pass" : "FAIL"; }
 
 }  // namespace
 
+// MODEL.md (13): first column -r, ones above the diagonal.
 Eigen::MatrixXd ObserverMatrix(const std::vector<double>& r) {
   if (r.empty()) throw std::invalid_argument("ObserverMatrix: r must not be empty");
   const int n = static_cast<int>(r.size());
@@ -169,7 +170,8 @@ bool IsHurwitzPolynomial(const std::vector<double>& r) {
   for (double v : r) {
     if (!std::isfinite(v)) return false;
   }
-  // Routh array of s^n + r_1 s^(n-1) + ... + r_n: rows n+1, the first two from the coefficients.
+  // MODEL.md 6, A Hurwitz. Routh array of s^n + r_1 s^(n-1) + ... + r_n: rows n+1, the first two
+  // from the coefficients.
   const size_t n = r.size();
   const size_t width = n / 2 + 1;
   auto coeff = [&](size_t k) { return k == 0 ? 1.0 : (k <= n ? r[k - 1] : 0.0); };
@@ -311,6 +313,7 @@ ConditionReport CheckConditions(const model::GainSet& gains, const Eigen::Matrix
           (gains.b01 * p2 + 1.0 / (2.0 * at(gains.b3, i)) + 1.0 / (2.0 * at(gains.b4, i)));
     }
   }
+  // MODEL.md 6: all conditions hold.
   const auto pos = [](double v) { return v > 0.0; };
   rep.all_hold = rep.hurwitz && rep.H > 0.0 && std::all_of(rep.ab.begin(), rep.ab.end(), pos) &&
                  std::all_of(rep.bb.begin(), rep.bb.end(), pos);
@@ -320,7 +323,7 @@ ConditionReport CheckConditions(const model::GainSet& gains, const Eigen::Matrix
 ConditionReport CheckConditions(const model::GainSet& gains) {
   if (gains.Q.size() != 0) return CheckConditions(gains, gains.Q);
   const int n = std::max(gains.order(), 0);
-  return CheckConditions(gains, Eigen::MatrixXd::Identity(n, n));
+  return CheckConditions(gains, Eigen::MatrixXd::Identity(n, n));  // MODEL.md 6: Q = I
 }
 
 Eigen::MatrixXd ParseQ(const std::string& spec, int n) {

@@ -28,6 +28,7 @@ double Tau1Gain(const GainSet& g) {
 
 }  // namespace
 
+// MODEL.md 2: x, xh, phi, xi, theta, Mh in this order, 3n + nR + 2(n-1) entries.
 Layout::Layout(int order, int rule_count) : n(order), rules(rule_count) {
   x = 0;
   xh = n;
@@ -111,7 +112,7 @@ void ClosedLoop::Compute(double t, const double* X, double* dX, Signals* out) co
   const double* theta = X + L.theta;
   const double* Mh = X + L.Mh;
 
-  // 1. Fuzzy basis psi_i(xh_1..xh_i): normalised products of Gaussian memberships, in log form.
+  // MODEL.md (9): psi_i(xh_1..xh_i), normalised products of Gaussian memberships, in log form.
   const double inv_width = 1.0 / g.fuzzy.width;
   for (int l = 0; l < R; ++l) logw_[l] = 0.0;
   for (int i = 0; i < n; ++i) {
@@ -133,11 +134,11 @@ void ClosedLoop::Compute(double t, const double* X, double* dX, Signals* out) co
       dot += xi[i * R + l] * psi_(i, l);
     }
     fh_[i] = dot / g.a[i];
-    // 2. Disturbance estimate (28).
+    // MODEL.md (28): the disturbance estimate Dh_i = phi_i + a_i xh_i.
     Dh_[i] = phi[i] + g.a[i] * xh[i];
   }
 
-  // 3. Error surfaces (22) and 4./5. virtual controls with the filter.
+  // MODEL.md (22): the error surfaces, then (24) the virtual controls with the filter.
   const double y = x[0];
   const double ey = y - xh[0];
   const TimeTerms& time_terms = TimeTermsAt(t);
@@ -166,13 +167,14 @@ void ClosedLoop::Compute(double t, const double* X, double* dX, Signals* out) co
                 tau_s_gain_[i] * S_[i] + dtheta_[i - 1];
     }
     if (i < n - 1) {
-      vt_[i] = theta[i] - tau_[i];
+      vt_[i] = theta[i] - tau_[i];  // MODEL.md (22)
       dtheta_[i] = filter(i);
     }
   }
   const double u = tau_[n - 1];  // MODEL.md (24): u = tau_n
 
   if (dX != nullptr) {
+    // MODEL.md (8) and 3.6: the right-hand sides.
     plant_.Nonlinearities(x, f_.data());
     const double* d = time_terms.d.data();
     for (int i = 0; i < n; ++i) {
@@ -238,8 +240,9 @@ Eigen::VectorXd ClosedLoop::InitialState(const Eigen::VectorXd& x0) const {
   }
   Eigen::VectorXd X = Eigen::VectorXd::Zero(layout_.dim);
   X.segment(layout_.x, n) = x0;
-  // theta_i(0) = tau_i(0): tau_i depends on theta_1..theta_{i-1} only (through S_i and the
-  // filter rate of block i-1, which vanishes once theta_{i-1} = tau_{i-1}), so fix them in order.
+  // MODEL.md 2 and (20): theta_i(0) = tau_i(0): tau_i depends on theta_1..theta_{i-1} only (through
+  // S_i and the filter rate of block i-1, which vanishes once theta_{i-1} = tau_{i-1}), so fix them
+  // in order.
   Signals s;
   for (int i = 0; i < n - 1; ++i) {
     Evaluate(0.0, X, s);
@@ -279,6 +282,7 @@ fde::FdeSystem ClosedLoop::AsSystem() const {
   return s;
 }
 
+// MODEL.md 1, Figure 1: the free plant, u = d = 0, the chain terms x_{i+1} kept.
 fde::FdeSystem FreePlantSystem(const Plant& plant) {
   fde::FdeSystem s;
   s.dim = plant.order();

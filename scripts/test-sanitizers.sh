@@ -1,17 +1,20 @@
 #!/usr/bin/env bash
 # The suite under AddressSanitizer and UndefinedBehaviorSanitizer: builds fotune in ./build-asan
-# (RelWithDebInfo at -O1, -fsanitize=address,undefined) and runs every test there (ctest). Any
-# sanitizer report fails: UBSan halts on its first report, ASan (with leak detection) exits
+# (RelWithDebInfo at -O1 with line tables, -g1; -fsanitize=address,undefined; no benchmarks) and
+# runs every test there (ctest). Any sanitizer report fails: UBSan halts on its first report, ASan (with leak detection) exits
 # non-zero, and ctest then fails. Called by .ci/run after scripts/test.sh; the Debian packages are
 # those of scripts/install-deps.sh. Extra arguments go to ctest (e.g. -R engine).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs="${FOTUNE_JOBS:-$(nproc)}"
-flags="-O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined"
+flags="-O1 -g1 -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined"
 cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFOTUNE_BUILD_BENCH=OFF \
   -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$flags" \
   -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" >/dev/null
 cmake --build build-asan -j "$jobs"
+# The fuzz test's first 300 seeded inputs here (the release suite runs all 1000): under ASan each
+# input costs about 0.4 s, and 1000 of them took 410 s of a 28-minute sanitizer suite.
+export FOTUNE_FUZZ_RUNS="${FOTUNE_FUZZ_RUNS:-300}"
 export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:strict_string_checks=1:detect_stack_use_after_return=0"
 cd build-asan

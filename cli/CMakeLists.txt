@@ -5,6 +5,7 @@ add_executable(fotune
   merge_command.cc
   output.cc
   plots.cc
+  report_command.cc
   simulate_command.cc
   study_command.cc
   tune_command.cc

@@ -11,6 +11,7 @@
 #include "cli/check_command.h"
 #include "cli/merge_command.h"
 #include "cli/output.h"
+#include "cli/report_command.h"
 #include "cli/simulate_command.h"
 #include "cli/study_command.h"
 #include "cli/tune_command.h"
@@ -37,6 +38,7 @@ int main(int argc, char** argv) {
   commands.push_back(AddTuneCommand(app));
   commands.push_back(AddStudyCommand(app));
   commands.push_back(AddMergeCommand(app));
+  commands.push_back(AddReportCommand(app));
   SetCommandLine(argc, argv);
   try {
     app.parse(argc, argv);

@@ -29,14 +29,16 @@ std::string Col(int index) { return std::to_string(index); }
 
 }  // namespace
 
-void RunGnuplot(const std::filesystem::path& dir, const std::string& script_name) {
+void RunGnuplot(const std::filesystem::path& dir, const std::string& script_name,
+                const std::filesystem::path& log_file) {
   // No shell: gnuplot is spawned with an argument vector, its working directory set to `dir` and
   // its stderr sent to dir/gnuplot.log, so no character of a path can become a command.
-  const std::filesystem::path log = dir / "gnuplot.log";
+  const std::filesystem::path log = log_file.empty() ? dir / "gnuplot.log" : log_file;
   posix_spawn_file_actions_t actions;
   posix_spawn_file_actions_init(&actions);
   posix_spawn_file_actions_addchdir_np(&actions, dir.c_str());
-  posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, "gnuplot.log",
+  posix_spawn_file_actions_addopen(&actions, STDERR_FILENO,
+                                   log_file.empty() ? "gnuplot.log" : log_file.c_str(),
                                    O_WRONLY | O_CREAT | O_TRUNC, 0644);
   std::string program = "gnuplot", script = script_name;
   char* argv[] = {program.data(), script.data(), nullptr};
@@ -59,7 +61,7 @@ void RunGnuplot(const std::filesystem::path& dir, const std::string& script_name
   std::filesystem::remove(log);
 }
 
-std::vector<std::string> PlotClosedLoop(const std::filesystem::path& dir, int n) {
+studies::GnuplotFigures ClosedLoopFigures(int n) {
   // Column numbers of trace.csv (1-based for gnuplot).
   const int x = 2, xh = 2 + n, y_d = 2 + 2 * n, u = y_d + 1, theta = u + 1 + n;
   const int Mh = theta + (n - 1), xi_norm = Mh + (n - 1) + n;
@@ -97,16 +99,20 @@ std::vector<std::string> PlotClosedLoop(const std::filesystem::path& dir, int n)
       "set output 'fig6_control.png'\nset title 'Control input'\nset ylabel 'u'\nplot file every "
       "::1 using 1:{} with lines lw 2 title 'u'\n",
       Col(u));
+  return {s,
+          {"fig2_states.png", "fig3_xi_norms.png", "fig4_bound_estimates.png", "fig5_tracking.png",
+           "fig6_control.png"}};
+}
+
+std::vector<std::string> PlotClosedLoop(const std::filesystem::path& dir, int n) {
+  const studies::GnuplotFigures figures = ClosedLoopFigures(n);
   {
     std::ofstream out(dir / "plots.gp");
-    out << s;
+    out << figures.script;
   }
   RunGnuplot(dir, "plots.gp");
   std::vector<std::string> files;
-  for (const char* f : {"fig2_states.png", "fig3_xi_norms.png", "fig4_bound_estimates.png",
-                        "fig5_tracking.png", "fig6_control.png"}) {
-    files.push_back((dir / f).string());
-  }
+  for (const auto& f : figures.files) files.push_back((dir / f).string());
   return files;
 }
 
@@ -120,15 +126,19 @@ std::vector<std::string> DrawFiguresOrWarn(const std::string& command,
   }
 }
 
-std::vector<std::string> PlotFreeAttractor(const std::filesystem::path& dir) {
+studies::GnuplotFigures FreeAttractorFigures() {
   std::string s = kPreamble;
   s += "set output 'fig1_free_attractor.png'\nset terminal pngcairo size 1200,550\n"
        "set multiplot layout 1,2 title 'Free FO Chua-Hartley motion (u = d = 0)'\nunset key\n"
        "set xlabel 'x_1'\nset ylabel 'x_2'\nplot 'trace.csv' every ::1 using 2:3 with lines\n"
        "set ylabel 'x_3'\nplot 'trace.csv' every ::1 using 2:4 with lines\nunset multiplot\n";
+  return {s, {"fig1_free_attractor.png"}};
+}
+
+std::vector<std::string> PlotFreeAttractor(const std::filesystem::path& dir) {
   {
     std::ofstream out(dir / "plots.gp");
-    out << s;
+    out << FreeAttractorFigures().script;
   }
   RunGnuplot(dir, "plots.gp");
   return {(dir / "fig1_free_attractor.png").string()};

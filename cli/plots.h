@@ -16,15 +16,22 @@
 #include <string>
 #include <vector>
 
+#include "studies/kinds/gnuplot_script.h"
+
 namespace fotune::cli {
 
 std::vector<std::string> PlotClosedLoop(const std::filesystem::path& dir, int n);
+// The scripts behind them (to run in the run's directory, reading trace.csv), for the report.
+studies::GnuplotFigures ClosedLoopFigures(int n);
+studies::GnuplotFigures FreeAttractorFigures();
 std::vector<std::string> PlotFreeAttractor(const std::filesystem::path& dir);
 
 // Runs gnuplot on `script_name` with `dir` as its working directory, without a shell (an
 // argument vector: no character of a path or name is interpreted); gnuplot's stderr goes to
-// dir/gnuplot.log, removed on success. Throws std::runtime_error naming the script on failure.
-void RunGnuplot(const std::filesystem::path& dir, const std::string& script_name);
+// dir/gnuplot.log (or `log_file`, an absolute path, when given), removed on success. Throws
+// std::runtime_error naming the script on failure.
+void RunGnuplot(const std::filesystem::path& dir, const std::string& script_name,
+                const std::filesystem::path& log_file = {});
 
 // Runs `draw` (which renders figures and returns their paths) and returns what it returns. A
 // figure that cannot be drawn (gnuplot missing, or failing on degenerate data such as an empty

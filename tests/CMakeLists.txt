@@ -68,3 +68,10 @@ fotune_add_test(pareto_command_test SOURCES cli/pareto_command_test.cc
                 LIBS nlohmann_json::nlohmann_json)
 target_compile_definitions(pareto_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
 add_dependencies(pareto_command_test fotune)
+
+# fotune report: a small results tree reported, the page opened in headless Chromium (skipped
+# when chromium is missing).
+fotune_add_test(report_command_test SOURCES cli/report_command_test.cc
+                LIBS nlohmann_json::nlohmann_json)
+target_compile_definitions(report_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
+add_dependencies(report_command_test fotune)

@@ -49,23 +49,23 @@ std::vector<Variant> ReadVariants(const StudyInputs& c, const io::JsonReader& m)
   return variants;
 }
 
-// envelopes.png: every variant's S_1 envelope (5-95% band and median, from envelope_NAME.csv)
-// with the pass bounds on S_1 drawn where they apply (max_abs_s1_tail on [T/2, T],
-// max_abs_s1_after from the default settle time); the other bounds are named in the title.
-GnuplotFigures EnvelopesFigure(const std::vector<std::string>& names, const PassSpec& pass,
+}  // namespace
+
+GnuplotFigures EnvelopesFigure(const std::vector<EnvelopeCurve>& curves,
+                               const std::vector<std::pair<std::string, double>>& pass,
                                double horizon_s) {
   static constexpr const char* kColours[] = {"#3060c0", "#d06020", "#209040", "#a030a0"};
   GnuplotFigures f{kStudyPlotPreamble, {"envelopes.png"}};
   std::string plot, others, thresholds;
-  for (size_t k = 0; k < names.size(); ++k) {
-    const std::string file = GnuplotQuoted(fmt::format("envelope_{}.csv", names[k]));
+  for (size_t k = 0; k < curves.size(); ++k) {
+    const std::string file = GnuplotQuoted(curves[k].file);
     const char* colour = kColours[k % 4];
     plot += fmt::format(
         "{0}{1} skip 1 using 1:3:5 with filledcurves fs transparent solid 0.25 noborder lc rgb "
         "'{2}' title {3} noenhanced, {1} skip 1 using 1:4 with lines lw 2 lc rgb '{2}' title {4} "
         "noenhanced",
-        k ? ", " : "", file, colour, GnuplotQuoted(names[k] + ": 5-95%"),
-        GnuplotQuoted(names[k] + ": median"));
+        k ? ", " : "", file, colour, GnuplotQuoted(curves[k].name + ": 5-95%"),
+        GnuplotQuoted(curves[k].name + ": median"));
   }
   int bound_index = 0;
   for (const auto& [metric, bound] : pass) {
@@ -84,16 +84,16 @@ GnuplotFigures EnvelopesFigure(const std::vector<std::string>& names, const Pass
         "lines dt 2 lw 2 lc rgb 'black' notitle",
         bound_index, GnuplotQuoted(fmt::format("pass: |S_1| <= {:g} ({})", bound, metric)));
   }
-  const std::string title = "S_1 = y - y_d over the samples, by variant" +
-                            (others.empty() ? std::string() : " (pass also needs " + others + ")");
+  const std::string title =
+      std::string(curves.size() > 1 ? "S_1 = y - y_d over the samples, by variant"
+                                    : "S_1 = y - y_d over the samples") +
+      (others.empty() ? std::string() : " (pass also needs " + others + ")");
   f.script += fmt::format(
       "set output 'envelopes.png'\nset title {} noenhanced\nset xlabel 't [s]'\n"
       "set ylabel 'y - y_d' noenhanced\nset samples 1000\nset key top right\n{}plot {}\n",
       GnuplotQuoted(title), thresholds, plot);
   return f;
 }
-
-}  // namespace
 
 LoadedStudy LoadCompare(const StudyInputs& c, const io::JsonReader& in) {
   const io::JsonReader m(in.Raw("compare"), in.PathOf("compare"));
@@ -149,8 +149,12 @@ LoadedStudy LoadCompare(const StudyInputs& c, const io::JsonReader& in) {
     }
     return lines;
   };
-  s.figures = [names, pass = spec.pass, horizon = c.spec().solver.final_time_s](
-                  const fs::path&, const json&) { return EnvelopesFigure(names, pass, horizon); };
+  s.figures = [names, pass = spec.pass, horizon = c.spec().solver.final_time_s](const fs::path&,
+                                                                                const json&) {
+    std::vector<EnvelopeCurve> curves;
+    for (const auto& name : names) curves.push_back({fmt::format("envelope_{}.csv", name), name});
+    return EnvelopesFigure(curves, pass, horizon);
+  };
   return s;
 }
 

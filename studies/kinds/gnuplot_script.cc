@@ -2,7 +2,10 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <cmath>
 #include <fstream>
+#include <regex>
 #include <utility>
 
 namespace fotune::studies {
@@ -113,6 +116,73 @@ void AddOverlayFigure(const std::vector<OverlayCurve>& curves, const std::string
   }
   figures.script += s + "unset multiplot\nset terminal pngcairo size 900,600\n";
   figures.files.push_back("overlay.png");
+}
+
+void AddParallelCoordinates(const std::vector<std::string>& axis_names,
+                            const std::vector<std::vector<double>>& rows,
+                            const std::vector<double>& colour, const std::string& colour_name,
+                            const std::string& title, const std::string& output,
+                            GnuplotFigures& figures) {
+  if (rows.empty() || axis_names.empty()) return;
+  const size_t n = axis_names.size();
+  std::vector<double> lo(n, INFINITY), hi(n, -INFINITY);
+  for (const auto& row : rows) {
+    for (size_t a = 0; a < n && a < row.size(); ++a) {
+      if (!std::isfinite(row[a])) continue;
+      lo[a] = std::min(lo[a], row[a]);
+      hi[a] = std::max(hi[a], row[a]);
+    }
+  }
+  std::string data = "$pc << EOD\n";
+  for (size_t r = 0; r < rows.size(); ++r) {
+    const double c = r < colour.size() && std::isfinite(colour[r]) ? colour[r] : NAN;
+    for (size_t a = 0; a < n && a < rows[r].size(); ++a) {
+      const double v = rows[r][a];
+      const double scaled = !std::isfinite(v) ? NAN
+                            : hi[a] > lo[a]   ? (v - lo[a]) / (hi[a] - lo[a])
+                                              : 0.5;
+      data += fmt::format("{} {:.6g} {:.10g}\n", a + 1, scaled, c);
+    }
+    data += "\n";
+  }
+  data += "EOD\n";
+  std::string tics;
+  for (size_t a = 0; a < n; ++a) {
+    tics += fmt::format("{}{} {}", a ? ", " : "", GnuplotQuoted(axis_names[a]), a + 1);
+  }
+  figures.script += fmt::format(
+      "set output {0}\nset terminal pngcairo size 1100,600\nset title {1} noenhanced\n"
+      "set datafile separator whitespace\n{2}unset logscale\nset xrange [0.8:{3}]\n"
+      "set yrange [-0.05:1.05]\nset xtics ({4}) rotate by 45 right noenhanced\nunset xlabel\n"
+      "set ylabel 'scaled to [min, max] over the points'\nset cblabel {5} noenhanced\n"
+      "set palette rgbformulae 33,13,10\nset key off\n"
+      "plot $pc using 1:2:3 with lines lw 1.2 lc palette notitle\n"
+      "set datafile separator ','\nset xrange [*:*]\nset yrange [*:*]\nset xtics auto "
+      "norotate\nunset cblabel\nset key on\nset terminal pngcairo size 900,600\n",
+      GnuplotQuoted(output), GnuplotQuoted(title), data, n + 0.2, tics, GnuplotQuoted(colour_name));
+  figures.files.push_back(output);
+}
+
+GnuplotFigures SvgFigures(const GnuplotFigures& png, const std::filesystem::path& svg_dir) {
+  static const std::regex terminal(R"(set terminal pngcairo size (\d+),(\d+)[^\n]*)");
+  static const std::regex output(R"(set output '([A-Za-z0-9_.-]+)\.png')");
+  GnuplotFigures svg;
+  svg.script = std::regex_replace(
+      png.script, terminal,
+      "set terminal svg size $1,$2 enhanced font 'Sans,11' background rgb 'white'");
+  std::string out;
+  auto begin = std::sregex_iterator(svg.script.begin(), svg.script.end(), output);
+  size_t last = 0;
+  for (auto it = begin; it != std::sregex_iterator(); ++it) {
+    out += svg.script.substr(last, it->position() - last);
+    out += "set output " + GnuplotQuoted((svg_dir / ((*it)[1].str() + ".svg")).string());
+    last = it->position() + it->length();
+  }
+  svg.script = out + svg.script.substr(last);
+  for (const auto& f : png.files) {
+    svg.files.push_back(std::filesystem::path(f).replace_extension(".svg").string());
+  }
+  return svg;
 }
 
 }  // namespace fotune::studies

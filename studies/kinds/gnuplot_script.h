@@ -4,7 +4,9 @@
 #pragma once
 
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace fotune::studies {
@@ -68,5 +70,42 @@ struct OverlayCurve {
 // so that a tuned run can be held against its base. `title` is the figure's title (quoted).
 void AddOverlayFigure(const std::vector<OverlayCurve>& curves, const std::string& title,
                       GnuplotFigures& figures);
+
+// One S_1 envelope of a sampling study: its CSV (t,min,q05,median,q95,max; a header line) and
+// the name its curves carry.
+struct EnvelopeCurve {
+  std::string file;  // relative to gnuplot's working directory; quoted
+  std::string name;  // quoted
+};
+
+// envelopes.png: every curve's S_1 envelope (5-95% band and median) with the pass bounds on S_1
+// drawn where they apply (max_abs_s1_tail on [T/2, T] of `horizon_s`, max_abs_s1_after from the
+// default settle time); the other bounds of `pass` (metric, upper bound) are named in the title.
+// The compare kind's figure (compare.cc), and the report's for montecarlo and compare studies.
+GnuplotFigures EnvelopesFigure(const std::vector<EnvelopeCurve>& curves,
+                               const std::vector<std::pair<std::string, double>>& pass,
+                               double horizon_s);
+
+// front.png of a pareto study's summary.json (its "result": front, objectives, base_gains),
+// read from pareto.csv and base.csv; no files when the front is empty (pareto_front.cc).
+GnuplotFigures ParetoFrontFigure(const nlohmann::json& summary);
+
+// Appends `output` (a PNG name made by the caller, not from a file): parallel coordinates of
+// `rows` (one polyline per row over the axes `axis_names`, each axis scaled to [0, 1] between
+// its smallest and largest value over the rows; an axis where they are equal sits at 0.5),
+// coloured by `colour` (one value per row, a colour bar titled `colour_name`). The numbers are
+// written into the script as a datablock, so no file is read. Nothing when `rows` is empty.
+void AddParallelCoordinates(const std::vector<std::string>& axis_names,
+                            const std::vector<std::vector<double>>& rows,
+                            const std::vector<double>& colour, const std::string& colour_name,
+                            const std::string& title, const std::string& output,
+                            GnuplotFigures& figures);
+
+// The same figures as SVG (gnuplot's svg terminal, same sizes, white background), written into
+// `svg_dir` instead of gnuplot's working directory: every `set terminal pngcairo size W,H ...`
+// becomes the svg terminal at W x H and every `set output 'NAME.png'` becomes
+// `set output 'SVG_DIR/NAME.svg'`. The files of the result are the SVG names (relative to
+// svg_dir). For the report (one self-contained HTML file with the figures inline).
+GnuplotFigures SvgFigures(const GnuplotFigures& png, const std::filesystem::path& svg_dir);
 
 }  // namespace fotune::studies

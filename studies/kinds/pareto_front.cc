@@ -243,6 +243,8 @@ GnuplotFigures Figures(const json& summary) {
 
 }  // namespace
 
+GnuplotFigures ParetoFrontFigure(const json& summary) { return Figures(summary); }
+
 json ArchiveJson(const tuning::ParetoAxes& axes, const std::vector<tuning::Evaluation>& evals) {
   long points = 0, infeasible = 0, failed = 0;
   std::vector<size_t> index;

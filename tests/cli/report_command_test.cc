@@ -1,0 +1,212 @@
+// `fotune report` end to end: a small results tree made here by short runs (the paper's case
+// over 2 s at h = 0.01: simulate with --compare-with, a tuning, a Monte Carlo study, a
+// multistart and a Pareto study; a few seconds in all), reported, and the page opened in
+// headless Chromium (skipped with a message when `chromium` is not installed).
+#include <gtest/gtest.h>
+
+#include <cstdint>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <regex>
+#include <string>
+
+#include "tests/cli/fotune_runner.h"
+
+namespace fotune {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using testing_cli::Outcome;
+using testing_cli::Quote;
+using testing_cli::ReadFile;
+
+// A description with markup, to see that every string from a file is escaped.
+constexpr const char* kHostile = "<img src=x onerror=alert(1)> & \"quoted\"";
+
+size_t Count(const std::string& text, const std::string& what) {
+  size_t n = 0;
+  for (size_t p = text.find(what); p != std::string::npos; p = text.find(what, p + 1)) ++n;
+  return n;
+}
+
+class ReportCommandTest : public testing_cli::FotuneTest {
+ protected:
+  // tmp_/results: the fixture tree; returns false (with a failure) when a run does not finish.
+  void MakeResults() {
+    json c = json::parse(ReadFile(source_ / "studies/cases/paper_chua.json"));
+    c["horizon_s"] = 2.0;
+    c["step_s"] = 0.01;
+    std::ofstream(tmp_ / "case.json") << c.dump(2);
+    const std::string kase = Quote(tmp_ / "case.json");
+    const std::string gains = Quote(source_ / "studies/gains/paper.json");
+    const std::string space = Quote(source_ / "studies/spaces/paper_core.json");
+    const std::string effort = Quote(source_ / "studies/objectives/ise_effort.json");
+    Outcome r = Fotune("simulate --case " + kase + " --gains " + gains +
+                       " --out results/paper --filter both");
+    ASSERT_EQ(r.code, 0) << r.out << r.err;
+    r = Fotune("tune --case " + kase + " --gains " + gains + " --space " + space + " --objective " +
+               effort +
+               " --optimizer nlopt:LN_COBYLA --conditions ab --max-evals 12 --out "
+               "results/paper/tune_nlopt");
+    ASSERT_EQ(r.code, 0) << r.out << r.err;
+    r = Fotune("simulate --case " + kase +
+               " --gains results/paper/tune_nlopt/best_gains.json --compare-with " + gains +
+               " --out results/paper/tuned_nlopt");
+    ASSERT_EQ(r.code, 0) << r.out << r.err;
+    const json base = {{"seed", 3},
+                       {"case", (tmp_ / "case.json").string()},
+                       {"gains", (source_ / "studies/gains/paper.json").string()}};
+    json mc = base;
+    mc.update({{"name", "mc"},
+               {"kind", "montecarlo"},
+               {"description", kHostile},
+               {"montecarlo",
+                {{"samples", 6},
+                 {"uncertainty", {{"x0_abs", 0.1}, {"plant_parameters_pct", 5}}},
+                 {"pass", {{"max_abs_s1_tail", 0.3}, {"max_abs_u", 150}}},
+                 {"envelope_dt_s", 0.05}}}});
+    json ms = base;
+    ms.update({{"name", "ms"},
+               {"kind", "multistart"},
+               {"space", (source_ / "studies/spaces/paper_core.json").string()},
+               {"objective", (source_ / "studies/objectives/ise_effort.json").string()},
+               {"multistart",
+                {{"starts", 2},
+                 {"optimizers", {"nlopt:LN_COBYLA"}},
+                 {"max_evals", 12},
+                 {"conditions", "ab"},
+                 {"constraint_mode", "hard"},
+                 {"base_start", true}}}});
+    json po = base;
+    po.update({{"name", "po"},
+               {"kind", "pareto"},
+               {"space", (source_ / "studies/spaces/paper_core.json").string()},
+               {"pareto",
+                {{"objectives", {"ise", "max_abs_u"}},
+                 {"method", "nsga2"},
+                 {"conditions", "ab"},
+                 {"reference", {1.0, 500}},
+                 {"nsga2", {{"population", 8}, {"generations", 3}}}}}});
+    for (const json* study : {&mc, &ms, &po}) {
+      const std::string name = (*study)["name"];
+      std::ofstream(tmp_ / (name + ".json")) << study->dump(2);
+      r = Fotune("study " + Quote(tmp_ / (name + ".json")) + " --quiet --threads 2 --out results/" +
+                 name);
+      ASSERT_EQ(r.code, 0) << name << ": " << r.out << r.err;
+    }
+  }
+};
+
+TEST_F(ReportCommandTest, ReportsEveryResultOfATreeEscaped) {
+  ASSERT_NO_FATAL_FAILURE(MakeResults());
+  const Outcome r = Fotune("report results");
+  ASSERT_EQ(r.code, 0) << r.out << r.err;
+  const std::string html = ReadFile(tmp_ / "results/report.html");
+  // A section per result: the filter comparison and both runs, the tuning, the tuned run, the
+  // three studies.
+  for (const char* section :
+       {">paper <span class=\"kind\">filter comparison", ">paper/nonlinear <span",
+        ">paper/linear <span", ">paper/tune_nlopt <span class=\"kind\">tune",
+        ">paper/tuned_nlopt <span class=\"kind\">simulate",
+        ">mc <span class=\"kind\">study: montecarlo", ">ms <span class=\"kind\">study: multistart",
+        ">po <span class=\"kind\">study: pareto", "id=\"tuned\""}) {
+    EXPECT_NE(html.find(section), std::string::npos) << section;
+  }
+  // The figures are inline SVG, one per <figure>: 5 per closed-loop run (3 runs), the tuned
+  // run's overlay, the tuning's convergence and overlay, the envelope and histogram, the
+  // multistart's convergence and parallel coordinates, the front and its parallel coordinates.
+  EXPECT_EQ(Count(html, "<figure><svg"), 5u * 3 + 1 + 2 + 2 + 2 + 2);
+  EXPECT_EQ(Count(html, "<figure>"), Count(html, "<figure><svg"));
+  EXPECT_EQ(html.find("Figures not drawn"), std::string::npos);
+  // The envelope carries the pass line; the tuned table holds effort next to the cost.
+  EXPECT_NE(html.find("pass: |S_1| &lt;= 0.3"), std::string::npos);
+  const size_t tuned = html.find("id=\"tuned\"");
+  ASSERT_NE(tuned, std::string::npos);
+  const std::string table = html.substr(tuned, html.find("</section>", tuned) - tuned);
+  EXPECT_NE(table.find("max |u|"), std::string::npos);
+  EXPECT_NE(table.find("TV(u)"), std::string::npos);
+  EXPECT_NE(table.find(">paper/tune_nlopt<"), std::string::npos);
+  EXPECT_NE(table.find("step check"), std::string::npos);
+  // Escaped, and nothing loaded from elsewhere.
+  EXPECT_EQ(html.find("<img"), std::string::npos);
+  EXPECT_NE(html.find("&lt;img src=x onerror=alert(1)&gt; &amp; &quot;quoted&quot;"),
+            std::string::npos);
+  EXPECT_EQ(html.find("<link"), std::string::npos);
+  EXPECT_FALSE(std::regex_search(html, std::regex(R"(<[^>]*\ssrc=)")));
+  EXPECT_EQ(Count(html, "<script"), 1u);  // the page's own check (docs/report.md)
+  // The same tree again gives the same bytes (no clock on the page).
+  ASSERT_EQ(Fotune("report results").code, 0);
+  EXPECT_EQ(ReadFile(tmp_ / "results/report.html"), html);
+
+  // A subdirectory alone: the tuning's report.
+  const Outcome one = Fotune("report results/paper/tune_nlopt");
+  ASSERT_EQ(one.code, 0) << one.out << one.err;
+  const std::string tune_html = ReadFile(tmp_ / "results/paper/tune_nlopt/report.html");
+  EXPECT_EQ(Count(tune_html, "<figure><svg"), 2u);
+  EXPECT_NE(tune_html.find("Margins"), std::string::npos);
+
+  // In a real browser: the DOM as Chromium built it, its console, and a screenshot.
+  if (std::system("command -v chromium >/dev/null 2>&1") != 0) {
+    GTEST_SKIP() << "chromium is not installed (apt-get install chromium): browser check skipped";
+  }
+  const fs::path page = tmp_ / "results/report.html";
+  const std::string chrome =
+      "timeout 120 chromium --headless --no-sandbox --disable-gpu "
+      "--user-data-dir=" +
+      Quote(tmp_ / "chromium") + " --window-size=1280,2000 ";
+  const std::string url = Quote("file://" + page.string());
+  const std::string dump = "cd " + Quote(tmp_) + " && " + chrome +
+                           "--enable-logging=stderr --v=0 --dump-dom " + url + " >dom.html 2>" +
+                           "console.log";
+  ASSERT_EQ(std::system(dump.c_str()), 0) << ReadFile(tmp_ / "console.log");
+  const std::string dom = ReadFile(tmp_ / "dom.html");
+  const std::string console = ReadFile(tmp_ / "console.log");
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(
+      dom, m, std::regex(R"re(data-rendered="svg:(\d+) tables:(\d+) sections:(\d+)")re")))
+      << "the page's script did not run: " << dom.substr(0, 300);
+  EXPECT_EQ(std::stoul(m[1]), Count(html, "<figure><svg"));
+  EXPECT_EQ(std::stoul(m[2]), Count(html, "<table"));
+  EXPECT_EQ(std::stoul(m[3]), Count(html, "<section"));
+  EXPECT_FALSE(std::regex_search(dom, std::regex("<html[^>]*data-error=")))
+      << "a script error on the page: " << dom.substr(0, 300);
+  EXPECT_EQ(console.find(":CONSOLE"), std::string::npos) << "console output:\n" << console;
+  const std::string shot = "cd " + Quote(tmp_) + " && " + chrome +
+                           "--screenshot=" + Quote(tmp_ / "shot.png") + " " + url +
+                           " >/dev/null 2>&1";
+  ASSERT_EQ(std::system(shot.c_str()), 0);
+  const std::string png = ReadFile(tmp_ / "shot.png");
+  ASSERT_GT(png.size(), 24u);
+  EXPECT_EQ(png.substr(1, 3), "PNG");
+  const auto be32 = [&](size_t at) {
+    return (uint32_t(uint8_t(png[at])) << 24) | (uint32_t(uint8_t(png[at + 1])) << 16) |
+           (uint32_t(uint8_t(png[at + 2])) << 8) | uint32_t(uint8_t(png[at + 3]));
+  };
+  EXPECT_EQ(be32(16), 1280u);  // IHDR width and height
+  EXPECT_EQ(be32(20), 2000u);
+}
+
+TEST_F(ReportCommandTest, ADirectoryWithoutResultsIsRefusedAndNothingIsWritten) {
+  fs::create_directories(tmp_ / "empty/sub");
+  std::ofstream(tmp_ / "empty/notes.txt") << "not a result\n";
+  Outcome r = Fotune("report empty");
+  EXPECT_EQ(r.code, 2) << r.out << r.err;
+  EXPECT_NE(r.err.find("holds no fotune result"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(tmp_ / "empty/report.html"));
+  r = Fotune("report missing");
+  EXPECT_EQ(r.code, 2) << r.out << r.err;
+  EXPECT_NE(r.err.find("is not a directory"), std::string::npos) << r.err;
+  // A result file that is not JSON: named, exit 2, nothing written.
+  fs::create_directories(tmp_ / "bad");
+  std::ofstream(tmp_ / "bad/metrics.json") << "{not json";
+  r = Fotune("report bad");
+  EXPECT_EQ(r.code, 2) << r.out << r.err;
+  EXPECT_NE(r.err.find("metrics.json: not valid JSON"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(tmp_ / "bad/report.html"));
+}
+
+}  // namespace
+}  // namespace fotune

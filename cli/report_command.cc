@@ -253,7 +253,7 @@ struct TunedRow {
   double cost = NAN, ise = NAN, s1_tail = NAN, max_u = NAN, tv_u = NAN;
   std::string effort_note;  // when the nominal metrics are not in the directory
   json gains;               // the gain file's JSON (to find its yield in a sampling study)
-  std::string training_yield, yield, step;
+  std::string training_yield, yield, step = "-";
 };
 
 struct Report {
@@ -374,6 +374,28 @@ void AddSimulate(Report& r, const fs::path& dir) {
     std::vector<std::string> head = {"metric", "this run"};
     if (compare) head.push_back("--compare-with " + Cell(cm.value("gains", json())));
     html += "<h3>Tracking and effort</h3>" + Table(head, rows);
+    if (compare) {
+      // The compared gain set (the paper's in the main job) joins the gain-set table; its file,
+      // when it can still be read (from here or from the results' parent), finds its yield.
+      TunedRow row;
+      const std::string file = cm.value("gains", std::string());
+      row.source = fmt::format("{} (--compare-with {})", r.Rel(dir), file);
+      row.verdict = "base gains";
+      row.ise = Number(cm, "ise");
+      row.s1_tail = Number(cm, "max_abs_s1_tail");
+      row.max_u = Number(cm, "max_abs_u");
+      row.tv_u = Number(cm, "tv_u");
+      for (const fs::path& candidate : {fs::path(file), r.root.parent_path() / file}) {
+        std::error_code ec;
+        if (!file.empty() && fs::is_regular_file(candidate, ec)) {
+          std::ifstream in(candidate);
+          row.gains = json::parse(in, nullptr, false);
+          if (row.gains.is_discarded()) row.gains = json();
+          break;
+        }
+      }
+      r.tuned.insert(r.tuned.begin(), row);
+    }
   }
   if (fs::exists(dir / "trace.csv")) {
     const int n = TraceOrder(dir / "trace.csv");
@@ -840,7 +862,7 @@ std::string TunedTable(const Report& r) {
       yield += (yield.empty() ? "" : "; ") + ("training: " + t.training_yield);
     }
     const auto metric = [&](double v) {
-      return std::isfinite(v) ? Num(v) : "<span class=\"note\">not in the directory</span>";
+      return std::isfinite(v) ? Num(v) : std::string("<span class=\"note\">-</span>");
     };
     rows.push_back({Esc(t.source), Esc(t.verdict), Num(t.cost), metric(t.ise), metric(t.s1_tail),
                     metric(t.max_u), metric(t.tv_u),
@@ -848,14 +870,16 @@ std::string TunedTable(const Report& r) {
                                   : Esc(yield),
                     Esc(t.step)});
   }
-  return "<section id=\"tuned\"><h2>Tuned results</h2>\n<p>Every tuned gain set with its "
+  return "<section id=\"tuned\"><h2>Gain sets</h2>\n<p>Every tuned (and compared) gain set with its "
          "tracking (ISE, tail error), effort (max |u|, total variation of u), robustness (yield "
          "of a montecarlo or compare study in this directory that ran the same gain file) and "
          "step resolution (the best point again at h/2).</p>\n" +
          Table({"result", "verdict", "cost", "ISE", "tail max |S1|", "max |u|", "TV(u)", "yield",
                 "step check"},
-               rows) +
-         "</section>\n";
+               rows, "gainsets") +
+         "<p class=\"note\">-: not in the directory (a multistart study keeps each trial's cost "
+         "and margins, not its nominal metrics: its section lists the effort limits' "
+         "margins).</p>\n</section>\n";
 }
 
 constexpr const char* kStyle = R"(
@@ -870,6 +894,7 @@ figure{margin:1em 0;display:inline-block;max-width:100%}
 figure svg{max-width:100%;height:auto;border:1px solid #ddd}
 figcaption{font-size:.85em;color:#555}
 nav ul{columns:2}
+table.gainsets td:nth-child(n+3):nth-child(-n+7){white-space:nowrap}
 )";
 
 // The page's one inline script: counts what rendered and records it on <html> (the headless
@@ -913,7 +938,7 @@ int RunReport(const std::string& dir_arg) {
       "files in this directory; figures drawn by gnuplot (svg terminal).</p>\n",
       r.sections, r.figures.drawn());
   page += "<nav><h2>Contents</h2><ul>\n";
-  if (!r.tuned.empty()) page += "<li><a href=\"#tuned\">Tuned results</a></li>\n";
+  if (!r.tuned.empty()) page += "<li><a href=\"#tuned\">Gain sets</a></li>\n";
   page += r.toc + "</ul></nav>\n";
   if (!r.tuned.empty()) page += TunedTable(r);
   page += r.body + "</body></html>\n";

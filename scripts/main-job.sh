@@ -16,6 +16,7 @@
 #                         front/point_K.json, front.png, the hypervolume in summary.json
 #   results/paper_robust/ the robust tuning (33 scenarios) and results/paper_robust_validation/
 #                         paper, nominal and robust gains on 256 fresh samples (docs/tuning.md)
+#   results/report.html   all of the above on one self-contained page (fotune report; docs/report.md)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
@@ -76,4 +77,6 @@ for study in paper_robust paper_robust_validation; do
   rm -rf "results/${study}"
   "$fotune" study "studies/${study}.json" --out "results/${study}"
 done
-echo "main job: results written under results/"
+echo "== 8. the report: every result above on one page (docs/report.md)"
+"$fotune" report results
+echo "main job: results written under results/ (open results/report.html)"

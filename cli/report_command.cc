@@ -66,6 +66,11 @@ std::string Cell(const json& v) {
   return Esc(v.dump());
 }
 
+// j[key] when j is an object holding an object there, else an empty object.
+json Obj(const json& j, const std::string& key) {
+  return j.is_object() && j.contains(key) && j[key].is_object() ? j[key] : json::object();
+}
+
 double Number(const json& j, const std::string& key) {
   return j.is_object() && j.contains(key) && j[key].is_number() ? j[key].get<double>() : NAN;
 }
@@ -475,7 +480,7 @@ void AddTune(Report& r, const fs::path& dir) {
   const json s = ReadJson(dir / "summary.json");
   const json gains =
       fs::exists(dir / "best_gains.json") ? ReadJson(dir / "best_gains.json") : json();
-  const json& p = s.value("provenance", json::object());
+  const json p = Obj(s, "provenance");
   std::string html;
   html += Table({"tuning", "value"},
                 {{"optimizer", Cell(s.value("optimizer", json()))},
@@ -616,7 +621,7 @@ std::string StudyProvenance(const json& header) {
 }
 
 void AddMonteCarlo(Report& r, const fs::path& dir, const json& header, const json& summary) {
-  const json& result = summary.value("result", json::object());
+  const json result = Obj(summary, "result");
   const json& sec = header["definition"]["study"].value("montecarlo", json::object());
   const auto pass = PassOf(sec);
   std::string html = PassHtml(pass) + SampleTable({{"study gains", &result}});
@@ -633,7 +638,7 @@ void AddMonteCarlo(Report& r, const fs::path& dir, const json& header, const jso
 }
 
 void AddCompare(Report& r, const fs::path& dir, const json& header, const json& summary) {
-  const json& result = summary.value("result", json::object());
+  const json result = Obj(summary, "result");
   const json& sec = header["definition"]["study"].value("compare", json::object());
   const auto pass = PassOf(sec);
   std::vector<std::pair<std::string, const json*>> variants;
@@ -695,7 +700,7 @@ std::string Parallel(Report& r, const fs::path& dir, const Csv& csv, const std::
 }
 
 void AddMultistart(Report& r, const fs::path& dir, const json& header, const json& summary) {
-  const json& result = summary.value("result", json::object());
+  const json result = Obj(summary, "result");
   const Csv trials = ReadCsv(dir / "trials.csv");
   std::string html;
   std::vector<std::vector<std::string>> rows;
@@ -723,7 +728,7 @@ void AddMultistart(Report& r, const fs::path& dir, const json& header, const jso
   html += "<h3>Trials</h3>" + Table(head, rows);
   if (fs::exists(dir / "best_gains.json")) {
     const json g = ReadJson(dir / "best_gains.json");
-    const json& p = g.value("provenance", json::object());
+    const json p = Obj(g, "provenance");
     TunedRow row;
     row.source = r.Rel(dir) + " (best trial)";
     row.verdict = p.value("verdict", std::string());
@@ -762,7 +767,7 @@ void AddMultistart(Report& r, const fs::path& dir, const json& header, const jso
 }
 
 void AddPareto(Report& r, const fs::path& dir, const json& header, const json& summary) {
-  const json& result = summary.value("result", json::object());
+  const json result = Obj(summary, "result");
   const Csv front = ReadCsv(dir / "pareto.csv");
   std::string html;
   const json& hv = result.value("hypervolume", json::object());
@@ -806,7 +811,7 @@ void AddPareto(Report& r, const fs::path& dir, const json& header, const json& s
 
 void AddSweep(Report& r, const fs::path& dir, const json& header, const json& summary) {
   std::vector<std::vector<std::string>> rows;
-  const json& result = summary.value("result", json::object());
+  const json result = Obj(summary, "result");
   for (const auto& [k, v] : result.items()) {
     if (!v.is_array()) rows.push_back({Esc(k), Cell(v)});
   }
@@ -818,10 +823,13 @@ void AddSweep(Report& r, const fs::path& dir, const json& header, const json& su
 
 // ---- discovery --------------------------------------------------------------------------
 
-void AddDirectory(Report& r, const fs::path& dir) {
+void AddResults(Report& r, const fs::path& dir) {
   if (fs::exists(dir / "trials.jsonl") && fs::exists(dir / "summary.json")) {
-    const json header = ReadFirstLineJson(dir / "trials.jsonl");
+    json header = ReadFirstLineJson(dir / "trials.jsonl");
     if (header.is_object() && header.contains("fotune_journal") && header.contains("definition")) {
+      header["definition"] = Obj(header, "definition");
+      header["definition"]["study"] = Obj(header["definition"], "study");
+      header["definition"]["inputs"] = Obj(header["definition"], "inputs");
       const json summary = ReadJson(dir / "summary.json");
       const std::string kind =
           header["definition"].value("study", json::object()).value("kind", std::string());
@@ -837,6 +845,17 @@ void AddDirectory(Report& r, const fs::path& dir) {
   if (fs::exists(dir / "metrics.json")) AddSimulate(r, dir);
   if (fs::exists(dir / "comparison.json")) AddFilterComparison(r, dir);
   if (fs::exists(dir / "check.json")) AddCheck(r, dir);
+}
+
+// The results of `dir`; a result file whose content is not what fotune writes is bad input
+// naming the directory.
+void AddDirectory(Report& r, const fs::path& dir) {
+  try {
+    AddResults(r, dir);
+  } catch (const json::exception& e) {
+    throw UsageError(fmt::format("{}: a result file there does not hold what fotune writes ({})",
+                                 dir.string(), e.what()));
+  }
 }
 
 void Walk(Report& r, const fs::path& dir, int depth) {
@@ -870,7 +889,8 @@ std::string TunedTable(const Report& r) {
                                   : Esc(yield),
                     Esc(t.step)});
   }
-  return "<section id=\"tuned\"><h2>Gain sets</h2>\n<p>Every tuned (and compared) gain set with its "
+  return "<section id=\"tuned\"><h2>Gain sets</h2>\n<p>Every tuned (and compared) gain set with "
+         "its "
          "tracking (ISE, tail error), effort (max |u|, total variation of u), robustness (yield "
          "of a montecarlo or compare study in this directory that ran the same gain file) and "
          "step resolution (the best point again at h/2).</p>\n" +
@@ -894,7 +914,7 @@ figure{margin:1em 0;display:inline-block;max-width:100%}
 figure svg{max-width:100%;height:auto;border:1px solid #ddd}
 figcaption{font-size:.85em;color:#555}
 nav ul{columns:2}
-table.gainsets td:nth-child(n+3):nth-child(-n+7){white-space:nowrap}
+table.gainsets td:nth-child(n+3):nth-child(-n+7),table.gainsets th:nth-child(n+3):nth-child(-n+7){white-space:nowrap}
 )";
 
 // The page's one inline script: counts what rendered and records it on <html> (the headless

@@ -206,6 +206,14 @@ TEST_F(ReportCommandTest, ADirectoryWithoutResultsIsRefusedAndNothingIsWritten) 
   EXPECT_EQ(r.code, 2) << r.out << r.err;
   EXPECT_NE(r.err.find("metrics.json: not valid JSON"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(tmp_ / "bad/report.html"));
+  // JSON, but not what fotune writes there (a tuning's summary that is an array).
+  fs::create_directories(tmp_ / "odd");
+  std::ofstream(tmp_ / "odd/summary.json") << "[1, 2]";
+  std::ofstream(tmp_ / "odd/history.csv") << "evaluation,cost\n1,0.5\n";
+  r = Fotune("report odd");
+  EXPECT_EQ(r.code, 2) << r.out << r.err;
+  EXPECT_NE(r.err.find("does not hold what fotune writes"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(tmp_ / "odd/report.html"));
 }
 
 }  // namespace

@@ -228,8 +228,11 @@ class Figures {
       if (start == std::string::npos) continue;
       text = text.substr(start);
       const std::string prefix = fmt::format("f{}_{}_", count_, k);
-      text = ReplaceAll(text, "id=\"", "id=\"" + prefix);
-      text = ReplaceAll(text, "href=\"#", "href=\"#" + prefix);
+      for (const char* quote : {"\"", "'"}) {
+        text = ReplaceAll(text, std::string("id=") + quote, "id=" + (quote + prefix));
+        text = ReplaceAll(text, std::string("href=") + quote + "#",
+                          "href=" + (quote + ("#" + prefix)));
+      }
       text = ReplaceAll(text, "url(#", "url(#" + prefix);
       const std::string caption = k < captions.size() ? captions[k] : svg.files[k];
       html += "<figure>" + text + "<figcaption>" + Esc(caption) + "</figcaption></figure>\n";

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <regex>
+#include <set>
 #include <string>
 
 #include "tests/cli/fotune_runner.h"
@@ -137,6 +138,18 @@ TEST_F(ReportCommandTest, ReportsEveryResultOfATreeEscaped) {
   EXPECT_EQ(html.find("<link"), std::string::npos);
   EXPECT_FALSE(std::regex_search(html, std::regex(R"(<[^>]*\ssrc=)")));
   EXPECT_EQ(Count(html, "<script"), 1u);  // the page's own check (docs/report.md)
+  // Element ids are unique over the page (gnuplot names the same ids in every SVG).
+  {
+    const std::regex id(R"re(\sid=["']([^"']+)["'])re");
+    std::set<std::string> seen;
+    size_t ids = 0;
+    for (auto it = std::sregex_iterator(html.begin(), html.end(), id); it != std::sregex_iterator();
+         ++it, ++ids) {
+      EXPECT_TRUE(seen.insert((*it)[1].str()).second) << "duplicate id " << (*it)[1].str();
+      if (HasFailure()) break;
+    }
+    EXPECT_GT(ids, 100u);
+  }
   // The same tree again gives the same bytes (no clock on the page).
   ASSERT_EQ(Fotune("report results").code, 0);
   EXPECT_EQ(ReadFile(tmp_ / "results/report.html"), html);

@@ -477,6 +477,32 @@ void AddCheck(Report& r, const fs::path& dir) {
           "</p>" + Table({"quantity", "value", "verdict"}, rows));
 }
 
+// The tables `fotune verify` printed (saved as NAME.txt beside its --csv NAME.csv, as the main
+// job does), verbatim.
+void AddVerify(Report& r, const fs::path& dir) {
+  std::vector<fs::path> files;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    const fs::path& f = e.path();
+    if (!e.is_regular_file() || f.extension() != ".txt") continue;
+    if (!fs::exists(fs::path(f).replace_extension(".csv"))) continue;
+    std::ifstream in(f);
+    std::string first;
+    std::getline(in, first);
+    if (first.rfind("problem ", 0) == 0) files.push_back(f);
+  }
+  if (files.empty()) return;
+  std::sort(files.begin(), files.end());
+  std::string html;
+  for (const auto& f : files) {
+    std::ifstream in(f);
+    std::stringstream text;
+    text << in.rdbuf();
+    html += "<h3>" + Esc(f.filename().string()) + "</h3><pre>" + Esc(text.str()) + "</pre>\n";
+  }
+  r.Section(dir, "solver verification (fotune verify)", html);
+}
+
 // -- tune ---------------------------------------------------------------------------------
 
 void AddTune(Report& r, const fs::path& dir) {
@@ -848,6 +874,7 @@ void AddResults(Report& r, const fs::path& dir) {
   if (fs::exists(dir / "metrics.json")) AddSimulate(r, dir);
   if (fs::exists(dir / "comparison.json")) AddFilterComparison(r, dir);
   if (fs::exists(dir / "check.json")) AddCheck(r, dir);
+  AddVerify(r, dir);
 }
 
 // The results of `dir`; a result file whose content is not what fotune writes is bad input
@@ -916,6 +943,7 @@ th{background:#eef1f8}tbody tr:nth-child(even){background:#f8f8f8}
 figure{margin:1em 0;display:inline-block;max-width:100%}
 figure svg{max-width:100%;height:auto;border:1px solid #ddd}
 figcaption{font-size:.85em;color:#555}
+pre{background:#f6f6f6;border:1px solid #ddd;padding:.5em;overflow-x:auto;font-size:.85em}
 nav ul{columns:2}
 table.gainsets td:nth-child(n+3):nth-child(-n+7),table.gainsets th:nth-child(n+3):nth-child(-n+7){white-space:nowrap}
 )";

@@ -57,6 +57,12 @@ class ReportCommandTest : public testing_cli::FotuneTest {
                " --gains results/paper/tune_nlopt/best_gains.json --compare-with " + gains +
                " --out results/paper/tuned_nlopt");
     ASSERT_EQ(r.code, 0) << r.out << r.err;
+    fs::create_directories(tmp_ / "results/verify");
+    r = Fotune(
+        "verify --problem relaxation --alpha 0.5 --lambda 1 --T 1 --h 0.01 --method pece "
+        "--refine 2 --csv results/verify/relaxation_pece.csv");
+    ASSERT_EQ(r.code, 0) << r.out << r.err;
+    std::ofstream(tmp_ / "results/verify/relaxation_pece.txt") << r.out;  // as the main job
     const json base = {{"seed", 3},
                        {"case", (tmp_ / "case.json").string()},
                        {"gains", (source_ / "studies/gains/paper.json").string()}};
@@ -113,7 +119,9 @@ TEST_F(ReportCommandTest, ReportsEveryResultOfATreeEscaped) {
         ">paper/linear <span", ">paper/tune_nlopt <span class=\"kind\">tune",
         ">paper/tuned_nlopt <span class=\"kind\">simulate",
         ">mc <span class=\"kind\">study: montecarlo", ">ms <span class=\"kind\">study: multistart",
-        ">po <span class=\"kind\">study: pareto", "id=\"tuned\""}) {
+        ">po <span class=\"kind\">study: pareto", "id=\"tuned\"",
+        ">verify <span class=\"kind\">solver verification",
+        "<h3>relaxation_pece.txt</h3><pre>problem relaxation"}) {
     EXPECT_NE(html.find(section), std::string::npos) << section;
   }
   // The figures are inline SVG, one per <figure>: 5 per closed-loop run (3 runs), the tuned

@@ -728,6 +728,33 @@ std::string Parallel(Report& r, const fs::path& dir, const Csv& csv, const std::
   return r.figures.Draw(dir, f, {title});
 }
 
+// What a multistart trial's result implies about its nominal metrics: the ISE when the objective
+// is a nominal ISE over [0, T] alone (its part "ise"), and the value of every limit from its
+// margin (max - value) / max. NaN where the objective does not give it.
+struct Implied {
+  double ise = NAN, max_u = NAN, tv_u = NAN;
+};
+Implied ImpliedMetrics(const json& objective,
+                       const std::function<double(const std::string&)>& get) {
+  Implied m;
+  if (!objective.is_object() || objective.contains("robust")) return m;
+  const json window = Obj(objective, "window");
+  const bool whole = !window.contains("begin_s") || Number(window, "begin_s") == 0;
+  const json& terms = objective.value("terms", json::array());
+  if (whole && terms.is_array() && terms.size() == 1 && terms[0].value("metric", "") == "ise" &&
+      !window.contains("end_s")) {
+    m.ise = get("parts.ise");
+  }
+  for (const json& limit : objective.value("limits", json::array())) {
+    const std::string metric = limit.value("metric", std::string());
+    const double max = Number(limit, "max"), margin = get("margins." + metric);
+    if (!(max > 0) || !std::isfinite(margin) || !whole || limit.contains("min")) continue;
+    if (metric == "max_abs_u") m.max_u = max * (1 - margin);
+    if (metric == "tv_u") m.tv_u = max * (1 - margin);
+  }
+  return m;
+}
+
 void AddMultistart(Report& r, const fs::path& dir, const json& header, const json& summary) {
   const json result = Obj(summary, "result");
   const Csv trials = ReadCsv(dir / "trials.csv");
@@ -764,7 +791,18 @@ void AddMultistart(Report& r, const fs::path& dir, const json& header, const jso
     row.cost = result.contains("best") ? Number(result["best"], "cost") : NAN;
     row.step = StepText(p.value("step_check", json()));
     row.gains = g;
-    row.effort_note = "nominal metrics not in the directory; effort limits as margins below";
+    const json objective = Obj(header["definition"]["inputs"], "study.objective");
+    const json best = Obj(result, "best");
+    const Implied m = ImpliedMetrics(objective, [&](const std::string& key) {
+      const size_t dot = key.find('.');
+      return Number(Obj(best, key.substr(0, dot)), key.substr(dot + 1));
+    });
+    row.ise = m.ise;
+    row.max_u = m.max_u;
+    row.tv_u = m.tv_u;
+    if (std::isfinite(m.ise) || std::isfinite(m.max_u)) {
+      row.source += " [ISE: the objective's part; max |u|, TV(u): from the limits' margins]";
+    }
     if (p.contains("robust")) {
       row.training_yield =
           fmt::format("{} over {} training scenarios", Num(Number(p["robust"], "yield")),
@@ -788,6 +826,25 @@ void AddMultistart(Report& r, const fs::path& dir, const json& header, const jso
   }
   html += r.figures.Draw(dir, f, captions);
   const int ok = trials.Column("ok");
+  {
+    // The trials' trade-off between ISE (the objective's part) and max |u| (from its limit),
+    // where the objective gives both.
+    const json objective = Obj(header["definition"]["inputs"], "study.objective");
+    std::vector<std::vector<double>> points;
+    for (size_t k = 0; k < trials.rows.size(); ++k) {
+      if (trials.Text(k, ok) != "true") continue;
+      const Implied m = ImpliedMetrics(
+          objective, [&](const std::string& key) { return trials.Value(k, trials.Column(key)); });
+      if (!std::isfinite(m.ise) || !std::isfinite(m.max_u)) continue;
+      points.push_back(
+          {m.max_u, m.ise, trials.Text(k, trials.Column("feasible")) == "true" ? 1.0 : 0.0});
+    }
+    studies::GnuplotFigures f{studies::kStudyPlotPreamble, {}};
+    studies::AddTradeOffFigure("max_abs_u (from the limit's margin)", "ise (the objective's part)",
+                               points, "The trials' tuned points: ISE against max |u|",
+                               "tradeoff.png", f);
+    html += r.figures.Draw(dir, f, {"The trials' ISE against max |u| (each trial's best point)"});
+  }
   html += Parallel(
       r, dir, trials, "parameters.", {}, "cost", /*log_colour=*/true,
       [&](size_t k) { return trials.Text(k, ok) == "true"; },
@@ -927,9 +984,9 @@ std::string TunedTable(const Report& r) {
          Table({"result", "verdict", "cost", "ISE", "tail max |S1|", "max |u|", "TV(u)", "yield",
                 "step check"},
                rows, "gainsets") +
-         "<p class=\"note\">-: not in the directory (a multistart study keeps each trial's cost "
-         "and margins, not its nominal metrics: its section lists the effort limits' "
-         "margins).</p>\n</section>\n";
+         "<p class=\"note\">-: not in the directory (a multistart study keeps each trial's cost, "
+         "the objective's parts and the margins, not its nominal metrics; with a robust objective "
+         "they are over the scenarios).</p>\n</section>\n";
 }
 
 constexpr const char* kStyle = R"(

@@ -163,6 +163,35 @@ void AddParallelCoordinates(const std::vector<std::string>& axis_names,
   figures.files.push_back(output);
 }
 
+void AddTradeOffFigure(const std::string& x_name, const std::string& y_name,
+                       const std::vector<std::vector<double>>& points, const std::string& title,
+                       const std::string& output, GnuplotFigures& figures) {
+  std::string data = "$trade << EOD\n", log;
+  double lo[2] = {INFINITY, INFINITY}, hi[2] = {-INFINITY, -INFINITY};
+  for (const auto& p : points) {
+    if (p.size() < 3 || !std::isfinite(p[0]) || !std::isfinite(p[1])) continue;
+    data += fmt::format("{:.10g} {:.10g} {}\n", p[0], p[1], p[2] == 1 ? 1 : 0);
+    for (int a = 0; a < 2; ++a) {
+      lo[a] = std::min(lo[a], p[static_cast<size_t>(a)]);
+      hi[a] = std::max(hi[a], p[static_cast<size_t>(a)]);
+    }
+  }
+  if (!(lo[0] <= hi[0])) return;
+  data += "EOD\n";
+  for (int a = 0; a < 2; ++a) {
+    if (lo[a] > 0 && hi[a] >= 3 * lo[a]) log += fmt::format("set logscale {}\n", a ? "y" : "x");
+  }
+  figures.script += fmt::format(
+      "set output {0}\nset title {1} noenhanced\nset xlabel {2} noenhanced\n"
+      "set ylabel {3} noenhanced\n{4}set datafile separator whitespace\n{5}set key top right\n"
+      "plot $trade using 1:($3 == 1 ? $2 : 1/0) with points pt 7 ps 1 lc rgb '#203060' "
+      "title 'feasible', $trade using 1:($3 == 1 ? 1/0 : $2) with points pt 2 ps 1 lc rgb "
+      "'#d03030' title 'infeasible'\nset datafile separator ','\nunset logscale\n",
+      GnuplotQuoted(output), GnuplotQuoted(title), GnuplotQuoted(x_name), GnuplotQuoted(y_name),
+      data, log);
+  figures.files.push_back(output);
+}
+
 GnuplotFigures SvgFigures(const GnuplotFigures& png, const std::filesystem::path& svg_dir) {
   static const std::regex terminal(R"(set terminal pngcairo size (\d+),(\d+)[^\n]*)");
   static const std::regex output(R"(set output '([A-Za-z0-9_.-]+)\.png')");

@@ -101,6 +101,14 @@ void AddParallelCoordinates(const std::vector<std::string>& axis_names,
                             const std::string& title, const std::string& output,
                             GnuplotFigures& figures);
 
+// Appends `output` (a PNG name made by the caller): the points (x, y, feasible: 1 or 0) as a
+// scatter of y against x, feasible ones as filled circles, the others as red crosses, axes
+// logarithmic where every value is > 0 and they span 3x or more. Written into the script as a
+// datablock. Nothing when `points` is empty.
+void AddTradeOffFigure(const std::string& x_name, const std::string& y_name,
+                       const std::vector<std::vector<double>>& points, const std::string& title,
+                       const std::string& output, GnuplotFigures& figures);
+
 // The same figures as SVG (gnuplot's svg terminal, same sizes, white background), written into
 // `svg_dir` instead of gnuplot's working directory: every `set terminal pngcairo size W,H ...`
 // becomes the svg terminal at W x H and every `set output 'NAME.png'` becomes

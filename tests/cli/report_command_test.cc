@@ -126,8 +126,9 @@ TEST_F(ReportCommandTest, ReportsEveryResultOfATreeEscaped) {
   }
   // The figures are inline SVG, one per <figure>: 5 per closed-loop run (3 runs), the tuned
   // run's overlay, the tuning's convergence and overlay, the envelope and histogram, the
-  // multistart's convergence and parallel coordinates, the front and its parallel coordinates.
-  EXPECT_EQ(Count(html, "<figure><svg"), 5u * 3 + 1 + 2 + 2 + 2 + 2);
+  // multistart's convergence, ISE against max |u| and parallel coordinates, the front and its
+  // parallel coordinates.
+  EXPECT_EQ(Count(html, "<figure><svg"), 5u * 3 + 1 + 2 + 2 + 3 + 2);
   EXPECT_EQ(Count(html, "<figure>"), Count(html, "<figure><svg"));
   EXPECT_EQ(html.find("Figures not drawn"), std::string::npos);
   // The envelope carries the pass line; the tuned table holds effort next to the cost.
@@ -138,6 +139,10 @@ TEST_F(ReportCommandTest, ReportsEveryResultOfATreeEscaped) {
   EXPECT_NE(table.find("max |u|"), std::string::npos);
   EXPECT_NE(table.find("TV(u)"), std::string::npos);
   EXPECT_NE(table.find(">paper/tune_nlopt<"), std::string::npos);
+  // The multistart's best trial with its ISE and effort from its objective's part and limits.
+  EXPECT_NE(table.find(">ms (best trial) [ISE: the objective&#39;s part; max |u|, TV(u): from "
+                       "the limits&#39; margins]<"),
+            std::string::npos);
   EXPECT_NE(table.find("step check"), std::string::npos);
   // Escaped, and nothing loaded from elsewhere.
   EXPECT_EQ(html.find("<img"), std::string::npos);

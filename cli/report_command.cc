@@ -970,8 +970,10 @@ std::string TunedTable(const Report& r) {
     const auto metric = [&](double v) {
       return std::isfinite(v) ? Num(v) : std::string("<span class=\"note\">-</span>");
     };
-    rows.push_back({Esc(t.source), Esc(t.verdict), Num(t.cost), metric(t.ise), metric(t.s1_tail),
-                    metric(t.max_u), metric(t.tv_u),
+    const std::string note =
+        t.effort_note.empty() ? "" : " <span class=\"note\">(" + Esc(t.effort_note) + ")</span>";
+    rows.push_back({Esc(t.source) + note, Esc(t.verdict), Num(t.cost), metric(t.ise),
+                    metric(t.s1_tail), metric(t.max_u), metric(t.tv_u),
                     yield.empty() ? "<span class=\"note\">no sampling study of these gains</span>"
                                   : Esc(yield),
                     Esc(t.step)});

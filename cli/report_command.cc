@@ -1004,6 +1004,7 @@ figure svg{max-width:100%;height:auto;border:1px solid #ddd}
 figcaption{font-size:.85em;color:#555}
 pre{background:#f6f6f6;border:1px solid #ddd;padding:.5em;overflow-x:auto;font-size:.85em}
 nav ul{columns:2}
+table.gainsets td:nth-child(2){overflow-wrap:normal;min-width:9em}
 table.gainsets td:nth-child(n+3):nth-child(-n+7),table.gainsets th:nth-child(n+3):nth-child(-n+7){white-space:nowrap}
 )";
 

@@ -50,6 +50,9 @@ util::Problems FdeOptions::Validate() const {
   if (newton_retry_iterations < 0) {
     out.Add("newton_retry_iterations", fmt::format("{} must be >= 0", newton_retry_iterations));
   }
+  if (newton_watchdog_steps < 0) {
+    out.Add("newton_watchdog_steps", fmt::format("{} must be >= 0", newton_watchdog_steps));
+  }
   if (!(divergence_bound > 0.0)) {
     out.Add("divergence_bound", fmt::format("{} must be > 0", divergence_bound));
   }
@@ -62,8 +65,13 @@ int FdeOptions::NumSteps() const {
 
 std::string SolveSummary::BriefReport() const {
   if (status == SolveStatus::kOk) {
-    return fmt::format("ok: {} steps to t = {:.6g} s, {} rhs evaluations, {:.3f} s", steps,
-                       last_time_s, rhs_evaluations, wall_time_s);
+    std::string newton;
+    if (newton_retries > 0) {
+      newton = fmt::format(", {} damped Newton retries ({} with watchdog steps)", newton_retries,
+                           newton_watchdog_steps);
+    }
+    return fmt::format("ok: {} steps to t = {:.6g} s, {} rhs evaluations{}, {:.3f} s", steps,
+                       last_time_s, rhs_evaluations, newton, wall_time_s);
   }
   return fmt::format("{} at t = {:.6g} s: {}", SolveStatusName(status), failure_time_s, message);
 }
@@ -77,9 +85,10 @@ std::string SolveSummary::FullReport() const {
       "rhs evaluations:      {}\n"
       "jacobian evaluations: {}\n"
       "damped retries:       {}\n"
+      "watchdog-solved:      {}\n"
       "wall time:            {:.6f} s\n",
       SolveStatusName(status), message.empty() ? "-" : message, steps, last_time_s, rhs_evaluations,
-      jacobian_evaluations, newton_retries, wall_time_s);
+      jacobian_evaluations, newton_retries, newton_watchdog_steps, wall_time_s);
 }
 
 FdeSolver::FdeSolver(const FdeOptions& options, int dim) : options_(options), dim_(dim) {

@@ -15,7 +15,9 @@
 //                    iteration matrix is reused until convergence slows). Order 2, A-stable for
 //                    a = 1 (the trapezoidal rule); for stiff systems. A step whose simplified
 //                    iteration fails is retried by damped Newton with a fresh Jacobian at every
-//                    iterate; a step that fails both ends the run with status kSolverFailed.
+//                    iterate, and when that stalls, by full Newton steps without line search
+//                    (a watchdog) each followed by the damped iteration; a step that fails all
+//                    of these ends the run with status kSolverFailed.
 // Orders are those of smooth solutions; when X behaves like t^a at 0 the global max-norm error is
 // O(h^a) near 0 while the error at a fixed t > 0 keeps the order above (Diethelm, Ford, Freed
 // 2004; Garrappa 2018).
@@ -60,6 +62,13 @@ struct FdeOptions {
                                      // Newton (a fresh Jacobian at every iterate, the step halved
                                      // until |G|_2 decreases) for up to this many iterations
                                      // before the run ends kSolverFailed; 0: no retry
+  int newton_watchdog_steps = 8;     // pi2-implicit, >= 0: when both damped retries stall (the
+                                     // line search finds no decrease: a kink such as |vt| or a
+                                     // steep switch such as the nonlinear filter's between the
+                                     // iterate and the root), up to this many full Newton steps
+                                     // are taken without a line search, each followed by the
+                                     // damped iteration again (a watchdog, Chamberlain et al.
+                                     // 1982); 0: none. Steps that need no watchdog are unchanged
   bool reuse_jacobian = true;        // pi2-implicit: keep I - h^a a_0 J across iterations and
                                      // steps; made anew when an iteration contracts < 4x
   double divergence_bound = 1e8;     // a state with |X_i| > bound (or non-finite) ends the run
@@ -92,7 +101,8 @@ struct SolveSummary {
   int steps = 0;              // accepted steps
   long rhs_evaluations = 0;
   long jacobian_evaluations = 0;
-  long newton_retries = 0;  // pi2-implicit steps solved only by the damped retry
+  long newton_retries = 0;         // pi2-implicit steps solved only by the damped retry
+  long newton_watchdog_steps = 0;  // of those, the steps solved only after a watchdog step
   double wall_time_s = 0.0;
   std::string message;  // why the run stopped, when it did not finish
 

@@ -91,13 +91,17 @@ class PeceStepper final : public Stepper {
 // newton_max_iterations, or a non-finite iterate: a stale Jacobian far from the current one can
 // make it diverge) is retried by damped Newton: a fresh Jacobian at every iterate and a step halved
 // until |G|_2 decreases (Armijo), for newton_retry_iterations, first from the previous state, then
-// from the explicit trapezoidal predictor.
+// from the explicit trapezoidal predictor. When that stalls too (at a kink of G or a steep switch
+// the line search cannot cross, |G| stops decreasing short of the root), a watchdog takes a full
+// Newton step from the stalled iterate and resumes the damped iteration, newton_watchdog_steps
+// times at most. Steps solved before the watchdog are not changed by it.
 class TrapezoidNewtonStepper final : public Stepper {
  public:
   TrapezoidNewtonStepper(const FdeOptions& options, const MethodKernels& kernels, int dim)
       : tolerance_(options.newton_tolerance),
         max_iterations_(options.newton_max_iterations),
         retry_iterations_(options.newton_retry_iterations),
+        watchdog_steps_(options.newton_watchdog_steps),
         reuse_jacobian_(options.reuse_jacobian),
         dim_(dim),
         trapezoid_(kernels, dim),
@@ -133,10 +137,22 @@ class TrapezoidNewtonStepper final : public Stepper {
       ++summary.newton_retries;
       return std::nullopt;
     }
+    // The watchdog: from the stalled iterate of the second retry, a full Newton step.
+    for (int kick = 0; kick < watchdog_steps_ && x.allFinite(); ++kick) {
+      Residual(run, t, base, x, summary);
+      Factorise(run, t, x, summary);
+      x -= lu_.solve(residual_);
+      if (!x.allFinite()) break;
+      if (DampedNewton(run, t, base, x, summary)) {
+        ++summary.newton_retries;
+        ++summary.newton_watchdog_steps;
+        return std::nullopt;
+      }
+    }
     return fmt::format(
         "Newton's iteration did not converge in {} iterations, nor in {} damped iterations with "
-        "a fresh Jacobian, at step {} (t = {:.6g} s)",
-        max_iterations_, retry_iterations_, n, t);
+        "a fresh Jacobian, nor after {} watchdog steps, at step {} (t = {:.6g} s)",
+        max_iterations_, retry_iterations_, watchdog_steps_, n, t);
   }
 
  private:
@@ -228,6 +244,7 @@ class TrapezoidNewtonStepper final : public Stepper {
   double tolerance_;
   int max_iterations_;
   int retry_iterations_;
+  int watchdog_steps_;
   bool reuse_jacobian_;
   int dim_;
   TrapezoidBase trapezoid_;

@@ -111,24 +111,27 @@ TEST_F(CommandTest, PlotRunsNoCommandFromTheOutputPath) {
 }
 
 // The Ceres-tuned gain set of 900131d (tests/data/ceres_tuned_900131d.json: observer gains up to
-// 26, a filter with zeta_1 = 0.005 and Mh_2 growing past 100, so that the nonlinear filter's
+// 26, a filter with zeta_1 = 0.005 and Mh_2 growing past 80, so that the nonlinear filter's
 // Mh^2 v / sqrt(Mh^2 v^2 + omega^2) is a sign function of width 1e-3 in v). pi2-implicit ended
 // solver_failed at t = 0.59 s at every h (simplified Newton with a stale Jacobian did not
-// converge); the damped retry with a fresh Jacobian carries it past. It must then agree with
-// pece within the methods' error at h = 1e-3: both are within 1.7e-4 of the h = 1e-4 solution in
-// y = x_1 and within 2.2e-4 relative in ISE, so 1e-3 in y and 1e-3 relative in ISE. (u is not
-// compared: on these gains it changes by up to 200 of 259 with h for every method.)
-TEST_F(CommandTest, Pi2ImplicitRunsPastTheNewtonFailureOfTheCeresGainsAndAgreesWithPece) {
+// converge); the damped retry with a fresh Jacobian carried it past that, but at h = 1e-3 the
+// damped iteration stalled at t = 3.108 s (|G|_2 = 8.8e-5, the line search shrinking the step to
+// 7e-9 at the switch) although a root exists; the watchdog's full Newton step crosses it. The run
+// to T = 4 s needs it once. It must then agree with pece within the methods' error at h = 1e-3:
+// to T = 20 s both are within 1.7e-4 of the h = 1e-4 solution in y = x_1 and their ISE differ by
+// 4.1e-4 relative, so 1e-3 in y and 1e-3 relative in ISE. (u is not compared: on these gains
+// pece's u chatters, its control energy at h = 1e-3 is 3.8 times pi2-implicit's.)
+TEST_F(CommandTest, Pi2ImplicitRunsPastTheNewtonFailuresOfTheCeresGainsAndAgreesWithPece) {
   const std::string gains =
       "--gains '" + (source_ / "tests/data/ceres_tuned_900131d.json").string() + "'";
   const fs::path pi2 = tmp_ / "pi2", pece = tmp_ / "pece";
-  std::string err;
-  ASSERT_EQ(Fotune("simulate " + Case() + " " + gains + " --T 2 --method pi2-implicit --out '" +
-                       pi2.string() + "'",
-                   &err),
-            0)
-      << err;
-  ASSERT_EQ(Fotune("simulate " + Case() + " " + gains + " --T 2 --method pece --out '" +
+  const testing_cli::Outcome implicit =
+      FotuneTest::Fotune("simulate " + Case() + " " + gains +
+                         " --T 4 --method pi2-implicit --out '" + pi2.string() + "'");
+  ASSERT_EQ(implicit.code, 0) << implicit.err;
+  // The brief report counts the steps that needed the watchdog: one (t = 3.108 s).
+  EXPECT_NE(implicit.out.find("(1 with watchdog steps)"), std::string::npos) << implicit.out;
+  ASSERT_EQ(Fotune("simulate " + Case() + " " + gains + " --T 4 --method pece --out '" +
                    pece.string() + "'"),
             0);
   const json a = json::parse(ReadFile(pi2 / "metrics.json"));
@@ -151,8 +154,8 @@ TEST_F(CommandTest, Pi2ImplicitRunsPastTheNewtonFailureOfTheCeresGainsAndAgreesW
     last_t = t1;
     ++rows;
   }
-  EXPECT_EQ(last_t, 2.0);
-  EXPECT_GT(rows, 100);
+  EXPECT_EQ(last_t, 4.0);
+  EXPECT_GT(rows, 300);
 }
 
 // Without gnuplot the run is still done: its results are written, one warning line says why

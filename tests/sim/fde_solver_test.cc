@@ -425,6 +425,9 @@ TEST(BadInput, OptionsNameTheFieldAndRange) {
   o = FdeOptions{};
   o.corrector_passes = 0;
   ExpectInvalid(o, "corrector_passes: 0 must be >= 1");
+  o = FdeOptions{};
+  o.newton_watchdog_steps = -1;
+  ExpectInvalid(o, "newton_watchdog_steps: -1 must be >= 0");
   EXPECT_TRUE(FdeOptions{}.Validate().empty());
 }
 

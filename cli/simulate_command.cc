@@ -73,17 +73,8 @@ nlohmann::json RunOne(const SimulateArgs& args, const io::CaseSpec& spec, const 
                                  model::FilterKindFromName(filter));
     result = model::Simulate(loop, spec.x0, spec.solver, options);
   }
-  nlohmann::json metrics = result.metrics.ToJson();
-  metrics["case"] = spec.name;
-  metrics["filter"] = args.free ? "none (free plant)" : filter;
-  metrics["method"] = fde::MethodName(spec.solver.method);
-  metrics["history"] = fde::HistoryAlgorithmName(spec.solver.history);
-  metrics["h"] = spec.solver.step_s;
-  metrics["T"] = spec.solver.final_time_s;
-  if (args.free) {
-    for (const std::string& key : model::MetricNames()) metrics.erase(key);
-    metrics.erase("max_obs_err_tail");
-  }
+  const nlohmann::json metrics =
+      model::RunMetricsJson(result, spec.name, filter, spec.solver, args.free);
   model::SimulationResult compared;
   if (compare != nullptr) {
     const model::ClosedLoop loop(spec.plant, *compare, spec.reference, spec.alpha,

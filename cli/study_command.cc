@@ -49,7 +49,8 @@ int RunStudy(const StudyArgs& args) {
   if (args.out_option->count() > 0 && args.out_dir.empty())
     throw UsageError("--out: must not be empty");
   CreateOutputDir(options.out_dir);
-  const studies::EngineResult r = studies::RunStudy(loaded.study, options);
+  const studies::LoadedStudyRun run = studies::RunLoadedStudy(loaded, options);
+  const studies::EngineResult& r = run.engine;
   const std::filesystem::path out(options.out_dir);
   // This shard's finished trials (all of them when unsharded).
   const auto finished =
@@ -60,8 +61,8 @@ int RunStudy(const StudyArgs& args) {
       loaded.study.name, loaded.kind, finished, r.ran, r.skipped, r.failed, r.missing,
       r.wall_time_s, r.threads);
   const nlohmann::json summary = r.summary;
-  if (options.shard.count == 1 && r.missing == 0) {
-    for (const auto& f : loaded.write_outputs(out, summary, r.trials)) fmt::print("wrote {}\n", f);
+  if (run.complete) {
+    for (const auto& f : run.files) fmt::print("wrote {}\n", f);
     if (args.plot) {
       const std::vector<std::string> figures =
           DrawFiguresOrWarn("study", [&] { return PlotStudy(out, loaded, summary); });
@@ -73,13 +74,9 @@ int RunStudy(const StudyArgs& args) {
         "write the study's outputs\n",
         options.shard.ToString());
   }
-  const nlohmann::json& result = summary.contains("result") ? summary["result"] : nlohmann::json();
-  for (const auto& line : loaded.summary_lines(result)) fmt::print("{}\n", line);
+  for (const auto& line : run.lines) fmt::print("{}\n", line);
   fmt::print("wrote {}/summary.json, trials.csv, trials.jsonl\n", out.string());
-  std::string failure;
-  if (options.shard.count == 1 && r.missing == 0 && loaded.outcome_failure) {
-    failure = loaded.outcome_failure(result);
-  }
+  const std::string& failure = run.failure;
   if (!failure.empty()) fmt::print("FAILED: {}\n", failure);
   return r.failed > 0 || r.missing > 0 || !failure.empty() ? kExitResultFail : kExitOk;
 }

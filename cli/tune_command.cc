@@ -21,6 +21,7 @@
 #include "tuning/optimizer.h"
 #include "tuning/problem.h"
 #include "tuning/step_check.h"
+#include "tuning/tuning_run.h"
 
 namespace fotune::cli {
 
@@ -45,33 +46,6 @@ struct TuneArgs {
   // that does not use them.
   std::map<std::string, CLI::Option*> flags;
 };
-
-void WriteHistory(const std::filesystem::path& path, const tuning::TuningProblem& problem,
-                  const std::vector<tuning::Evaluation>& history) {
-  WriteFileAtomically(path, [&](std::ostream& out) {
-    out << "evaluation,cost,objective,feasible,failed";
-    if (!history.empty()) {
-      for (const auto& [name, v] : history.front().margins) out << ",margin_" << name;
-    }
-    for (const auto& c : problem.space().coordinates()) out << "," << c.label;
-    // Then every metric of the table over the objective's window (nan when the run failed).
-    const std::vector<std::string> metrics = model::MetricNames();
-    for (const auto& name : metrics) out << "," << name;
-    out << "\n";
-    for (size_t k = 0; k < history.size(); ++k) {
-      const auto& e = history[k];
-      out << fmt::format("{},{:.17g},{:.17g},{},{}", k + 1, e.cost, e.objective, e.feasible ? 1 : 0,
-                         e.failed ? 1 : 0);
-      for (const auto& [name, v] : e.margins) out << fmt::format(",{:.10g}", v);
-      for (double v : problem.space().NaturalValues(e.x)) out << fmt::format(",{:.17g}", v);
-      for (size_t i = 0; i < metrics.size(); ++i) {
-        const bool known = i < e.metrics.size() && e.metrics[i].first == metrics[i] && !e.failed;
-        out << fmt::format(",{:.17g}", known ? e.metrics[i].second : NAN);
-      }
-      out << "\n";
-    }
-  });
-}
 
 // The column of `name` in a trace header, 1-based (0: none).
 int TraceColumn(const model::SimulationResult& run, const std::string& name) {
@@ -166,9 +140,11 @@ int RunTune(const TuneArgs& args) {
                                    args.optimizer));
     }
   }
-  tuning::StepCheckOptions step_check_options;
-  step_check_options.tolerance = args.step_check_tol;
-  if (const util::Problems p = step_check_options.Validate(); !p.empty()) {
+  tuning::TuningRunOptions run_options;
+  run_options.case_file = args.case_file;
+  run_options.seed = args.seed;
+  run_options.step_check.tolerance = args.step_check_tol;
+  if (const util::Problems p = run_options.step_check.Validate(); !p.empty()) {
     throw UsageError("--step-check-tol: " + p.OneLine());
   }
   const tuning::TuningProblem problem(spec, space, objective, constraints,
@@ -180,75 +156,39 @@ int RunTune(const TuneArgs& args) {
   }
 
   // The start: the base gains' point of the space, clamped into its bounds, and said so.
-  const std::vector<double> base_point = space.FromGains(base);
-  std::vector<double> x0 = space.Clamp(base_point);
-  nlohmann::json start_clamped = nlohmann::json::array();
-  for (const tuning::Space::ClampedCoordinate& c : space.ClampedCoordinates(base_point)) {
-    fmt::print(
-        "note: the base gains lie outside the space: {} = {:.6g} starts at its bound {:.6g}\n",
-        c.label, c.given, c.used);
-    start_clamped.push_back({{"coordinate", c.label}, {"given", c.given}, {"used", c.used}});
-  }
-  tuning::Tracker tracker;
-  tuning::TuningProblem::Workspace workspace;
-  const tuning::Evaluation start = problem.Evaluate(x0, workspace);
-  tracker.Record(start);
-  fmt::print("tuning {} over {} coordinates with {}; start cost {:.6g}{}\n", spec.name,
-             space.dimension(), args.optimizer, start.cost,
-             start.failed ? " (start run failed: " + start.failure + ")" : "");
-
-  const tuning::OptimizerSummary run = optimizer->Run(problem, x0, tracker);
-  const std::string &brief = run.brief, &full = run.full, &termination = run.termination;
-  const double wall = run.wall_time_s;
-  const nlohmann::json settings_json = optimizer->SettingsJson();
-  tuning::Evaluation best;
-  tracker.Best(best);
-  const tuning::Verdict judged = tuning::JudgeTuning(problem, best);
-  const tuning::StepCheck step_check = tuning::CheckStep(problem, best.x, step_check_options);
-  const std::string verdict = tuning::VerdictWithStepCheck(tuning::VerdictName(judged), step_check);
+  const tuning::TuningRun run =
+      tuning::RunTuning(problem, *optimizer, base, run_options, [&](const tuning::TuningRun& r) {
+        for (const tuning::Space::ClampedCoordinate& c : r.start_clamped) {
+          fmt::print(
+              "note: the base gains lie outside the space: {} = {:.6g} starts at its bound "
+              "{:.6g}\n",
+              c.label, c.given, c.used);
+        }
+        fmt::print("tuning {} over {} coordinates with {}; start cost {:.6g}{}\n", spec.name,
+                   space.dimension(), args.optimizer, r.start.cost,
+                   r.start.failed ? " (start run failed: " + r.start.failure + ")" : "");
+      });
+  const std::string &brief = run.optimizer.brief, &full = run.optimizer.full;
+  const tuning::Evaluation &start = run.start, &best = run.best;
+  const tuning::Verdict judged = run.judged;
+  const std::vector<std::string>& failing = run.failing;
 
   const std::filesystem::path out(args.out_dir);
   ClaimOutputDir(out, args.force);
-  tuning::Provenance provenance{args.case_file, args.optimizer, settings_json, tracker.count(),
-                                wall,           args.seed,      verdict,       step_check.ToJson()};
-  nlohmann::json gains_json = tuning::BestGainsJson(problem, best, provenance);
-  if (!start_clamped.empty()) gains_json["provenance"]["start_clamped"] = start_clamped;
   WriteFileAtomically(out / "best_gains.json",
-                      [&](std::ostream& o) { o << gains_json.dump(2) << "\n"; });
-  WriteHistory(out / "history.csv", problem, tracker.History());
-  nlohmann::json summary = {{"case", spec.name},
-                            {"optimizer", args.optimizer},
-                            {"termination", termination},
-                            {"verdict", verdict},
-                            {"start_cost", start.cost},
-                            {"best_cost", best.cost},
-                            {"best_objective", best.objective},
-                            {"improvement", start.cost > 0 ? 1.0 - best.cost / start.cost : 0.0},
-                            {"evaluations", tracker.count()},
-                            {"failed_evaluations", tracker.failures()},
-                            {"wall_time_s", wall},
-                            {"brief", brief},
-                            {"report", full},
-                            {"provenance", gains_json["provenance"]}};
-  // The chosen conditions and limits that fail at the best point (empty when feasible): what an
-  // infeasible verdict is about, whatever the backend did with them (Ceres: penalties).
-  std::vector<std::string> failing;
-  for (const auto& [name, margin] : best.margins) {
-    if (!(margin > 0)) failing.push_back(fmt::format("{} {:.3g}", name, margin));
-  }
-  summary["failing_constraints"] = failing;
-  if (!constraints.conditions.empty()) {
-    summary["proved_infeasible"] = tuning::ProvablyInfeasible(constraints.conditions, spec.order());
-  }
-  WriteFileAtomically(out / "summary.json", [&](std::ostream& o) { o << summary.dump(2) << "\n"; });
+                      [&](std::ostream& o) { o << run.best_gains.dump(2) << "\n"; });
+  WriteFileAtomically(out / "history.csv",
+                      tuning::HistoryCsv(tuning::MakeHistoryTable(problem, run.history)));
+  WriteFileAtomically(out / "summary.json",
+                      [&](std::ostream& o) { o << run.summary.dump(2) << "\n"; });
 
   fmt::print("{}\n{}", brief, full);
   fmt::print(
       "start cost {:.6g} -> best cost {:.6g} ({:+.1f}%), {} evaluations in all: the start and "
       "{} by the optimiser ({} failed)\n",
       start.cost, best.cost, -100.0 * (start.cost > 0 ? 1.0 - best.cost / start.cost : 0.0),
-      tracker.count(), tracker.count() - 1, tracker.failures());
-  fmt::print("{}\n", step_check.Summary());
+      run.evaluations, run.evaluations - 1, run.failures);
+  fmt::print("{}\n", run.step_check.Summary());
   if (judged == tuning::Verdict::kFailed) {
     fmt::print(
         "FAILED: no evaluated point ran to T ({}); the written gains are the start's and "

@@ -20,6 +20,7 @@ add_library(fotune_tuning
   nlopt_backend.cc
   export.cc
   step_check.cc
+  tuning_run.cc
   ceres_backend.cc
   optimizer.cc
   pareto.cc

@@ -85,6 +85,7 @@ model::SimulationResult TuningProblem::SimulateCase(const io::CaseSpec& spec,
   }
   model::SimulationOptions options;
   options.record_trace = record_trace;
+  options.cancel = cancel_;
   return model::Simulate(loop, spec.x0, spec.solver, options, workspace.solver.get());
 }
 

@@ -28,6 +28,7 @@
 #include "sim/model/closed_loop.h"
 #include "tuning/objective.h"
 #include "tuning/space.h"
+#include "util/cancel.h"
 
 namespace fotune::tuning {
 
@@ -119,6 +120,11 @@ class TuningProblem {
   // a nominal objective.
   const std::vector<io::CaseSpec>& scenarios() const { return scenarios_; }
 
+  // Every simulation of this problem polls `flag` (model::SimulationOptions::cancel) and throws
+  // util::Cancelled once it is set; an optimiser run then ends with that exception. Null (the
+  // default): never cancelled. Not owned; must outlive the runs.
+  void set_cancel(const util::CancelFlag* flag) { cancel_ = flag; }
+
  private:
   std::vector<std::pair<std::string, double>> ConditionMargins(const model::GainSet& g) const;
   model::SimulationResult SimulateCase(const io::CaseSpec& spec, const model::GainSet& gains,
@@ -134,6 +140,7 @@ class TuningProblem {
   model::FilterKind filter_;
   std::vector<std::string> hard_names_;
   std::vector<io::CaseSpec> scenarios_;
+  const util::CancelFlag* cancel_ = nullptr;
 };
 
 // Evaluations in the order recorded, the best point, and counts. Thread-safe.

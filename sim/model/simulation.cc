@@ -89,6 +89,7 @@ SimulationResult Simulate(const ClosedLoop& loop, const Eigen::VectorXd& x0,
   Signals s;
   const Eigen::VectorXd X0 = loop.InitialState(x0);
   r.solve = solver->Solve(loop.AsSystem(), X0, [&](int step, double t, const Eigen::VectorXd& X) {
+    if (step % util::kCancelPollSteps == 0) util::ThrowIfCancelled(options.cancel);
     // Every signal on the trace's steps, S_1, u and y_d (the same values) on the others.
     const bool trace_row = options.record_trace && step % stride == 0;
     ClosedLoop::StepSignals step_signals;
@@ -124,6 +125,23 @@ SimulationResult Simulate(const ClosedLoop& loop, const Eigen::VectorXd& x0,
   return r;
 }
 
+nlohmann::json RunMetricsJson(const SimulationResult& result, const std::string& case_name,
+                              const std::string& filter, const fde::FdeOptions& solver_options,
+                              bool free) {
+  nlohmann::json metrics = result.metrics.ToJson();
+  metrics["case"] = case_name;
+  metrics["filter"] = free ? "none (free plant)" : filter;
+  metrics["method"] = fde::MethodName(solver_options.method);
+  metrics["history"] = fde::HistoryAlgorithmName(solver_options.history);
+  metrics["h"] = solver_options.step_s;
+  metrics["T"] = solver_options.final_time_s;
+  if (free) {
+    for (const std::string& key : MetricNames()) metrics.erase(key);
+    metrics.erase("max_obs_err_tail");
+  }
+  return metrics;
+}
+
 SimulationResult SimulateFree(const Plant& plant, const Eigen::VectorXd& x0,
                               const fde::FdeOptions& solver_options,
                               const SimulationOptions& options) {
@@ -135,6 +153,7 @@ SimulationResult SimulateFree(const Plant& plant, const Eigen::VectorXd& x0,
   for (int i = 1; i <= n; ++i) r.trace_columns.push_back(fmt::format("x{}", i));
   r.solve =
       solver.Solve(FreePlantSystem(plant), x0, [&](int step, double t, const Eigen::VectorXd& x) {
+        if (step % util::kCancelPollSteps == 0) util::ThrowIfCancelled(options.cancel);
         if (!options.record_trace || step % stride != 0) return;
         std::vector<double> row = {t};
         for (int i = 0; i < n; ++i) row.push_back(x[i]);

@@ -9,12 +9,16 @@
 #include "sim/fde/solver.h"
 #include "sim/model/closed_loop.h"
 #include "sim/model/metrics.h"
+#include "util/cancel.h"
 
 namespace fotune::model {
 
 struct SimulationOptions {
   double sample_dt_s = 0.01;  // trace sampling; a multiple of h (rounded to the nearest one)
   bool record_trace = true;
+  // Polled every util::kCancelPollSteps steps: once set, Simulate throws util::Cancelled.
+  // Null (the default): never. Not owned.
+  const util::CancelFlag* cancel = nullptr;
 };
 
 struct SimulationResult {
@@ -34,6 +38,14 @@ std::vector<std::string> TraceColumns(int n);
 SimulationResult Simulate(const ClosedLoop& loop, const Eigen::VectorXd& x0,
                           const fde::FdeOptions& solver_options, const SimulationOptions& options,
                           fde::FdeSolver* solver = nullptr);
+
+// metrics.json of `fotune simulate` (and the Python module's simulate): the run's metrics
+// (Metrics::ToJson), then "case", "filter", "method", "history", "h" and "T". With `free`
+// (the plant alone) the filter reads "none (free plant)" and the closed-loop metrics are left
+// out.
+nlohmann::json RunMetricsJson(const SimulationResult& result, const std::string& case_name,
+                              const std::string& filter, const fde::FdeOptions& solver_options,
+                              bool free = false);
 
 // The plant alone, u = d = 0: trace columns t,x1..xn.
 SimulationResult SimulateFree(const Plant& plant, const Eigen::VectorXd& x0,

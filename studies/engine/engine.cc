@@ -170,6 +170,7 @@ EngineResult RunTrials(const Study& study, const EngineOptions& options) {
       // One trial at a time, in index order; each may use the arena's threads inside.
       arena.execute([&] {
         for (const int index : todo) {
+          if (options.cancel != nullptr && options.cancel->cancelled()) break;
           const TrialRecord record =
               RunOne(study.run, index, TrialSeed(study.seed, index), &result.trials);
           result.trials[index] = writer.Append(record, header.fingerprint);
@@ -183,6 +184,7 @@ EngineResult RunTrials(const Study& study, const EngineOptions& options) {
             [&](const oneapi::tbb::blocked_range<size_t>& range) {
               for (size_t k = range.begin(); k != range.end(); ++k) {
                 const int index = todo[k];
+                if (options.cancel != nullptr && options.cancel->cancelled()) continue;
                 const TrialRecord record =
                     RunOne(study.run, index, TrialSeed(study.seed, index), nullptr);
                 // Distinct tasks write distinct slots: no lock needed.
@@ -198,6 +200,8 @@ EngineResult RunTrials(const Study& study, const EngineOptions& options) {
     throw;
   }
   progress.Finish();
+  // Cancelled: the trials that finished are in the journal (a resume runs the rest).
+  util::ThrowIfCancelled(options.cancel);
 
   result.ran = static_cast<int>(todo.size());
   for (int i = options.shard.index; i < study.trial_count; i += options.shard.count) {

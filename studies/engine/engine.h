@@ -37,6 +37,7 @@
 #include <vector>
 
 #include "studies/engine/journal.h"
+#include "util/cancel.h"
 #include "util/validation.h"
 
 namespace fotune::studies {
@@ -94,6 +95,10 @@ struct EngineOptions {
   bool quiet = false;            // no progress on stderr
   bool sync = true;              // fdatasync the journal about once a second (JournalWriter)
   double log_interval_s = 30.0;  // plain progress lines (stderr not a terminal): at most this apart
+  // Polled before each trial: once set, no further trial starts, the running ones finish (and
+  // are journaled), and RunTrials (RunStudy) throws util::Cancelled; a resume runs the rest.
+  // Null (the default): never. Not owned.
+  const util::CancelFlag* cancel = nullptr;
 
   util::Problems Validate() const;
 };

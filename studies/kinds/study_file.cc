@@ -107,4 +107,16 @@ LoadedStudy LoadStudy(const std::string& file) {
   }
 }
 
+LoadedStudyRun RunLoadedStudy(const LoadedStudy& loaded, const EngineOptions& options) {
+  LoadedStudyRun run;
+  run.engine = RunStudy(loaded.study, options);
+  run.complete = options.shard.count == 1 && run.engine.missing == 0;
+  const nlohmann::json summary = run.engine.summary;
+  if (run.complete) run.files = loaded.write_outputs(options.out_dir, summary, run.engine.trials);
+  const nlohmann::json result = summary.contains("result") ? summary["result"] : nlohmann::json();
+  run.lines = loaded.summary_lines(result);
+  if (run.complete && loaded.outcome_failure) run.failure = loaded.outcome_failure(result);
+  return run;
+}
+
 }  // namespace fotune::studies

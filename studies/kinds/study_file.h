@@ -93,6 +93,22 @@ struct LoadedStudy {
 // registry (kind.h); an unknown kind's error lists StudyKindNames().
 LoadedStudy LoadStudy(const std::string& file);
 
+// A loaded study run to its outputs, as `fotune study` and the Python module's fotune.run_study
+// run it (figures aside: drawing them is the front end's business).
+struct LoadedStudyRun {
+  EngineResult engine;             // RunStudy's result: trials, counts, summary.json's content
+  std::vector<std::string> files;  // written by the kind's write_outputs (complete runs only)
+  std::vector<std::string> lines;  // the kind's summary lines
+  std::string failure;             // the kind's outcome failure (complete runs only), or ""
+  // Whether this shard ran every trial (unsharded and nothing missing): write_outputs ran.
+  bool complete = false;
+};
+// RunStudy (engine.h: journal, summary.json, trials.csv in options.out_dir), then, when the run
+// is complete, the kind's own outputs; then its summary lines and outcome. Throws what RunStudy
+// throws (std::invalid_argument on bad options or a journal of another study; util::Cancelled
+// when options.cancel is set during the run).
+LoadedStudyRun RunLoadedStudy(const LoadedStudy& loaded, const EngineOptions& options);
+
 // The kinds a study file may name, in registry order ("multistart", "sweep", ...).
 std::vector<std::string> StudyKindNames();
 

@@ -14,6 +14,7 @@ endif()
 
 option(FOTUNE_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(FOTUNE_BUILD_BENCH "Build the Google Benchmark binaries" ON)
+option(FOTUNE_BUILD_PYTHON "Build the Python module (pybind11) into build/python" ON)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(fmt REQUIRED)
@@ -28,11 +29,19 @@ add_compile_options(-Wall -Wextra -Wpedantic)
 # Headers are included from the project root: #include "sim/fde/solver.h".
 include_directories(${PROJECT_SOURCE_DIR})
 
+# The Python module links the static libraries into a shared object: they need -fPIC then.
+if(FOTUNE_BUILD_PYTHON)
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+endif()
+
 add_subdirectory(util)
 add_subdirectory(sim)
 add_subdirectory(tuning)
 add_subdirectory(studies)
 add_subdirectory(cli)
+if(FOTUNE_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
 include(cmake/FotuneInstall.cmake)
 
 if(FOTUNE_BUILD_TESTS)

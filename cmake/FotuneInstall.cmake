@@ -7,6 +7,11 @@
 #   P/lib/cmake/fotune/                  the package: find_package(fotune) gives the targets
 #                                        fotune::util, fotune::sim, fotune::tuning,
 #                                        fotune::studies (the engine), fotune::study_kinds
+#   P/lib/python3.X/dist-packages/       the Python module fotune.cpython-3X-*.so (with
+#                                        FOTUNE_BUILD_PYTHON; the directory is
+#                                        FOTUNE_INSTALL_PYTHONDIR, relative to P: Debian's
+#                                        python3 searches it for P = /usr/local, the default;
+#                                        elsewhere put it on PYTHONPATH)
 # Headers are included as in the tree: #include "sim/fde/solver.h".
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
@@ -26,6 +31,12 @@ install(TARGETS ${fotune_libraries} EXPORT fotuneTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(TARGETS fotune RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+if(TARGET fotune_python)
+  set(FOTUNE_INSTALL_PYTHONDIR
+      lib/python${FOTUNE_PYTHON_VERSION_MAJOR}.${FOTUNE_PYTHON_VERSION_MINOR}/dist-packages
+      CACHE STRING "Where `cmake --install` puts the Python module, relative to the prefix")
+  install(TARGETS fotune_python LIBRARY DESTINATION ${FOTUNE_INSTALL_PYTHONDIR})
+endif()
 foreach(dir util sim tuning studies)
   install(DIRECTORY ${PROJECT_SOURCE_DIR}/${dir}/ DESTINATION ${FOTUNE_INSTALL_INCLUDEDIR}/${dir}
           FILES_MATCHING PATTERN "*.h"

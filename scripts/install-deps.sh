@@ -8,6 +8,7 @@ packages=(
   libeigen3-dev libnlopt-cxx-dev libceres-dev libtbb-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev libfmt-dev
   libfftw3-dev libmuparser-dev gnuplot-nox libpagmo-dev
+  pybind11-dev python3-dev python3-numpy python3-pytest
 )
 
 missing=()

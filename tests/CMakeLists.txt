@@ -54,11 +54,17 @@ fotune_add_test(fuzz_inputs_test SOURCES cli/fuzz_inputs_test.cc LIBS nlohmann_j
 target_compile_definitions(fuzz_inputs_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
 add_dependencies(fuzz_inputs_test fotune)
 
-# The installed tree and its CMake package, used by a project outside the tree.
+# The installed tree and its CMake package, used by a project outside the tree (and the installed
+# Python module, when built).
+set(install_test_python "")
+if(FOTUNE_BUILD_PYTHON)
+  set(install_test_python -DPYTHON_EXECUTABLE=${FOTUNE_PYTHON_EXECUTABLE}
+                          -DPYTHON_MODULE_DIR=${FOTUNE_INSTALL_PYTHONDIR})
+endif()
 add_test(NAME Install.OutsideProjectBuildsAgainstTheInstalledPackage
          COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
-                 -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_test -P
-                 ${CMAKE_CURRENT_SOURCE_DIR}/install/install_test.cmake)
+                 -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/install_test ${install_test_python}
+                 -P ${CMAKE_CURRENT_SOURCE_DIR}/install/install_test.cmake)
 set_tests_properties(Install.OutsideProjectBuildsAgainstTheInstalledPackage PROPERTIES TIMEOUT 600)
 
 # The pareto study kind: front, hypervolume, refusals, NSGA-II at 1 and 2 threads, resume; and
@@ -68,3 +74,14 @@ fotune_add_test(pareto_command_test SOURCES cli/pareto_command_test.cc
                 LIBS nlohmann_json::nlohmann_json)
 target_compile_definitions(pareto_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
 add_dependencies(pareto_command_test fotune)
+
+# The Python module (python/tests, pytest): against the CLI on the paper's case bit for bit, bad
+# input, round trips, a short tuning, Ctrl-C. It runs the module from build/python and the binary.
+if(FOTUNE_BUILD_PYTHON)
+  add_test(NAME Python.Pytest
+           COMMAND ${FOTUNE_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider
+                   ${PROJECT_SOURCE_DIR}/python/tests)
+  set_tests_properties(Python.Pytest PROPERTIES
+    TIMEOUT 300
+    ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;FOTUNE_SOURCE_DIR=${PROJECT_SOURCE_DIR};FOTUNE_BINARY=$<TARGET_FILE:fotune>;PYTHONDONTWRITEBYTECODE=1")
+endif()

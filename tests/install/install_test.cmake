@@ -35,6 +35,24 @@ run("fotune simulate" ${prefix}/bin/fotune simulate --case
 if(NOT EXISTS ${WORK_DIR}/simulate/metrics.json)
   message(FATAL_ERROR "the installed fotune simulate wrote no metrics.json")
 endif()
+# The Python module (when built): installed under the prefix, importable from there, and it runs.
+if(DEFINED PYTHON_EXECUTABLE AND DEFINED PYTHON_MODULE_DIR)
+  file(GLOB module ${prefix}/${PYTHON_MODULE_DIR}/fotune*.so)
+  if(NOT module)
+    message(FATAL_ERROR "the install has no Python module in ${PYTHON_MODULE_DIR}")
+  endif()
+  file(WRITE ${WORK_DIR}/installed_module.py
+       "import fotune\n"
+       "d = '${prefix}/share/fotune/studies/'\n"
+       "run = fotune.simulate(fotune.load_case(d + 'cases/paper_chua.json'),\n"
+       "                      fotune.load_gains(d + 'gains/paper.json'), T=0.5)\n"
+       "print(fotune.__file__, run['metrics']['status'])\n")
+  run("import fotune" ${CMAKE_COMMAND} -E env PYTHONPATH=${prefix}/${PYTHON_MODULE_DIR}
+      ${PYTHON_EXECUTABLE} ${WORK_DIR}/installed_module.py)
+  if(NOT last_output MATCHES "${prefix}/${PYTHON_MODULE_DIR}/fotune.* ok")
+    message(FATAL_ERROR "unexpected output of the installed Python module: ${last_output}")
+  endif()
+endif()
 run("configure the consumer" ${CMAKE_COMMAND} -S ${SOURCE_DIR}/tests/install/consumer
     -B ${WORK_DIR}/build -DCMAKE_BUILD_TYPE=Release -DCMAKE_PREFIX_PATH=${prefix})
 run("build the consumer" ${CMAKE_COMMAND} --build ${WORK_DIR}/build)

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # The suite under AddressSanitizer and UndefinedBehaviorSanitizer: builds fotune in ./build-asan
-# (RelWithDebInfo at -O1 with line tables, -g1; -fsanitize=address,undefined; no benchmarks) and
+# (RelWithDebInfo at -O1 with line tables, -g1; -fsanitize=address,undefined; no benchmarks, no
+# Python module: python3 cannot load a sanitized extension without preloading the runtime; the
+# library paths it calls, cancellation included, have C++ tests that run here) and
 # runs every test there (ctest). Any sanitizer report fails: UBSan halts on its first report, ASan (with leak detection) exits
 # non-zero, and ctest then fails. Called by .ci/run after scripts/test.sh; the Debian packages are
 # those of scripts/install-deps.sh. Extra arguments go to ctest (e.g. -R engine).
@@ -9,6 +11,7 @@ cd "$(dirname "$0")/.."
 jobs="${FOTUNE_JOBS:-$(nproc)}"
 flags="-O1 -g1 -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined"
 cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFOTUNE_BUILD_BENCH=OFF \
+  -DFOTUNE_BUILD_PYTHON=OFF \
   -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$flags" \
   -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" >/dev/null
 cmake --build build-asan -j "$jobs"

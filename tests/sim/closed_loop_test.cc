@@ -373,6 +373,25 @@ TEST(Simulation, ReusedSolverWithOtherOptionsRunsTheNewOptions) {
   }
 }
 
+// A cancel flag (util/cancel.h) that is never set changes nothing; a set one makes Simulate throw
+// util::Cancelled (it is polled at step 0 and every kCancelPollSteps steps).
+TEST(Simulation, ACancelFlagStopsTheRunAndAnUnsetOneChangesNothing) {
+  const ClosedLoop loop(Plant::ChuaHartley(PaperDisturbances()), PaperGains(), Reference{}, 0.98,
+                        FilterKind::kNonlinear);
+  const Eigen::Vector3d x0(0.8, -2, 1);
+  const fde::FdeOptions solver = PaperSolver(1.0, 1e-3, "soe");
+  SimulationOptions so;
+  const SimulationResult plain = Simulate(loop, x0, solver, so);
+  util::CancelFlag cancel;
+  so.cancel = &cancel;
+  const SimulationResult unset = Simulate(loop, x0, solver, so);
+  EXPECT_TRUE(unset.trace == plain.trace);
+  EXPECT_EQ(unset.metrics.ise, plain.metrics.ise);
+  cancel.Cancel();
+  EXPECT_THROW(Simulate(loop, x0, solver, so), util::Cancelled);
+  EXPECT_THROW(SimulateFree(loop.plant(), x0, solver, so), util::Cancelled);
+}
+
 TEST(Simulation, OutputConvergesAtTheSolverOrder) {
   // y = S_1 + y_d on h, h/2, h/4, h/8: the max over the common grid of successive differences
   // shrinks like h^p, p = min(2, 1 + a) = 1.98 for pece at a = 0.98.

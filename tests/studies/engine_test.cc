@@ -223,6 +223,41 @@ TEST_F(EngineTest, ResumeSkipsFinishedTrialsAndGivesTheSameResults) {
   EXPECT_TRUE(called.empty());
 }
 
+// A cancel flag set during a run (a front end's Ctrl-C): no trial starts after it, the running
+// ones finish into the journal, RunStudy throws util::Cancelled and writes no summary, and a
+// resume finishes the study with the bits of an uninterrupted run.
+TEST_F(EngineTest, CancelStopsStartingTrialsAndResumeFinishesTheStudy) {
+  const Study study = MakeToyStudy(30, 2000, 5);
+  RunStudy(study, Options(Dir("full")));
+  for (const bool sequential : {false, true}) {
+    const std::string dir = Dir(sequential ? "cancelled-sequential" : "cancelled");
+    util::CancelFlag cancel;
+    Study cancelling = study;
+    cancelling.sequential = sequential;
+    std::atomic<int> started{0};
+    cancelling.run = [&](const TrialContext& context) {
+      if (++started == 5) cancel.Cancel();  // trial 5 (and any running) still finishes
+      return study.run(context);
+    };
+    EngineOptions options = Options(dir, 2);
+    options.cancel = &cancel;
+    EXPECT_THROW(RunStudy(cancelling, options), util::Cancelled);
+    EXPECT_FALSE(fs::exists(fs::path(dir) / "summary.json"));
+    const std::vector<std::string> lines = Lines(fs::path(dir) / "trials.jsonl");
+    EXPECT_GE(lines.size(), 1u + 5u);
+    EXPECT_LE(lines.size(), 1u + 5u + 2u) << "trials started after the flag was set";
+    for (size_t k = 1; k < lines.size(); ++k) {
+      EXPECT_TRUE(nlohmann::json::parse(lines[k])["ok"].get<bool>()) << lines[k];
+    }
+    EngineOptions resume = Options(dir, 2);
+    resume.resume = true;
+    const EngineResult resumed = RunStudy(study, resume);
+    EXPECT_EQ(resumed.skipped, static_cast<int>(lines.size()) - 1);
+    EXPECT_EQ(resumed.ran + resumed.skipped, 30);
+    ExpectSameOutputs(Dir("full"), dir);
+  }
+}
+
 // Spawns study_kill_helper; returns its pid.
 pid_t SpawnHelper(const std::vector<std::string>& args) {
   std::vector<std::string> all = {FOTUNE_STUDY_KILL_HELPER};

@@ -14,7 +14,9 @@
 #include "tuning/feasibility.h"
 #include "tuning/nlopt_backend.h"
 #include "tuning/objective.h"
+#include "tuning/optimizer.h"
 #include "tuning/problem.h"
+#include "tuning/tuning_run.h"
 
 namespace fotune::tuning {
 namespace {
@@ -578,6 +580,80 @@ TEST(NloptBackend, TuningImprovesThePaperCaseWithAbBbHard) {
   EXPECT_EQ(file["provenance"]["objective"]["parts"]["ise"].get<double>(), s.best.parts[0].second);
   const model::SimulationResult again = problem.Simulate(back, ws);
   EXPECT_NEAR(again.metrics.ise, s.best.objective, 1e-12 * s.best.objective);
+}
+
+// RunTuning (what `fotune tune` and the Python module run): the start is evaluation 1, the best
+// is the history's lowest cost, the summary and the exported gains agree with both, and the
+// history table has a row per evaluation.
+TEST(TuningRun, StartBestHistoryAndSummaryAgree) {
+  const model::GainSet base = io::LoadGainFile(Source("studies/gains/paper.json"));
+  const TuningProblem problem(ShortPaperCase(1.0), SmallSpace(base), Objective(),
+                              ConstraintOptions{});
+  OptimizerSettings settings;
+  settings.max_evaluations = 6;
+  const std::unique_ptr<Optimizer> optimizer = MakeOptimizer("nlopt:LN_COBYLA", settings);
+  int started = 0;
+  const TuningRun run =
+      RunTuning(problem, *optimizer, base, TuningRunOptions{}, [&](const TuningRun& r) {
+        ++started;
+        EXPECT_GT(r.start.cost, 0.0);
+      });
+  EXPECT_EQ(started, 1);
+  ASSERT_EQ(static_cast<int>(run.history.size()), run.evaluations);
+  EXPECT_GT(run.evaluations, 2);
+  EXPECT_EQ(run.history.front().cost, run.start.cost);
+  double lowest = run.start.cost;
+  for (const Evaluation& e : run.history) lowest = std::min(lowest, e.cost);
+  EXPECT_EQ(run.best.cost, lowest);
+  EXPECT_LT(run.best.cost, run.start.cost);
+  EXPECT_EQ(run.summary["best_cost"].get<double>(), run.best.cost);
+  EXPECT_EQ(run.summary["evaluations"].get<int>(), run.evaluations);
+  EXPECT_EQ(run.summary["verdict"].get<std::string>(), run.verdict);
+  EXPECT_EQ(run.best_gains["provenance"]["evaluations"].get<int>(), run.evaluations);
+  EXPECT_TRUE(run.start_clamped.empty());
+  const HistoryTable table = MakeHistoryTable(problem, run.history);
+  ASSERT_EQ(table.rows.size(), run.history.size());
+  EXPECT_EQ(table.columns[0], "evaluation");
+  EXPECT_EQ(table.rows.back()[0], static_cast<double>(run.evaluations));
+  const std::string csv = HistoryCsv(table);
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), run.evaluations + 1);
+}
+
+// Base gains outside the space start at the bounds, said in the run and its provenance.
+TEST(TuningRun, ABaseOutsideTheSpaceStartsClamped) {
+  model::GainSet base = io::LoadGainFile(Source("studies/gains/paper.json"));
+  base.c = {40.0, 2.0, 2.0};  // c is in [0.5, 20]
+  const TuningProblem problem(ShortPaperCase(0.5), SmallSpace(base), Objective(),
+                              ConstraintOptions{});
+  OptimizerSettings settings;
+  settings.max_evaluations = 2;
+  const TuningRun run = RunTuning(problem, *MakeOptimizer("nlopt:LN_COBYLA", settings), base, {});
+  ASSERT_EQ(run.start_clamped.size(), 1u);
+  EXPECT_EQ(run.start_clamped[0].given, 40.0);
+  EXPECT_DOUBLE_EQ(run.start_clamped[0].used, 20.0);  // through the log scale and back
+  EXPECT_EQ(run.best_gains["provenance"]["start_clamped"].size(), 1u);
+}
+
+// A set cancel flag ends a tuning with util::Cancelled, through NLopt and through Ceres.
+TEST(TuningRun, ACancelledProblemEndsTheRunWithCancelled) {
+  const model::GainSet base = io::LoadGainFile(Source("studies/gains/paper.json"));
+  TuningProblem problem(ShortPaperCase(0.5), SmallSpace(base), Objective(), ConstraintOptions{});
+  OptimizerSettings settings;
+  settings.max_evaluations = 10;  // Ceres' first Jacobian takes 2 D + 1 = 9
+  settings.threads = 1;
+  for (const char* name : {"nlopt:LN_COBYLA", "ceres"}) {
+    const std::unique_ptr<Optimizer> optimizer = MakeOptimizer(name, settings);
+    util::CancelFlag cancel;
+    problem.set_cancel(&cancel);
+    // Not cancelled: the run ends normally; then cancelled from the first evaluation on.
+    EXPECT_NO_THROW(RunTuning(problem, *optimizer, base, {})) << name;
+    cancel.Cancel();
+    EXPECT_THROW(RunTuning(problem, *optimizer, base, {}), util::Cancelled) << name;
+    TuningProblem::Workspace workspace;
+    EXPECT_THROW(problem.Evaluate(problem.space().FromGains(base), workspace), util::Cancelled);
+    problem.set_cancel(nullptr);
+    EXPECT_NO_THROW(problem.Evaluate(problem.space().FromGains(base), workspace));
+  }
 }
 
 }  // namespace

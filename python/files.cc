@@ -83,10 +83,17 @@ py::object FromJson(const nlohmann::json& json) {
 
 namespace {
 
+// Arrays handed out are read-only copies: `gains.r[0] = 7` raises (numpy's "assignment
+// destination is read-only") instead of changing a copy and nothing else; write the attribute.
+py::array_t<double> ReadOnly(py::array_t<double> a) {
+  a.attr("flags").attr("writeable") = false;
+  return a;
+}
+
 py::array_t<double> Array(const std::vector<double>& values) {
   py::array_t<double> a(static_cast<py::ssize_t>(values.size()));
   std::copy(values.begin(), values.end(), a.mutable_data());
-  return a;
+  return ReadOnly(std::move(a));
 }
 
 py::array_t<double> Matrix(const Eigen::MatrixXd& m) {
@@ -95,7 +102,7 @@ py::array_t<double> Matrix(const Eigen::MatrixXd& m) {
   for (Eigen::Index i = 0; i < m.rows(); ++i) {
     for (Eigen::Index j = 0; j < m.cols(); ++j) view(i, j) = m(i, j);
   }
-  return a;
+  return ReadOnly(std::move(a));
 }
 
 void Save(const std::string& file, const nlohmann::json& json) {

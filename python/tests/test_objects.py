@@ -48,6 +48,11 @@ def test_gain_writes_are_checked_and_kept(fotune, paper):
         assert gains.to_json() == before, name  # nothing half-written
     with pytest.raises(AttributeError):
         gains.no_such_gain = 1.0
+    # The arrays handed out are read-only copies: changing one in place is refused, not lost.
+    for array in (gains.r, gains.Q):
+        with pytest.raises(ValueError, match="read-only"):
+            array[0] = 7.0
+    assert gains.to_json() == before
 
 
 def test_case_fields_and_checked_writes(fotune, paper):
@@ -59,6 +64,8 @@ def test_case_fields_and_checked_writes(fotune, paper):
     case.alpha = 0.9
     case.x0 = np.array([0.5, -1.0, 1.0])
     assert case.alpha == 0.9 and case.x0.tolist() == [0.5, -1.0, 1.0]
+    with pytest.raises(ValueError, match="read-only"):
+        case.x0[0] = 1.0
     before = case.to_json()
     for name, value, path in [("alpha", 1.5, "case.alpha"),
                               ("x0", [0.8, math.inf, 1.0], r"case.x0\[1\]"),

@@ -86,9 +86,9 @@ def test_ctrl_c_stops_a_long_simulation(fotune, paper):
     timer = interrupt_after(0.3)
     try:
         with pytest.raises(KeyboardInterrupt):
-            # 1e6 steps: about 3 s if not stopped (of which about 1 s of setup that is not
-            # interruptible: the weights and the history of T/h steps).
-            fotune.simulate(case, gains, T=1000.0, h=1e-3, trace=False)
+            # 2e6 steps: about 3 s if not stopped, of which about 0.7 s of setup that is not
+            # interruptible (the weights and history kernels of T/h steps).
+            fotune.simulate(case, gains, T=2000.0, h=1e-3, trace=False)
     finally:
         timer.cancel()
     # The module is usable afterwards.

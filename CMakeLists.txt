@@ -14,6 +14,7 @@ endif()
 
 option(FOTUNE_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(FOTUNE_BUILD_BENCH "Build the Google Benchmark binaries" ON)
+option(FOTUNE_WITH_MPI "Run studies over MPI ranks when CMake finds MPI (docs/scaling.md)" ON)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(fmt REQUIRED)

@@ -48,6 +48,8 @@ int main(int argc, char** argv) {
     for (const auto& run : commands) {
       if (const int code = run(); code >= 0) return code;
     }
+  } catch (const QuietExit& e) {
+    return e.code();
   } catch (const UsageError& e) {
     std::cerr << "fotune: error: " << e.what()
               << (std::string(e.what()).ends_with("\n") ? "" : "\n");

@@ -23,6 +23,18 @@ class UsageError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// Ends the command with `code`, printing nothing: an MPI worker rank whose error rank 0 reports
+// (or has reported itself), so that a job of K ranks prints one message, not K.
+class QuietExit : public std::exception {
+ public:
+  explicit QuietExit(int code) : code_(code) {}
+  int code() const { return code_; }
+  const char* what() const noexcept override { return "quiet exit"; }
+
+ private:
+  int code_;
+};
+
 // The command line of this process (set once by main), for the output marker below.
 void SetCommandLine(int argc, char** argv);
 

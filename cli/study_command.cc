@@ -3,9 +3,12 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <exception>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 
+#include "cli/mpi_job.h"
 #include "cli/output.h"
 #include "cli/plots.h"
 #include "studies/engine/engine.h"
@@ -19,7 +22,7 @@ struct StudyArgs {
   std::string file, out_dir, shard = "0/1";
   int threads = 0;
   bool resume = false, retry_failed = false, quiet = false, plot = true;
-  CLI::Option* out_option = nullptr;
+  CLI::Option *out_option = nullptr, *shard_option = nullptr, *threads_option = nullptr;
 };
 
 // Renders the kind's figures (if any) in `out`: writes its script as plots.gp and runs gnuplot
@@ -36,29 +39,152 @@ std::vector<std::string> PlotStudy(const std::filesystem::path& out,
   return files;
 }
 
+// The ranks of this run: none outside an MPI job (or in one of one rank).
+struct Ranks {
+  std::optional<MpiJob> job;
+  int rank = 0, size = 1;
+  bool many() const { return size > 1; }
+};
+
+// Bad input found alike on every rank (the same command line): rank 0 reports it.
+[[noreturn]] void Refuse(const Ranks& ranks, const std::string& message) {
+  if (ranks.rank > 0) throw QuietExit(kExitBadInput);
+  throw UsageError(message);
+}
+
+// "rank 0: 10, rank 1: 11" (the trials each rank ran), or a range for many ranks.
+std::string RankCounts(const studies::EngineResult& r, const MpiWorkers& workers) {
+  std::vector<int> counts = workers.records_by_rank();
+  counts[0] = r.ran - r.ran_remote;
+  if (counts.size() <= 8) {
+    std::vector<std::string> parts;
+    for (size_t k = 0; k < counts.size(); ++k)
+      parts.push_back(fmt::format("rank {}: {}", k, counts[k]));
+    return fmt::format("{}", fmt::join(parts, ", "));
+  }
+  const auto [lo, hi] = std::minmax_element(counts.begin() + 1, counts.end());
+  return fmt::format("rank 0: {}, ranks 1-{}: {} to {} each", counts[0], counts.size() - 1, *lo,
+                     *hi);
+}
+
 int RunStudy(const StudyArgs& args) {
-  studies::LoadedStudy loaded = studies::LoadStudy(args.file);
+  Ranks ranks;
+  const std::optional<Launch> launch = LaunchFromEnvironment();
+  if (launch && launch->size > 1 && !MpiBuilt()) {
+    if (launch->rank > 0) throw QuietExit(kExitBadInput);
+    throw UsageError(fmt::format(
+        "this fotune was built without MPI, but runs as rank {} of {} (mpirun, srun): each "
+        "process would run the whole study in one directory. Rebuild fotune with MPI "
+        "(libopenmpi-dev, scripts/install-deps.sh; CMake says 'MPI: found'), or run one process "
+        "(docs/scaling.md)",
+        launch->rank, launch->size));
+  }
+  if (launch && MpiBuilt()) {
+    ranks.job.emplace();
+    ranks.rank = ranks.job->rank();
+    ranks.size = ranks.job->size();
+  }
+
+  studies::LoadedStudy loaded;
   studies::EngineOptions options;
-  options.out_dir = args.out_dir.empty() ? "results/" + loaded.study.name : args.out_dir;
-  options.threads = args.threads;
-  options.resume = args.resume;
-  options.retry_failed = args.retry_failed;
-  options.shard = studies::ParseShard(args.shard);
-  options.quiet = args.quiet;
-  if (const util::Problems p = options.Validate(); !p.empty()) throw UsageError(p.Lines());
-  if (args.out_option->count() > 0 && args.out_dir.empty())
-    throw UsageError("--out: must not be empty");
-  CreateOutputDir(options.out_dir);
-  const studies::EngineResult r = studies::RunStudy(loaded.study, options);
+  std::exception_ptr error;
+  try {
+    options.out_dir = args.out_dir;
+    options.threads = args.threads;
+    if (ranks.many()) {
+      if (args.shard_option->count() > 0) {
+        Refuse(
+            ranks,
+            fmt::format("--shard {}: not under MPI ({} ranks): the ranks share the study's trials "
+                        "dynamically; run without --shard (or run shards as separate one-process "
+                        "jobs and `fotune merge` them)",
+                        args.shard, ranks.size));
+      }
+      if (args.threads_option->count() > 0 && args.threads == 0) {
+        Refuse(ranks,
+               fmt::format("--threads 0 (all cores) is not allowed under MPI ({} ranks): ranks "
+                           "sharing a node would each take all of its cores; give the threads per "
+                           "rank, >= 1 (default under MPI: 1)",
+                           ranks.size));
+      }
+      if (args.threads_option->count() == 0) options.threads = 1;
+    }
+    options.resume = args.resume;
+    options.retry_failed = args.retry_failed;
+    options.shard = studies::ParseShard(args.shard);
+    options.quiet = args.quiet;
+    if (const util::Problems p = options.Validate(); !p.empty()) Refuse(ranks, p.Lines());
+    if (args.out_option->count() > 0 && args.out_dir.empty())
+      Refuse(ranks, "--out: must not be empty");
+    loaded = studies::LoadStudy(args.file);
+    if (options.out_dir.empty()) options.out_dir = "results/" + loaded.study.name;
+  } catch (...) {
+    error = std::current_exception();
+  }
+  if (ranks.many()) {
+    // Every rank loads the study itself (the files must be the same on every node).
+    if (!ranks.job->AllOk(!error)) {
+      const bool root_ok = ranks.job->RootOk(!error);
+      if (ranks.rank > 0) {
+        if (error && root_ok) {
+          try {
+            std::rethrow_exception(error);
+          } catch (const QuietExit&) {
+          } catch (const std::exception& e) {
+            std::cerr << fmt::format("fotune: error: rank {}: {}\n", ranks.rank, e.what());
+          }
+        }
+        throw QuietExit(kExitBadInput);
+      }
+      if (!error) {
+        throw UsageError(
+            "another rank could not load the study (its error is above): the files "
+            "must be the same on every node");
+      }
+    }
+  }
+  if (error) std::rethrow_exception(error);
+
+  if (ranks.rank > 0) {
+    const std::string fingerprint =
+        studies::Fingerprint(loaded.study.definition, loaded.study.seed, loaded.study.trial_count);
+    if (!RunWorkerRank(*ranks.job, loaded.study, fingerprint, options.threads)) {
+      throw QuietExit(kExitBadInput);  // rank 0 failed to start the study and says why
+    }
+    return kExitOk;
+  }
+
+  std::optional<MpiWorkers> workers;
+  if (ranks.many()) {
+    workers.emplace(*ranks.job);
+    options.remote = &*workers;
+    if (loaded.study.sequential) {
+      std::cerr << fmt::format(
+          "fotune: note: study {} ({}) is sequential (each trial continues the one before): it "
+          "runs on rank 0 alone with {} threads; the other {} ranks have no work and end now\n",
+          loaded.study.name, loaded.kind, options.threads, ranks.size - 1);
+    }
+  }
+  studies::EngineResult r;
+  try {
+    CreateOutputDir(options.out_dir);
+    r = studies::RunStudy(loaded.study, options);
+  } catch (...) {
+    if (workers) workers->Cancel();  // a no-op once served
+    throw;
+  }
   const std::filesystem::path out(options.out_dir);
   // This shard's finished trials (all of them when unsharded).
   const auto finished =
       std::count_if(r.trials.begin(), r.trials.end(), [](const auto& t) { return t.has_value(); });
   fmt::print(
       "study {} ({}): {} trials finished ({} run now, {} resumed, {} failed, {} missing) "
-      "in {:.1f} s on {} threads\n",
+      "in {:.1f} s on {}\n",
       loaded.study.name, loaded.kind, finished, r.ran, r.skipped, r.failed, r.missing,
-      r.wall_time_s, r.threads);
+      r.wall_time_s,
+      workers ? fmt::format("{} ranks x {} threads ({})", ranks.size, r.threads,
+                            RankCounts(r, *workers))
+              : fmt::format("{} threads", r.threads));
   const nlohmann::json summary = r.summary;
   if (options.shard.count == 1 && r.missing == 0) {
     for (const auto& f : loaded.write_outputs(out, summary, r.trials)) fmt::print("wrote {}\n", f);
@@ -92,12 +218,16 @@ std::function<int()> AddStudyCommand(CLI::App& app) {
       app.add_subcommand("study", fmt::format("Run a study file ({}); see docs/studies.md",
                                               fmt::join(studies::StudyKindNames(), ", ")));
   cmd->add_option("file", args->file, "study file (JSON)")->required();
-  cmd->add_option("--threads", args->threads, "worker threads (0: all cores)")
-      ->capture_default_str();
+  args->threads_option =
+      cmd->add_option("--threads", args->threads,
+                      "worker threads (0: all cores); under MPI per rank, >= 1, default 1")
+          ->capture_default_str();
   cmd->add_flag("--resume", args->resume, "continue the journal in the output directory");
   cmd->add_flag("--retry-failed", args->retry_failed, "with --resume: run failed trials again");
-  cmd->add_option("--shard", args->shard, "run the slice i/N (trials with index % N == i)")
-      ->capture_default_str();
+  args->shard_option =
+      cmd->add_option("--shard", args->shard,
+                      "run the slice i/N (trials with index % N == i); not under MPI")
+          ->capture_default_str();
   args->out_option =
       cmd->add_option("--out", args->out_dir, "output directory (default results/<study name>)");
   cmd->add_flag("--quiet", args->quiet, "no progress on stderr");

@@ -8,12 +8,15 @@
 #include <oneapi/tbb/partitioner.h>
 #include <oneapi/tbb/task_arena.h>
 
+#include <atomic>
 #include <chrono>
 #include <exception>
 #include <iostream>
+#include <mutex>
 #include <optional>
 #include <sstream>
 #include <stdexcept>
+#include <thread>
 
 #include "studies/engine/progress.h"
 #include "studies/engine/tables.h"
@@ -70,6 +73,91 @@ bool SameRecord(const TrialRecord& a, const TrialRecord& b) {
          a.result == b.result;
 }
 
+// The trials of `todo` shared between this process's `threads` (on a thread of their own) and
+// options.remote's workers (served on the calling thread), from one queue. Returns how many the
+// workers ran. The first error (journal I/O, a bad record from a worker) stops handing out
+// trials; it is rethrown once the workers and the threads have finished.
+int RunWithRemote(const Study& study, const EngineOptions& options, const JournalHeader& header,
+                  const std::vector<int>& todo, oneapi::tbb::task_arena& arena, int threads,
+                  JournalWriter& writer, Progress& progress,
+                  std::vector<std::optional<TrialRecord>>& trials) {
+  std::atomic<size_t> cursor{0};
+  std::atomic<bool> stop{false};
+  std::mutex error_mutex;
+  std::exception_ptr error;
+  const auto fail = [&](std::exception_ptr e) {
+    const std::lock_guard<std::mutex> lock(error_mutex);
+    if (!error) error = e;
+    stop = true;
+  };
+  const auto next = [&]() -> std::optional<int> {
+    if (stop) return std::nullopt;
+    const size_t k = cursor.fetch_add(1);
+    if (k >= todo.size()) return std::nullopt;
+    return todo[k];
+  };
+  std::thread local([&] {
+    try {
+      arena.execute([&] {
+        oneapi::tbb::parallel_for(
+            0, threads,
+            [&](int) {
+              while (const std::optional<int> index = next()) {
+                const TrialRecord record = RunTrial(study, *index);
+                trials[*index] = writer.Append(record, header.fingerprint);
+                progress.Tick(!trials[*index]->ok);
+              }
+            },
+            oneapi::tbb::simple_partitioner());
+      });
+    } catch (...) {
+      fail(std::current_exception());
+    }
+  });
+  // Handed to a worker and not yet returned; touched only on this thread.
+  std::vector<char> out(study.trial_count, 0);
+  int remote = 0;
+  const std::string where = "a worker rank's record";
+  try {
+    options.remote->Serve(
+        [&]() -> std::optional<int> {
+          const std::optional<int> index = next();
+          if (index) out[*index] = 1;
+          return index;
+        },
+        [&](std::string_view line) {
+          if (stop) return;
+          try {
+            std::string fingerprint;
+            const TrialRecord record = ParseRecordLine(line, where, &fingerprint);
+            if (fingerprint != header.fingerprint) {
+              throw std::invalid_argument(fmt::format(
+                  "{}: fingerprint {} differs from the study's {}: the ranks did not load the "
+                  "same study (files differ between the nodes?)",
+                  where, fingerprint, header.fingerprint));
+            }
+            if (record.trial < 0 || record.trial >= study.trial_count || !out[record.trial] ||
+                record.seed != TrialSeed(header.seed, record.trial)) {
+              throw std::invalid_argument(
+                  fmt::format("{}: trial {} with seed {} was not handed out (a bug in fotune)",
+                              where, record.trial, record.seed));
+            }
+            out[record.trial] = 0;
+            trials[record.trial] = writer.Append(record, header.fingerprint);
+            progress.Tick(!trials[record.trial]->ok);
+            ++remote;
+          } catch (...) {
+            fail(std::current_exception());
+          }
+        });
+  } catch (...) {
+    fail(std::current_exception());
+  }
+  local.join();
+  if (error) std::rethrow_exception(error);
+  return remote;
+}
+
 }  // namespace
 
 uint64_t TrialSeed(uint64_t study_seed, int index) {
@@ -91,13 +179,30 @@ util::Problems EngineOptions::Validate() const {
     out.Add("shard", fmt::format("{} must be i/N with N >= 1 and 0 <= i < N", shard.ToString()));
   }
   if (retry_failed && !resume) out.Add("retry_failed", "only with resume");
+  if (remote && shard.count != 1) {
+    out.Add("shard", fmt::format("{}: the trials of a study run by remote workers (MPI ranks) are "
+                                 "shared out dynamically and cannot be sharded",
+                                 shard.ToString()));
+  }
   if (!(log_interval_s > 0)) {
     out.Add("log_interval_s", fmt::format("{} must be > 0", log_interval_s));
   }
   return out;
 }
 
+TrialRecord RunTrial(const Study& study, int index) {
+  return RunOne(study.run, index, TrialSeed(study.seed, index), nullptr);
+}
+
 EngineResult RunTrials(const Study& study, const EngineOptions& options) {
+  // The remote workers wait for work until Serve or Cancel: cancel them on any early error.
+  struct CancelUnlessServed {
+    RemoteWorkers* remote;
+    bool served = false;
+    ~CancelUnlessServed() {
+      if (remote && !served) remote->Cancel();
+    }
+  } guard{options.remote};
   util::Problems problems = study.Validate();
   problems.Append(options.Validate());
   util::ThrowIfProblems(problems, "study engine");
@@ -166,7 +271,15 @@ EngineResult RunTrials(const Study& study, const EngineOptions& options) {
       allow.emplace(oneapi::tbb::global_control::max_allowed_parallelism, result.threads);
     }
     oneapi::tbb::task_arena arena(result.threads);
-    if (study.sequential) {
+    if (options.remote && study.sequential) {
+      guard.served = true;
+      options.remote->Serve([] { return std::optional<int>(); }, [](std::string_view) {});
+    }
+    if (options.remote && !study.sequential) {
+      guard.served = true;
+      result.ran_remote = RunWithRemote(study, options, header, todo, arena, result.threads, writer,
+                                        progress, result.trials);
+    } else if (study.sequential) {
       // One trial at a time, in index order; each may use the arena's threads inside.
       arena.execute([&] {
         for (const int index : todo) {

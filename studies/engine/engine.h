@@ -24,6 +24,12 @@
 // record with its message (e.what()); the study goes on. Errors that are not a trial's (journal
 // I/O) stop the study; finished trials stay in the journal.
 //
+// Other processes (the worker ranks of an MPI job, docs/scaling.md): with EngineOptions::remote
+// the process that holds the journal hands trial indices to them on request, from the same queue
+// its own threads take from, and appends the records they send back. Slots by index, journal and
+// reductions are as above, so the bytes are the same as in one process. A sequential study runs
+// on this process alone (the others are released at once, without work).
+//
 // Errors: bad studies or options, an existing journal without resume, a journal of another study
 // (fingerprint) or shard, are std::invalid_argument with a message naming the field or file.
 #pragma once
@@ -34,6 +40,7 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "studies/engine/journal.h"
@@ -63,6 +70,23 @@ using SummaryFunction =
 // Flood 2014; the seeding generator of xoshiro): distinct for distinct indices of one study, well
 // mixed even for study seeds 0, 1, 2. Requires index >= 0.
 uint64_t TrialSeed(uint64_t study_seed, int index);
+
+// Trials run by other processes for the one that holds the journal: the worker ranks of an MPI
+// job (cli/mpi_job.h implements it on Open MPI; the engine knows nothing of MPI).
+class RemoteWorkers {
+ public:
+  virtual ~RemoteWorkers() = default;
+  // Serves the workers until every one of them has finished: on request, hands out trial indices
+  // taken from `next` (nullopt: none left) and passes each journal line a worker sends back
+  // (FormatRecordLine of its TrialRecord) to `deliver`, which must not throw. Called once by
+  // RunTrials once the journal is open, on the calling thread (the one that initialised MPI),
+  // while the engine's own threads run trials on another thread.
+  virtual void Serve(const std::function<std::optional<int>()>& next,
+                     const std::function<void(std::string_view line)>& deliver) = 0;
+  // Releases the workers without work when RunTrials fails before Serve (bad options, a locked
+  // or foreign journal). Must not throw.
+  virtual void Cancel() noexcept = 0;
+};
 
 // What is computed: all of it but `name` and the functions enters the fingerprint.
 struct Study {
@@ -94,6 +118,9 @@ struct EngineOptions {
   bool quiet = false;            // no progress on stderr
   bool sync = true;              // fdatasync the journal about once a second (JournalWriter)
   double log_interval_s = 30.0;  // plain progress lines (stderr not a terminal): at most this apart
+  // Not owned; null (the default): this process runs every trial. Else these workers run trials
+  // too (see RemoteWorkers); shard must be 0/1.
+  RemoteWorkers* remote = nullptr;
 
   util::Problems Validate() const;
 };
@@ -102,17 +129,24 @@ struct EngineResult {
   JournalHeader header;  // study name, fingerprint, seed, trial count, shard
   // Size trial_count, by index: the finished trials of this shard (resumed or run now).
   std::vector<std::optional<TrialRecord>> trials;
-  int ran = 0;      // trials run by this call
-  int skipped = 0;  // trials of this shard already in the journal
-  int failed = 0;   // failed records among `trials`
-  int missing = 0;  // trials of this shard without a record (0 unless the study was stopped)
-  int threads = 0;  // arena size used
+  int ran = 0;         // trials run by this call
+  int ran_remote = 0;  // of which run by options.remote's workers
+  int skipped = 0;     // trials of this shard already in the journal
+  int failed = 0;      // failed records among `trials`
+  int missing = 0;     // trials of this shard without a record (0 unless the study was stopped)
+  int threads = 0;     // arena size used
   double wall_time_s = 0.0;
   nlohmann::ordered_json summary;  // what RunStudy wrote to summary.json (null after RunTrials)
 };
 
+// Runs trial `index` (0 <= index < trial_count) of a non-sequential study as RunTrials would, with
+// seed TrialSeed(study.seed, index), in an isolated TBB region; an exception makes a failed
+// record. What an MPI worker rank runs.
+TrialRecord RunTrial(const Study& study, int index);
+
 // Opens (or resumes) the journal, runs this shard's unfinished trials, returns all of its records.
-// Writes only trials.jsonl.
+// Writes only trials.jsonl. With options.remote, calls remote->Serve exactly once, or
+// remote->Cancel when it fails before.
 EngineResult RunTrials(const Study& study, const EngineOptions& options);
 
 // summary.json: the study, its fingerprint, seed, trial count and shard, counts of finished, ok,

@@ -1,0 +1,282 @@
+#include "cli/mpi_job.h"
+
+#include <fmt/format.h>
+
+#include <charconv>
+#include <cstdlib>
+#include <stdexcept>
+#include <string_view>
+
+#if FOTUNE_HAVE_MPI
+#include <mpi.h>
+#include <oneapi/tbb/global_control.h>
+#include <oneapi/tbb/task_arena.h>
+
+#include <chrono>
+#include <condition_variable>
+#include <iostream>
+#include <mutex>
+#include <thread>
+#endif
+
+namespace fotune::cli {
+
+namespace {
+
+std::optional<int> EnvInt(const char* name) {
+  const char* value = std::getenv(name);
+  if (!value || !*value) return std::nullopt;
+  int n = 0;
+  const std::string_view text(value);
+  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), n);
+  if (ec != std::errc() || end != text.data() + text.size()) return std::nullopt;
+  return n;
+}
+
+}  // namespace
+
+bool MpiBuilt() { return FOTUNE_HAVE_MPI != 0; }
+
+std::optional<Launch> LaunchFromEnvironment() {
+  const std::pair<const char*, const char*> launchers[] = {
+      {"OMPI_COMM_WORLD_SIZE", "OMPI_COMM_WORLD_RANK"},
+      {"PMI_SIZE", "PMI_RANK"},
+      {"SLURM_STEP_NUM_TASKS", "SLURM_PROCID"}};
+  for (const auto& [size, rank] : launchers) {
+    const std::optional<int> s = EnvInt(size), r = EnvInt(rank);
+    if (s && r && *s >= 1) return Launch{*s, *r};
+  }
+  return std::nullopt;
+}
+
+#if FOTUNE_HAVE_MPI
+
+namespace {
+
+constexpr int kTagRequest = 1, kTagReply = 2;
+constexpr int kNoneLeft = 1, kCancelled = 2;
+
+// Sleeps between polls: 20 us after activity, doubling up to 500 us while idle.
+class Backoff {
+ public:
+  void Reset() { us_ = 20; }
+  void Wait() {
+    std::this_thread::sleep_for(std::chrono::microseconds(us_));
+    Grow();
+  }
+  void Grow() { us_ = std::min(us_ * 2, 500); }
+  int us() const { return us_; }
+
+ private:
+  int us_ = 20;
+};
+
+[[noreturn]] void Abort(const std::string& message) {
+  std::cerr << "fotune: internal error: " << message << "\n" << std::flush;
+  MPI_Abort(MPI_COMM_WORLD, 3);
+  std::abort();
+}
+
+}  // namespace
+
+MpiJob::MpiJob() {
+  int provided = 0;
+  MPI_Init_thread(nullptr, nullptr, MPI_THREAD_FUNNELED, &provided);
+  MPI_Comm_rank(MPI_COMM_WORLD, &rank_);
+  MPI_Comm_size(MPI_COMM_WORLD, &size_);
+  if (provided < MPI_THREAD_FUNNELED) {
+    Abort(fmt::format("MPI provides thread level {}, fotune needs MPI_THREAD_FUNNELED", provided));
+  }
+}
+
+MpiJob::~MpiJob() { MPI_Finalize(); }
+
+bool MpiJob::AllOk(bool ok) const {
+  int mine = ok ? 1 : 0, all = 0;
+  MPI_Allreduce(&mine, &all, 1, MPI_INT, MPI_MIN, MPI_COMM_WORLD);
+  return all == 1;
+}
+
+bool MpiJob::RootOk(bool ok) const {
+  int value = ok ? 1 : 0;
+  MPI_Bcast(&value, 1, MPI_INT, 0, MPI_COMM_WORLD);
+  return value == 1;
+}
+
+MpiWorkers::MpiWorkers(const MpiJob& job) : size_(job.size()), records_by_rank_(job.size(), 0) {}
+
+void MpiWorkers::Serve(const std::function<std::optional<int>()>& next,
+                       const std::function<void(std::string_view line)>& deliver) {
+  if (done_) throw std::logic_error("MpiWorkers: served twice");
+  done_ = true;
+  int active = size_ - 1;
+  std::string buffer;
+  std::vector<int> reply;
+  Backoff backoff;
+  bool none_left = false;
+  while (active > 0) {
+    int flag = 0;
+    MPI_Status status;
+    MPI_Iprobe(MPI_ANY_SOURCE, kTagRequest, MPI_COMM_WORLD, &flag, &status);
+    if (!flag) {
+      backoff.Wait();
+      continue;
+    }
+    backoff.Reset();
+    int bytes = 0;
+    MPI_Get_count(&status, MPI_CHAR, &bytes);
+    const int source = status.MPI_SOURCE;
+    buffer.resize(bytes);
+    MPI_Recv(buffer.data(), bytes, MPI_CHAR, source, kTagRequest, MPI_COMM_WORLD,
+             MPI_STATUS_IGNORE);
+    largest_request_ = std::max(largest_request_, static_cast<size_t>(bytes));
+    const std::string_view text(buffer);
+    size_t eol = text.find('\n');
+    int want = 0, final = 0;
+    if (eol == std::string_view::npos ||
+        std::sscanf(std::string(text.substr(0, eol)).c_str(), "%d %d", &want, &final) != 2) {
+      Abort(fmt::format("rank {} sent a malformed request", source));
+    }
+    for (size_t begin = eol + 1; begin < text.size(); begin = eol + 1) {
+      eol = text.find('\n', begin);
+      if (eol == std::string_view::npos) Abort(fmt::format("rank {} sent a torn record", source));
+      deliver(text.substr(begin, eol - begin));
+      ++records_by_rank_[source];
+    }
+    if (final) {
+      --active;
+      continue;
+    }
+    reply.assign(1, 0);
+    for (int k = 0; k < want && !none_left; ++k) {
+      if (const std::optional<int> index = next()) {
+        reply.push_back(*index);
+      } else {
+        none_left = true;
+      }
+    }
+    if (none_left) reply[0] = kNoneLeft;
+    MPI_Send(reply.data(), static_cast<int>(reply.size()), MPI_INT, source, kTagReply,
+             MPI_COMM_WORLD);
+    largest_reply_ = std::max(largest_reply_, reply.size() * sizeof(int));
+  }
+}
+
+void MpiWorkers::Cancel() noexcept {
+  if (done_) return;
+  done_ = true;
+  // Every worker's first message is a request; take it, so that none is left unreceived.
+  for (int rank = 1; rank < size_; ++rank) {
+    MPI_Status status;
+    MPI_Probe(rank, kTagRequest, MPI_COMM_WORLD, &status);
+    int bytes = 0;
+    MPI_Get_count(&status, MPI_CHAR, &bytes);
+    std::string buffer(bytes, '\0');
+    MPI_Recv(buffer.data(), bytes, MPI_CHAR, rank, kTagRequest, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+    const int flags = kCancelled;
+    MPI_Send(&flags, 1, MPI_INT, rank, kTagReply, MPI_COMM_WORLD);
+  }
+}
+
+std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& study,
+                                 const std::string& fingerprint, int threads) {
+  if (threads < 1) Abort("RunWorkerRank: threads must be >= 1");
+  // The arena's threads are all TBB workers (no slot for this thread, which polls MPI); allow
+  // that many beyond a default limit set by the cores this rank is bound to.
+  oneapi::tbb::global_control allow(oneapi::tbb::global_control::max_allowed_parallelism,
+                                    threads + 1);
+  oneapi::tbb::task_arena arena(threads, 0);
+  std::mutex mutex;
+  std::condition_variable finished_cv;
+  std::vector<std::string> finished;  // lines of finished trials, under mutex
+  std::vector<std::string> pending;   // collected, not yet sent
+  int in_flight = 0, ran = 0;
+  bool none_left = false, awaiting = false;
+  const int capacity = 2 * threads;
+  std::string message;
+  std::vector<int> reply;
+  Backoff backoff;
+  while (true) {
+    {
+      std::unique_lock<std::mutex> lock(mutex);
+      if (finished.empty() && (awaiting || in_flight > 0)) {
+        // Nothing to send: wait for a trial, or (awaiting a reply) poll again soon.
+        finished_cv.wait_for(lock, std::chrono::microseconds(backoff.us()));
+        backoff.Grow();
+      }
+      for (std::string& line : finished) pending.push_back(std::move(line));
+      in_flight -= static_cast<int>(finished.size());
+      ran += static_cast<int>(finished.size());
+      if (!finished.empty()) backoff.Reset();
+      finished.clear();
+    }
+    if (!awaiting) {
+      const int want = none_left ? 0 : capacity - in_flight;
+      const bool final = none_left && in_flight == 0;
+      if (final || want > 0 || !pending.empty()) {
+        message = fmt::format("{} {}\n", want, final ? 1 : 0);
+        for (const std::string& line : pending) {
+          message += line;
+          message += '\n';
+        }
+        pending.clear();
+        MPI_Send(message.data(), static_cast<int>(message.size()), MPI_CHAR, 0, kTagRequest,
+                 MPI_COMM_WORLD);
+        if (final) return ran;
+        awaiting = true;
+      }
+    }
+    if (awaiting) {
+      int flag = 0;
+      MPI_Status status;
+      MPI_Iprobe(0, kTagReply, MPI_COMM_WORLD, &flag, &status);
+      if (!flag) continue;
+      int count = 0;
+      MPI_Get_count(&status, MPI_INT, &count);
+      reply.resize(count);
+      MPI_Recv(reply.data(), count, MPI_INT, 0, kTagReply, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+      awaiting = false;
+      backoff.Reset();
+      if (count < 1) Abort("rank 0 sent an empty reply");
+      if (reply[0] & kCancelled) return std::nullopt;
+      if (reply[0] & kNoneLeft) none_left = true;
+      for (int k = 1; k < count; ++k) {
+        const int index = reply[k];
+        ++in_flight;
+        arena.enqueue([&, index] {
+          std::string line;
+          try {
+            line = studies::FormatRecordLine(studies::RunTrial(study, index), fingerprint);
+          } catch (const std::exception& e) {
+            Abort(fmt::format("trial {}: {}", index, e.what()));
+          }
+          // Notified under the lock: once it is released, this task touches nothing of the
+          // loop's, which may return as soon as it has the line.
+          const std::lock_guard<std::mutex> lock(mutex);
+          finished.push_back(std::move(line));
+          finished_cv.notify_one();
+        });
+      }
+    }
+  }
+}
+
+#else  // !FOTUNE_HAVE_MPI
+
+MpiJob::MpiJob() { throw std::logic_error("fotune was built without MPI"); }
+MpiJob::~MpiJob() = default;
+bool MpiJob::AllOk(bool ok) const { return ok; }
+bool MpiJob::RootOk(bool ok) const { return ok; }
+MpiWorkers::MpiWorkers(const MpiJob& job) : size_(job.size()), records_by_rank_(1, 0) {}
+void MpiWorkers::Serve(const std::function<std::optional<int>()>&,
+                       const std::function<void(std::string_view)>&) {
+  throw std::logic_error("fotune was built without MPI");
+}
+void MpiWorkers::Cancel() noexcept {}
+std::optional<int> RunWorkerRank(const MpiJob&, const studies::Study&, const std::string&, int) {
+  throw std::logic_error("fotune was built without MPI");
+}
+
+#endif
+
+}  // namespace fotune::cli

@@ -1,0 +1,94 @@
+// `fotune study` as one of the ranks of an MPI job (mpirun, srun): docs/scaling.md is the user's
+// view. Rank 0 owns the study directory and runs studies::RunStudy with an MpiWorkers (a
+// studies::RemoteWorkers); every other rank runs RunWorkerRank, which asks rank 0 for trial
+// indices, runs them on its own threads and sends each record back.
+//
+// Protocol (MPI_COMM_WORLD, point to point, all MPI calls on the thread that initialised MPI:
+// MPI_THREAD_FUNNELED):
+//   worker -> 0, tag 1 (MPI_CHAR): "WANT FINAL\n" then zero or more journal lines, each ending
+//       in '\n' (studies::FormatRecordLine of the trials finished since the last message). WANT:
+//       how many more indices the worker can take (its threads x 2, less those it holds);
+//       FINAL = 1: the worker has nothing left and ends (no reply).
+//   0 -> worker, tag 2 (MPI_INT): [flags, index...]: up to WANT indices; flags bit 0: no trials
+//       are left (send the last records, then FINAL), bit 1: cancelled (rank 0 failed before the
+//       study started; end without work).
+// Every message but FINAL gets exactly one reply, and a worker sends again only after it; so a
+// message is about 30 bytes plus 200-500 bytes per record (measured in docs/scaling.md).
+// Waiting is polling (MPI_Iprobe) with a sleep that grows from 20 us to 500 us when idle, so
+// that waiting ranks do not take a core from the trials (Open MPI's blocking calls spin).
+//
+// When a rank dies (kill -9), Open MPI ends the whole job (MPI_ERRORS_ARE_FATAL); the journal
+// keeps every record rank 0 appended, and `--resume` with any number of ranks finishes the rest.
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "studies/engine/engine.h"
+
+namespace fotune::cli {
+
+// Whether this fotune was built with MPI (CMake found it: FOTUNE_HAVE_MPI).
+bool MpiBuilt();
+
+// What the launcher's environment says about this process, read before any MPI call: the job's
+// size and this process's rank (OMPI_COMM_WORLD_SIZE/RANK of Open MPI's mpirun, PMI_SIZE/RANK of
+// MPICH's and Slurm's PMI, SLURM_STEP_NUM_TASKS/SLURM_PROCID of srun). Absent when not launched
+// by one of them.
+struct Launch {
+  int size = 1;
+  int rank = 0;
+};
+std::optional<Launch> LaunchFromEnvironment();
+
+// MPI_Init_thread (MPI_THREAD_FUNNELED) on construction, MPI_Finalize on destruction. One per
+// process; only in an MPI build (the constructor throws std::logic_error otherwise).
+class MpiJob {
+ public:
+  MpiJob();
+  ~MpiJob();
+  MpiJob(const MpiJob&) = delete;
+  MpiJob& operator=(const MpiJob&) = delete;
+
+  int rank() const { return rank_; }
+  int size() const { return size_; }
+  // Collective: true on every rank when `ok` is true on every rank.
+  bool AllOk(bool ok) const;
+  // Collective: rank 0's `ok`, on every rank.
+  bool RootOk(bool ok) const;
+
+ private:
+  int rank_ = 0, size_ = 1;
+};
+
+// Rank 0's view of the other ranks; counts what each ran.
+class MpiWorkers : public studies::RemoteWorkers {
+ public:
+  explicit MpiWorkers(const MpiJob& job);
+  void Serve(const std::function<std::optional<int>()>& next,
+             const std::function<void(std::string_view line)>& deliver) override;
+  void Cancel() noexcept override;
+
+  // Records received from each rank (index 0 unused), and the largest message received and
+  // sent, in bytes.
+  const std::vector<int>& records_by_rank() const { return records_by_rank_; }
+  size_t largest_request_bytes() const { return largest_request_; }
+  size_t largest_reply_bytes() const { return largest_reply_; }
+
+ private:
+  int size_;
+  bool done_ = false;
+  std::vector<int> records_by_rank_;
+  size_t largest_request_ = 0, largest_reply_ = 0;
+};
+
+// A worker rank (rank > 0): runs the trials rank 0 hands out, on `threads` threads (>= 1), until
+// none are left. Returns the trials it ran, or nullopt when rank 0 cancelled (its error is
+// reported there). Trial exceptions make failed records as in RunTrials; any other error
+// aborts the job (MPI_Abort), since rank 0 would wait for this rank forever.
+std::optional<int> RunWorkerRank(const MpiJob& job, const studies::Study& study,
+                                 const std::string& fingerprint, int threads);
+
+}  // namespace fotune::cli

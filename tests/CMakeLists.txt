@@ -45,7 +45,8 @@ add_test(NAME Layers.IncludesPointDown
          COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check-layers.sh ${PROJECT_SOURCE_DIR})
 fotune_add_test(study_command_test SOURCES cli/study_command_test.cc
                 LIBS nlohmann_json::nlohmann_json)
-target_compile_definitions(study_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
+target_compile_definitions(study_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>"
+                           FOTUNE_HAVE_MPI=$<BOOL:${FOTUNE_HAVE_MPI}>)
 add_dependencies(study_command_test fotune)
 fotune_add_test(validation_test SOURCES util/validation_test.cc LIBS fotune_util)
 fotune_add_test(files_doc_test SOURCES docs/files_doc_test.cc LIBS fotune_study_kinds)
@@ -68,3 +69,14 @@ fotune_add_test(pareto_command_test SOURCES cli/pareto_command_test.cc
                 LIBS nlohmann_json::nlohmann_json)
 target_compile_definitions(pareto_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
 add_dependencies(pareto_command_test fotune)
+
+# `fotune study` under mpirun: the bytes of one process on 2 and 3 ranks, kill -9 of a worker rank
+# then --resume on one rank, bad input (a few seconds each). Only when CMake found MPI.
+if(FOTUNE_HAVE_MPI)
+  fotune_add_test(mpi_study_test SOURCES cli/mpi_study_test.cc LIBS nlohmann_json::nlohmann_json)
+  target_compile_definitions(mpi_study_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>"
+                                                    FOTUNE_MPIEXEC="${FOTUNE_MPIEXEC}")
+  add_dependencies(mpi_study_test fotune)
+else()
+  message(STATUS "MPI not found: mpi_study_test is not registered (the MPI tests are skipped)")
+endif()

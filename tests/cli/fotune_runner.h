@@ -60,10 +60,12 @@ class FotuneTest : public ::testing::Test {
 
   // Runs `fotune <args>` with tmp_ as the working directory; stdout and stderr captured through
   // files in tmp_.
-  Outcome Fotune(const std::string& args) const {
+  // `env`: "NAME=value ..." set for the command only.
+  Outcome Fotune(const std::string& args, const std::string& env = "") const {
     const std::filesystem::path out = tmp_ / "stdout.txt", err = tmp_ / "stderr.txt";
-    const std::string command = "cd " + Quote(tmp_) + " && " + Quote(FOTUNE_BINARY) + " " + args +
-                                " >" + Quote(out) + " 2>" + Quote(err);
+    const std::string command = "cd " + Quote(tmp_) + " && " + (env.empty() ? "" : env + " ") +
+                                Quote(FOTUNE_BINARY) + " " + args + " >" + Quote(out) + " 2>" +
+                                Quote(err);
     const int status = std::system(command.c_str());
     Outcome r;
     r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;

@@ -335,5 +335,26 @@ TEST_F(StudyCommandTest, CompareWithoutASampleThatReachesTSummarises) {
   EXPECT_NE(r.out.find("median ISE n/a (no sample reached T)"), std::string::npos) << r.out;
 }
 
+// A build without MPI launched as ranks of a job (the launcher's environment, faked) refuses to
+// run: K copies of the whole study would fight over one directory.
+TEST_F(StudyCommandTest, ABuildWithoutMpiRefusesToRunAsOneOfSeveralRanks) {
+#if FOTUNE_HAVE_MPI
+  GTEST_SKIP() << "this build has MPI: mpi_study_test covers runs under mpirun";
+#else
+  const std::string file = WriteStudy();
+  const Outcome root = Fotune("study " + file + " --quiet --out ranks",
+                              "OMPI_COMM_WORLD_SIZE=2 OMPI_COMM_WORLD_RANK=0");
+  EXPECT_EQ(root.code, 2) << root.out << root.err;
+  EXPECT_NE(root.err.find("this fotune was built without MPI, but runs as rank 0 of 2"),
+            std::string::npos)
+      << root.err;
+  const Outcome worker =
+      Fotune("study " + file + " --quiet --out ranks", "SLURM_STEP_NUM_TASKS=3 SLURM_PROCID=2");
+  EXPECT_EQ(worker.code, 2) << worker.out << worker.err;
+  EXPECT_EQ(worker.err, "");  // rank 0 reports it
+  EXPECT_FALSE(fs::exists(tmp_ / "ranks"));
+#endif
+}
+
 }  // namespace
 }  // namespace fotune

@@ -1,0 +1,212 @@
+// `fotune study` under mpirun (FOTUNE_MPIEXEC): the bytes of a one-process run on 2 and 3 ranks,
+// kill -9 of a worker rank then --resume on one rank, and bad input. Registered only when CMake
+// found MPI (tests/CMakeLists.txt). Ranks are oversubscribed: the machine may have fewer cores.
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/file.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <regex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "tests/cli/fotune_runner.h"
+
+#ifndef FOTUNE_MPIEXEC
+#error "FOTUNE_MPIEXEC must name mpirun"
+#endif
+
+namespace fotune {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using testing_cli::Outcome;
+using testing_cli::Quote;
+using testing_cli::ReadFile;
+
+class MpiStudyTest : public testing_cli::FotuneTest {
+ protected:
+  // studies/robustness_mc.json with `samples` samples, in tmp_/mc.json (paths made absolute).
+  std::string WriteRobustnessMc(int samples) const {
+    std::ifstream in(source_ / "studies/robustness_mc.json");
+    json study = json::parse(in);
+    study["case"] = (source_ / "studies" / study["case"].get<std::string>()).string();
+    study["gains"] = (source_ / "studies" / study["gains"].get<std::string>()).string();
+    study["montecarlo"]["samples"] = samples;
+    std::ofstream(tmp_ / "mc.json") << study.dump(2);
+    return Quote(tmp_ / "mc.json");
+  }
+  std::string Mpirun(int ranks) const {
+    return std::string(FOTUNE_MPIEXEC) + " --allow-run-as-root --oversubscribe -np " +
+           std::to_string(ranks) + " " + Quote(FOTUNE_BINARY);
+  }
+  // Runs `mpirun -np ranks fotune <args>` in tmp_.
+  Outcome MpiFotune(int ranks, const std::string& args) const {
+    const fs::path out = tmp_ / "stdout.txt", err = tmp_ / "stderr.txt";
+    const std::string command = "cd " + Quote(tmp_) + " && " + Mpirun(ranks) + " " + args + " >" +
+                                Quote(out) + " 2>" + Quote(err);
+    const int status = std::system(command.c_str());
+    Outcome r;
+    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    r.out = ReadFile(out);
+    r.err = ReadFile(err);
+    return r;
+  }
+  static int JournalRecords(const fs::path& journal) {
+    std::ifstream in(journal);
+    int lines = 0;
+    std::string line;
+    while (std::getline(in, line)) ++lines;
+    return lines > 0 ? lines - 1 : 0;  // less the header
+  }
+  // The sum of "rank k: N" for k >= 1 in a run's summary line: trials the workers ran.
+  static int WorkerTrials(const std::string& out) {
+    int sum = 0;
+    const std::regex rank(R"(rank ([0-9]+): ([0-9]+))");
+    for (std::sregex_iterator it(out.begin(), out.end(), rank), end; it != end; ++it) {
+      if (std::stoi((*it)[1]) > 0) sum += std::stoi((*it)[2]);
+    }
+    return sum;
+  }
+  void ExpectSameOutputs(const fs::path& a, const fs::path& b) const {
+    for (const char* file : {"summary.json", "trials.csv", "envelope.csv"}) {
+      ASSERT_TRUE(fs::exists(a / file)) << a / file;
+      EXPECT_EQ(ReadFile(a / file), ReadFile(b / file)) << file << ": " << a << " vs " << b;
+    }
+  }
+};
+
+TEST_F(MpiStudyTest, TwoAndThreeRanksWriteTheBytesOfOneProcess) {
+  const std::string file = WriteRobustnessMc(32);
+  for (const char* threads : {"1", "2"}) {
+    const Outcome r = Fotune("study " + file + " --quiet --no-plot --threads " + threads +
+                             " --out one_" + threads);
+    ASSERT_EQ(r.code, 0) << r.out << r.err;
+  }
+  ExpectSameOutputs(tmp_ / "one_1", tmp_ / "one_2");
+  for (const int ranks : {2, 3}) {
+    const std::string dir = "mpi_" + std::to_string(ranks);
+    const Outcome r = MpiFotune(ranks, "study " + file + " --quiet --no-plot --out " + dir);
+    ASSERT_EQ(r.code, 0) << r.out << r.err;
+    EXPECT_NE(r.out.find("on " + std::to_string(ranks) + " ranks x 1 threads"), std::string::npos)
+        << r.out;
+    // Each trial takes tens of ms and a worker asks for two at once: the workers got some.
+    EXPECT_GT(WorkerTrials(r.out), 0) << r.out;
+    ExpectSameOutputs(tmp_ / "one_1", tmp_ / dir);
+    // The journal is one study's: the header and 32 records.
+    EXPECT_EQ(JournalRecords(tmp_ / dir / "trials.jsonl"), 32);
+  }
+}
+
+// Process ids of the children of `parent` (from /proc/*/stat).
+std::vector<pid_t> Children(pid_t parent) {
+  std::vector<pid_t> out;
+  for (const auto& entry : fs::directory_iterator("/proc")) {
+    const std::string name = entry.path().filename().string();
+    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::ifstream stat(entry.path() / "stat");
+    std::string text((std::istreambuf_iterator<char>(stat)), std::istreambuf_iterator<char>());
+    const size_t paren = text.rfind(')');
+    if (paren == std::string::npos) continue;
+    char state = 0;
+    int ppid = 0;
+    if (std::sscanf(text.c_str() + paren + 1, " %c %d", &state, &ppid) == 2 && ppid == parent) {
+      out.push_back(std::stoi(name));
+    }
+  }
+  return out;
+}
+
+bool IsRank(pid_t pid, int rank) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/environ");
+  const std::string env((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string want = "OMPI_COMM_WORLD_RANK=" + std::to_string(rank);
+  return env.find(std::string(1, '\0') + want + '\0') != std::string::npos ||
+         env.rfind(want + '\0', 0) == 0;
+}
+
+TEST_F(MpiStudyTest, KillingAWorkerEndsTheJobAndResumeOnOneRankGivesTheSameBytes) {
+  constexpr int kSamples = 64;
+  const std::string file = WriteRobustnessMc(kSamples);
+  const Outcome ref = Fotune("study " + file + " --quiet --no-plot --threads 2 --out ref");
+  ASSERT_EQ(ref.code, 0) << ref.out << ref.err;
+
+  const fs::path journal = tmp_ / "killed" / "trials.jsonl";
+  const std::string command = "cd " + Quote(tmp_) + " && exec " + Mpirun(2) + " study " + file +
+                              " --quiet --no-plot --out killed >killed.out 2>killed.err";
+  const pid_t mpirun = fork();
+  ASSERT_GE(mpirun, 0);
+  if (mpirun == 0) {
+    execl("/bin/sh", "sh", "-c", command.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  // Wait for a few records, then kill -9 rank 1.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (JournalRecords(journal) < 4 && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  int killed = 0;
+  for (const pid_t child : Children(mpirun)) {
+    if (IsRank(child, 1) && kill(child, SIGKILL) == 0) ++killed;
+  }
+  const int at_kill = JournalRecords(journal);
+  int status = 0;
+  ASSERT_EQ(waitpid(mpirun, &status, 0), mpirun);
+  ASSERT_EQ(killed, 1) << "rank 1 not found among mpirun's children";
+  EXPECT_FALSE(WIFEXITED(status) && WEXITSTATUS(status) == 0)
+      << "mpirun ended normally after a rank was killed";
+  const int after = JournalRecords(journal);
+  ASSERT_GE(at_kill, 4);
+  // Mid-study: Open MPI ended rank 0 before it could finish alone.
+  ASSERT_LT(after, kSamples) << "the study finished before the kill took effect";
+  EXPECT_FALSE(fs::exists(tmp_ / "killed" / "summary.json"));
+
+  const Outcome resumed =
+      Fotune("study " + file + " --quiet --no-plot --threads 1 --resume --out killed");
+  ASSERT_EQ(resumed.code, 0) << resumed.out << resumed.err;
+  EXPECT_NE(resumed.out.find(std::to_string(kSamples - after) + " run now, " +
+                             std::to_string(after) + " resumed"),
+            std::string::npos)
+      << resumed.out;
+  ExpectSameOutputs(tmp_ / "ref", tmp_ / "killed");
+}
+
+TEST_F(MpiStudyTest, ShardAndZeroThreadsAndALockedDirectoryAreRefusedWithNothingWritten) {
+  const std::string file = WriteRobustnessMc(4);
+  const Outcome shard = MpiFotune(2, "study " + file + " --quiet --shard 0/2 --out shard");
+  EXPECT_EQ(shard.code, 2) << shard.err;
+  EXPECT_NE(shard.err.find("--shard 0/2: not under MPI (2 ranks)"), std::string::npos) << shard.err;
+  EXPECT_FALSE(fs::exists(tmp_ / "shard"));
+
+  const Outcome zero = MpiFotune(2, "study " + file + " --quiet --threads 0 --out zero");
+  EXPECT_EQ(zero.code, 2) << zero.err;
+  EXPECT_NE(zero.err.find("--threads 0 (all cores) is not allowed under MPI (2 ranks)"),
+            std::string::npos)
+      << zero.err;
+  EXPECT_FALSE(fs::exists(tmp_ / "zero"));
+
+  // Another process holds the study lock of the directory's journal.
+  fs::create_directories(tmp_ / "locked");
+  const int fd = open((tmp_ / "locked" / "trials.jsonl").c_str(), O_RDWR | O_CREAT, 0644);
+  ASSERT_GE(fd, 0);
+  ASSERT_EQ(flock(fd, LOCK_EX | LOCK_NB), 0);
+  const Outcome locked = MpiFotune(3, "study " + file + " --quiet --out locked");
+  close(fd);
+  EXPECT_EQ(locked.code, 2) << locked.err;
+  EXPECT_NE(locked.err.find("in use by another process"), std::string::npos) << locked.err;
+  // One message, from rank 0, not one per rank.
+  EXPECT_EQ(locked.err.find("fotune: error"), locked.err.rfind("fotune: error")) << locked.err;
+  EXPECT_EQ(fs::file_size(tmp_ / "locked" / "trials.jsonl"), 0u);
+  EXPECT_EQ(std::distance(fs::directory_iterator(tmp_ / "locked"), fs::directory_iterator()), 1);
+}
+
+}  // namespace
+}  // namespace fotune

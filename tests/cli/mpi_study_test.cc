@@ -8,11 +8,13 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <regex>
+#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -76,10 +78,36 @@ class MpiStudyTest : public testing_cli::FotuneTest {
     }
     return sum;
   }
+  // `text` without its "created_utc" lines: an exported gain file's provenance says when it was
+  // written (to the second), the one byte difference between two runs, with or without MPI.
+  static std::string WithoutCreationTime(const std::string& text) {
+    std::string out, line;
+    std::istringstream in(text);
+    while (std::getline(in, line)) {
+      if (line.find("\"created_utc\": ") == std::string::npos) out += line + "\n";
+    }
+    return out;
+  }
+  // Every file `a` holds but the journal (whose lines are in finishing order, with wall times)
+  // is in `b` with the same bytes, and `b` has no other; summary.json and trials.csv are there.
   void ExpectSameOutputs(const fs::path& a, const fs::path& b) const {
-    for (const char* file : {"summary.json", "trials.csv", "envelope.csv"}) {
-      ASSERT_TRUE(fs::exists(a / file)) << a / file;
-      EXPECT_EQ(ReadFile(a / file), ReadFile(b / file)) << file << ": " << a << " vs " << b;
+    ASSERT_TRUE(fs::exists(a / "summary.json") && fs::exists(a / "trials.csv")) << a;
+    const auto files = [](const fs::path& dir) {
+      std::vector<fs::path> out;
+      for (const auto& entry : fs::recursive_directory_iterator(dir)) {
+        if (entry.is_regular_file() && entry.path().filename() != "trials.jsonl") {
+          out.push_back(fs::relative(entry.path(), dir));
+        }
+      }
+      std::sort(out.begin(), out.end());
+      return out;
+    };
+    const std::vector<fs::path> in_a = files(a);
+    EXPECT_EQ(in_a, files(b));
+    for (const fs::path& file : in_a) {
+      EXPECT_TRUE(WithoutCreationTime(ReadFile(a / file)) ==
+                  WithoutCreationTime(ReadFile(b / file)))
+          << file << " differs: " << a << " vs " << b;
     }
   }
 };
@@ -177,6 +205,36 @@ TEST_F(MpiStudyTest, KillingAWorkerEndsTheJobAndResumeOnOneRankGivesTheSameBytes
             std::string::npos)
       << resumed.out;
   ExpectSameOutputs(tmp_ / "ref", tmp_ / "killed");
+}
+
+// A sequential study (pareto's NSGA-II generations) runs on rank 0 alone, and says so.
+TEST_F(MpiStudyTest, ASequentialStudyRunsOnRankZeroAloneAndSaysSo) {
+  json c = json::parse(ReadFile(source_ / "studies/cases/paper_chua.json"));
+  c["horizon_s"] = 1.0;
+  std::ofstream(tmp_ / "case.json") << c.dump(2);
+  const json study = {{"name", "pareto_mpi"},
+                      {"kind", "pareto"},
+                      {"seed", 5},
+                      {"case", (tmp_ / "case.json").string()},
+                      {"gains", (source_ / "studies/gains/paper.json").string()},
+                      {"space", (source_ / "studies/spaces/paper_core.json").string()},
+                      {"pareto",
+                       {{"objectives", {"ise", "max_abs_u"}},
+                        {"method", "nsga2"},
+                        {"conditions", "ab,bb"},
+                        {"nsga2", {{"population", 16}, {"generations", 3}}}}}};
+  std::ofstream(tmp_ / "pareto.json") << study.dump(2);
+  const std::string file = Quote(tmp_ / "pareto.json");
+  const Outcome one = Fotune("study " + file + " --quiet --no-plot --threads 1 --out one");
+  ASSERT_EQ(one.code, 0) << one.out << one.err;
+  const Outcome two = MpiFotune(2, "study " + file + " --quiet --no-plot --out two");
+  ASSERT_EQ(two.code, 0) << two.out << two.err;
+  EXPECT_NE(two.err.find("is sequential (each trial continues the one before): it runs on rank 0 "
+                         "alone with 1 threads; the other 1 ranks have no work"),
+            std::string::npos)
+      << two.err;
+  EXPECT_EQ(WorkerTrials(two.out), 0) << two.out;
+  ExpectSameOutputs(tmp_ / "one", tmp_ / "two");
 }
 
 TEST_F(MpiStudyTest, ShardAndZeroThreadsAndALockedDirectoryAreRefusedWithNothingWritten) {

@@ -12,7 +12,9 @@
 #include <oneapi/tbb/global_control.h>
 #include <oneapi/tbb/task_arena.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <condition_variable>
 #include <iostream>
 #include <mutex>
@@ -192,7 +194,12 @@ std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& st
   std::vector<std::string> pending;   // collected, not yet sent
   int in_flight = 0, ran = 0;
   bool none_left = false, awaiting = false;
-  const int capacity = 2 * threads;
+  // Indices held per thread: 2, or more when a round trip to rank 0 takes longer than a trial
+  // (short trials), so that the threads never wait for work: up to 64.
+  int per_thread = 2;
+  double trial_s = 0, round_trip_s = 0;  // running means
+  int trials_timed = 0, trips = 0;
+  std::chrono::steady_clock::time_point sent;
   std::string message;
   std::vector<int> reply;
   Backoff backoff;
@@ -211,7 +218,7 @@ std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& st
       finished.clear();
     }
     if (!awaiting) {
-      const int want = none_left ? 0 : capacity - in_flight;
+      const int want = none_left ? 0 : per_thread * threads - in_flight;
       const bool final = none_left && in_flight == 0;
       if (final || want > 0 || !pending.empty()) {
         message = fmt::format("{} {}\n", want, final ? 1 : 0);
@@ -224,6 +231,7 @@ std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& st
                  MPI_COMM_WORLD);
         if (final) return ran;
         awaiting = true;
+        sent = std::chrono::steady_clock::now();
       }
     }
     if (awaiting) {
@@ -237,6 +245,16 @@ std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& st
       MPI_Recv(reply.data(), count, MPI_INT, 0, kTagReply, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
       awaiting = false;
       backoff.Reset();
+      const double trip =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - sent).count();
+      round_trip_s += (trip - round_trip_s) / ++trips;
+      {
+        const std::lock_guard<std::mutex> lock(mutex);
+        if (trials_timed > 0) {
+          const double ratio = 2.0 * round_trip_s / std::max(trial_s, 1e-7);
+          per_thread = static_cast<int>(std::clamp(std::ceil(ratio), 2.0, 64.0));
+        }
+      }
       if (count < 1) Abort("rank 0 sent an empty reply");
       if (reply[0] & kCancelled) return std::nullopt;
       if (reply[0] & kNoneLeft) none_left = true;
@@ -245,14 +263,18 @@ std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& st
         ++in_flight;
         arena.enqueue([&, index] {
           std::string line;
+          double time_s = 0;
           try {
-            line = studies::FormatRecordLine(studies::RunTrial(study, index), fingerprint);
+            const studies::TrialRecord record = studies::RunTrial(study, index);
+            time_s = record.time_s;
+            line = studies::FormatRecordLine(record, fingerprint);
           } catch (const std::exception& e) {
             Abort(fmt::format("trial {}: {}", index, e.what()));
           }
           // Notified under the lock: once it is released, this task touches nothing of the
           // loop's, which may return as soon as it has the line.
           const std::lock_guard<std::mutex> lock(mutex);
+          trial_s += (time_s - trial_s) / ++trials_timed;
           finished.push_back(std::move(line));
           finished_cv.notify_one();
         });

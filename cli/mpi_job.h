@@ -7,7 +7,8 @@
 // MPI_THREAD_FUNNELED):
 //   worker -> 0, tag 1 (MPI_CHAR): "WANT FINAL\n" then zero or more journal lines, each ending
 //       in '\n' (studies::FormatRecordLine of the trials finished since the last message). WANT:
-//       how many more indices the worker can take (its threads x 2, less those it holds);
+//       how many more indices the worker can take (its threads x 2, or up to x 64 when a
+//       round trip to rank 0 takes longer than a trial, less those it holds);
 //       FINAL = 1: the worker has nothing left and ends (no reply).
 //   0 -> worker, tag 2 (MPI_INT): [flags, index...]: up to WANT indices; flags bit 0: no trials
 //       are left (send the last records, then FINAL), bit 1: cancelled (rank 0 failed before the

@@ -60,11 +60,12 @@ std::string RankCounts(const studies::EngineResult& r, const MpiWorkers& workers
     std::vector<std::string> parts;
     for (size_t k = 0; k < counts.size(); ++k)
       parts.push_back(fmt::format("rank {}: {}", k, counts[k]));
-    return fmt::format("{}", fmt::join(parts, ", "));
+    return fmt::format("{}; largest message {} B", fmt::join(parts, ", "),
+                       workers.largest_request_bytes());
   }
   const auto [lo, hi] = std::minmax_element(counts.begin() + 1, counts.end());
-  return fmt::format("rank 0: {}, ranks 1-{}: {} to {} each", counts[0], counts.size() - 1, *lo,
-                     *hi);
+  return fmt::format("rank 0: {}, ranks 1-{}: {} to {} each; largest message {} B", counts[0],
+                     counts.size() - 1, *lo, *hi, workers.largest_request_bytes());
 }
 
 int RunStudy(const StudyArgs& args) {

@@ -129,7 +129,7 @@ int RunWithRemote(const Study& study, const EngineOptions& options, const Journa
           if (stop) return;
           try {
             std::string fingerprint;
-            const TrialRecord record = ParseRecordLine(line, where, &fingerprint);
+            TrialRecord record = ParseRecordLine(line, where, &fingerprint);
             if (fingerprint != header.fingerprint) {
               throw std::invalid_argument(fmt::format(
                   "{}: fingerprint {} differs from the study's {}: the ranks did not load the "
@@ -143,8 +143,10 @@ int RunWithRemote(const Study& study, const EngineOptions& options, const Journa
                               where, record.trial, record.seed));
             }
             out[record.trial] = 0;
-            trials[record.trial] = writer.Append(record, header.fingerprint);
-            progress.Tick(!trials[record.trial]->ok);
+            writer.AppendLine(line);
+            const int index = record.trial;
+            trials[index] = std::move(record);
+            progress.Tick(!trials[index]->ok);
             ++remote;
           } catch (...) {
             fail(std::current_exception());

@@ -343,4 +343,10 @@ TrialRecord JournalWriter::Append(const TrialRecord& record, const std::string& 
   return ParseRecordLine(line, path_.string(), &ignored);
 }
 
+void JournalWriter::AppendLine(std::string_view line) {
+  const std::string copy(line);
+  std::lock_guard lock(mutex_);
+  WriteLine(copy);
+}
+
 }  // namespace fotune::studies

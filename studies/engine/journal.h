@@ -140,6 +140,10 @@ class JournalWriter {
   // Thread-safe. Writes the record's line with one write(2) under a mutex and returns the record
   // as parsed back from that line. Throws std::runtime_error when the write fails.
   TrialRecord Append(const TrialRecord& record, const std::string& fingerprint);
+  // Thread-safe. Writes `line` (without '\n'), a FormatRecordLine made elsewhere (an MPI worker
+  // rank), as it is; the caller has parsed and checked it, and keeps that record: the one Append
+  // would have returned. Saves rank 0 a format and a parse per record.
+  void AppendLine(std::string_view line);
 
  private:
   void WriteLine(const std::string& line);  // caller holds mutex_

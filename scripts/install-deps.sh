@@ -8,6 +8,7 @@ packages=(
   libeigen3-dev libnlopt-cxx-dev libceres-dev libtbb-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev libfmt-dev
   libfftw3-dev libmuparser-dev gnuplot-nox libpagmo-dev
+  libopenmpi-dev openmpi-bin
 )
 
 missing=()

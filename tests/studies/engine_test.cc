@@ -145,6 +145,99 @@ TEST_F(EngineTest, ResultsAreBitwiseEqualAtOneAndTwoThreads) {
   EXPECT_NE(other.trials[0]->result.dump(), one.trials[0]->result.dump());
 }
 
+// Remote workers in this process (what an MPI worker rank does, without MPI): Serve takes
+// indices from `next` and delivers each record's journal line, on the calling thread.
+class FakeRemote : public RemoteWorkers {
+ public:
+  FakeRemote(const Study& study, std::string fingerprint)
+      : study_(study), fingerprint_(std::move(fingerprint)) {}
+  void Serve(const std::function<std::optional<int>()>& next,
+             const std::function<void(std::string_view)>& deliver) override {
+    ++served;
+    while (const std::optional<int> index = next()) {
+      ++handed_out;
+      TrialRecord record = RunTrial(study_, *index);
+      if (corrupt_seed) ++record.seed;
+      deliver(FormatRecordLine(record, fingerprint_));
+    }
+  }
+  void Cancel() noexcept override { ++cancelled; }
+
+  int served = 0, cancelled = 0, handed_out = 0;
+  bool corrupt_seed = false;
+
+ private:
+  const Study& study_;
+  std::string fingerprint_;
+};
+
+TEST_F(EngineTest, RemoteWorkersShareTheTrialsAndTheBytesAreThoseOfOneProcess) {
+  const Study study = MakeToyStudy(48, 4000, 11);
+  RunStudy(study, Options(Dir("one"), 1));
+  FakeRemote remote(study, Fingerprint(study.definition, study.seed, study.trial_count));
+  EngineOptions options = Options(Dir("remote"), 1);
+  options.remote = &remote;
+  const EngineResult r = RunStudy(study, options);
+  EXPECT_EQ(remote.served, 1);
+  EXPECT_EQ(remote.cancelled, 0);
+  EXPECT_EQ(r.ran, 48);
+  EXPECT_EQ(r.ran_remote, remote.handed_out);
+  // Both sides ran trials: the remote asks at once, and each trial takes a while.
+  EXPECT_GT(r.ran_remote, 0);
+  EXPECT_LT(r.ran_remote, 48);
+  ExpectSameOutputs(Dir("one"), Dir("remote"));
+  EXPECT_EQ(Lines(fs::path(Dir("remote")) / "trials.jsonl").size(), 49u);
+}
+
+TEST_F(EngineTest, ABadRemoteRecordStopsTheStudyAndKeepsTheGoodOnes) {
+  const Study study = MakeToyStudy(24, 4000, 11);
+  FakeRemote remote(study, Fingerprint(study.definition, study.seed, study.trial_count));
+  remote.corrupt_seed = true;
+  EngineOptions options = Options(Dir("bad"), 1);
+  options.remote = &remote;
+  try {
+    RunTrials(study, options);
+    ADD_FAILURE() << "a record with a wrong seed was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("was not handed out"), std::string::npos) << e.what();
+  }
+  // The remote's first record stopped the handing out; the journal holds only good records.
+  const JournalContents journal = ReadJournal(fs::path(Dir("bad")) / "trials.jsonl");
+  ASSERT_TRUE(journal.header);
+  EXPECT_LT(journal.records.size(), 24u);
+  for (const TrialRecord& record : journal.records) {
+    EXPECT_EQ(record.seed, TrialSeed(11, record.trial));
+  }
+}
+
+TEST_F(EngineTest, RemoteWorkersAreCancelledWhenTheStudyCannotStart) {
+  const Study study = MakeToyStudy(4, 100, 1);
+  RunTrials(study, Options(Dir("done")));
+  FakeRemote remote(study, "");
+  EngineOptions options = Options(Dir("done"));
+  options.remote = &remote;  // a journal exists and there is no --resume
+  EXPECT_THROW(RunTrials(study, options), std::invalid_argument);
+  EXPECT_EQ(remote.served, 0);
+  EXPECT_EQ(remote.cancelled, 1);
+  options.resume = true;
+  options.shard = Shard{0, 2};  // remote workers and shards do not mix
+  EXPECT_THROW(RunTrials(study, options), std::invalid_argument);
+  EXPECT_EQ(remote.cancelled, 2);
+}
+
+TEST_F(EngineTest, ASequentialStudyReleasesTheRemoteWorkersWithoutWork) {
+  Study study = MakeToyStudy(6, 100, 1);
+  study.sequential = true;
+  FakeRemote remote(study, "");
+  EngineOptions options = Options(Dir("seq"));
+  options.remote = &remote;
+  const EngineResult r = RunTrials(study, options);
+  EXPECT_EQ(remote.served, 1);
+  EXPECT_EQ(remote.handed_out, 0);
+  EXPECT_EQ(r.ran, 6);
+  EXPECT_EQ(r.ran_remote, 0);
+}
+
 // N threads run N trials at once, also beyond the cores (2 here): each trial waits for the others.
 TEST_F(EngineTest, NThreadsRunNTrialsAtOnce) {
   for (const int threads : {2, 4}) {

@@ -90,7 +90,8 @@ int RunStudy(const StudyArgs& args) {
   studies::EngineOptions options;
   std::exception_ptr error;
   try {
-    options.out_dir = args.out_dir;
+    loaded = studies::LoadStudy(args.file);
+    options.out_dir = args.out_dir.empty() ? "results/" + loaded.study.name : args.out_dir;
     options.threads = args.threads;
     if (ranks.many()) {
       if (args.shard_option->count() > 0) {
@@ -117,8 +118,6 @@ int RunStudy(const StudyArgs& args) {
     if (const util::Problems p = options.Validate(); !p.empty()) Refuse(ranks, p.Lines());
     if (args.out_option->count() > 0 && args.out_dir.empty())
       Refuse(ranks, "--out: must not be empty");
-    loaded = studies::LoadStudy(args.file);
-    if (options.out_dir.empty()) options.out_dir = "results/" + loaded.study.name;
   } catch (...) {
     error = std::current_exception();
   }

@@ -165,14 +165,15 @@ int RunStudy(const StudyArgs& args) {
           loaded.study.name, loaded.kind, options.threads, ranks.size - 1);
     }
   }
-  studies::EngineResult r;
+  studies::LoadedStudyRun run;
   try {
     CreateOutputDir(options.out_dir);
-    r = studies::RunStudy(loaded.study, options);
+    run = studies::RunLoadedStudy(loaded, options);
   } catch (...) {
     if (workers) workers->Cancel();  // a no-op once served
     throw;
   }
+  const studies::EngineResult& r = run.engine;
   const std::filesystem::path out(options.out_dir);
   // This shard's finished trials (all of them when unsharded).
   const auto finished =
@@ -186,8 +187,8 @@ int RunStudy(const StudyArgs& args) {
                             RankCounts(r, *workers))
               : fmt::format("{} threads", r.threads));
   const nlohmann::json summary = r.summary;
-  if (options.shard.count == 1 && r.missing == 0) {
-    for (const auto& f : loaded.write_outputs(out, summary, r.trials)) fmt::print("wrote {}\n", f);
+  if (run.complete) {
+    for (const auto& f : run.files) fmt::print("wrote {}\n", f);
     if (args.plot) {
       const std::vector<std::string> figures =
           DrawFiguresOrWarn("study", [&] { return PlotStudy(out, loaded, summary); });
@@ -199,13 +200,9 @@ int RunStudy(const StudyArgs& args) {
         "write the study's outputs\n",
         options.shard.ToString());
   }
-  const nlohmann::json& result = summary.contains("result") ? summary["result"] : nlohmann::json();
-  for (const auto& line : loaded.summary_lines(result)) fmt::print("{}\n", line);
+  for (const auto& line : run.lines) fmt::print("{}\n", line);
   fmt::print("wrote {}/summary.json, trials.csv, trials.jsonl\n", out.string());
-  std::string failure;
-  if (options.shard.count == 1 && r.missing == 0 && loaded.outcome_failure) {
-    failure = loaded.outcome_failure(result);
-  }
+  const std::string& failure = run.failure;
   if (!failure.empty()) fmt::print("FAILED: {}\n", failure);
   return r.failed > 0 || r.missing > 0 || !failure.empty() ? kExitResultFail : kExitOk;
 }

@@ -44,6 +44,7 @@
 #include <vector>
 
 #include "studies/engine/journal.h"
+#include "util/cancel.h"
 #include "util/validation.h"
 
 namespace fotune::studies {
@@ -121,6 +122,10 @@ struct EngineOptions {
   // Not owned; null (the default): this process runs every trial. Else these workers run trials
   // too (see RemoteWorkers); shard must be 0/1.
   RemoteWorkers* remote = nullptr;
+  // Polled before each trial: once set, no further trial starts, the running ones finish (and
+  // are journaled), and RunTrials (RunStudy) throws util::Cancelled; a resume runs the rest.
+  // Null (the default): never. Not owned.
+  const util::CancelFlag* cancel = nullptr;
 
   util::Problems Validate() const;
 };

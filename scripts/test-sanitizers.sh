@@ -10,7 +10,12 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs="${FOTUNE_JOBS:-$(nproc)}"
 flags="-O1 -g1 -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined"
+# Without MPI: Open MPI leaks at MPI_Finalize (LeakSanitizer reports some 120 kB in its own and
+# in unloaded component libraries, not suppressible by name), so an MPI run always "fails" here.
+# The engine's remote-worker path is covered in-process (EngineTest.RemoteWorkers*), and this
+# build tests the refusal of a build without MPI; the release suite runs the mpirun tests.
 cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFOTUNE_BUILD_BENCH=OFF \
+  -DFOTUNE_WITH_MPI=OFF \
   -DFOTUNE_BUILD_PYTHON=OFF \
   -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$flags" \
   -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" >/dev/null

@@ -9,6 +9,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev libfmt-dev
   libfftw3-dev libmuparser-dev gnuplot-nox libpagmo-dev
   chromium  # headless, for the report's browser test (tests/cli/report_command_test.cc)
+  libopenmpi-dev openmpi-bin
   pybind11-dev python3-dev python3-numpy python3-pytest
 )
 

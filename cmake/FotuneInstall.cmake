@@ -3,6 +3,7 @@
 #   P/lib/libfotune_*.a                  the libraries (util, sim, tuning, studies, study_kinds)
 #   P/include/fotune/{util,sim,tuning,studies}/...   their public headers (not */internal/*, not
 #                                        studies/kinds/kind.h, which is internal to the kinds)
+#   P/lib/fotune/libfotune_pagmo.so     pagmo2's NSGA-II and hypervolume, loaded on first use
 #   P/share/fotune/studies/             the shipped studies, cases, gains, spaces, objectives
 #   P/lib/cmake/fotune/                  the package: find_package(fotune) gives the targets
 #                                        fotune::util, fotune::sim, fotune::tuning,
@@ -31,6 +32,9 @@ install(TARGETS ${fotune_libraries} EXPORT fotuneTargets
         ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
         LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(TARGETS fotune RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# The pagmo2 module, loaded on first use from ../lib/fotune of bin/fotune and ../../fotune of the
+# Python module (tuning/internal/pagmo_module.h): a literal lib/, as those paths expect.
+install(TARGETS fotune_pagmo LIBRARY DESTINATION lib/fotune)
 if(TARGET fotune_python)
   set(FOTUNE_INSTALL_PYTHONDIR
       lib/python${FOTUNE_PYTHON_VERSION_MAJOR}.${FOTUNE_PYTHON_VERSION_MINOR}/dist-packages

@@ -4,8 +4,13 @@ find_package(NLopt REQUIRED CONFIG NAMES nlopt_cxx CONFIGS NLoptConfig.cmake)
 find_package(Ceres REQUIRED)
 find_package(TBB REQUIRED)
 # pagmo2 (libpagmo-dev): NSGA-II and the hypervolume of Pareto fronts; config pagmo-config.cmake,
-# target Pagmo::pagmo.
+# target Pagmo::pagmo. Linked only into the module libfotune_pagmo.so, which fotune_tuning loads
+# with dlopen on first use (tuning/internal/pagmo_module.h: libpagmo's static initialisers cost
+# about 50 ms at every process start).
 find_package(Pagmo REQUIRED CONFIG)
+add_library(fotune_pagmo MODULE pagmo/pagmo_module.cc)
+target_include_directories(fotune_pagmo PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(fotune_pagmo PRIVATE Pagmo::pagmo)
 add_library(fotune_tuning
   conditions.cc
   feasibility.cc
@@ -25,10 +30,14 @@ add_library(fotune_tuning
   optimizer.cc
   pareto.cc
   nsga2.cc
+  pagmo_loader.cc
 )
 target_link_libraries(fotune_tuning
   PUBLIC fotune_sim Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json NLopt::nlopt_cxx
-         Ceres::ceres TBB::tbb Pagmo::pagmo)
+         Ceres::ceres TBB::tbb ${CMAKE_DL_LIBS})
+add_dependencies(fotune_tuning fotune_pagmo)
+set_source_files_properties(pagmo_loader.cc PROPERTIES COMPILE_DEFINITIONS
+  "FOTUNE_PAGMO_MODULE_BUILD_PATH=\"$<TARGET_FILE:fotune_pagmo>\"")
 
 # Version, and the commit the binaries were built from (stamped at every build, not at configure
 # time), for the provenance of tuned gain files.

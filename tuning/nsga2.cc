@@ -5,57 +5,13 @@
 #include <oneapi/tbb/enumerable_thread_specific.h>
 #include <oneapi/tbb/parallel_for.h>
 
-#include <pagmo/algorithms/nsga2.hpp>
-#include <pagmo/bfe.hpp>
-#include <pagmo/population.hpp>
-#include <pagmo/problem.hpp>
 #include <random>
 #include <stdexcept>
 
+#include "tuning/internal/pagmo_module.h"
 #include "util/validation.h"
 
 namespace fotune::tuning {
-
-namespace {
-
-// The problem as pagmo sees it: bounds, objectives and the feasibility-first fitness. Pointers
-// (pagmo wants a default-constructible, copyable UDP) to objects that outlive the generation.
-struct PagmoProblem {
-  const TuningProblem* problem = nullptr;
-  const ParetoAxes* axes = nullptr;
-
-  pagmo::vector_double fitness(const pagmo::vector_double& x) const {
-    TuningProblem::Workspace ws;
-    return axes->RankedFitness(problem->Evaluate(x, ws), problem->objective().divergence_penalty());
-  }
-  std::pair<pagmo::vector_double, pagmo::vector_double> get_bounds() const {
-    return {problem->LowerBounds(), problem->UpperBounds()};
-  }
-  pagmo::vector_double::size_type get_nobj() const { return axes->size(); }
-  std::string get_name() const { return "fotune tuning problem"; }
-};
-
-// The batch evaluator nsga2 hands a generation's offspring to (a pagmo UDBFE).
-struct BatchFitness {
-  std::vector<Evaluation>* sink = nullptr;
-
-  pagmo::vector_double operator()(const pagmo::problem& p, const pagmo::vector_double& dvs) const {
-    const PagmoProblem* udp = p.extract<PagmoProblem>();
-    const size_t n = p.get_nx();
-    std::vector<std::vector<double>> points;
-    for (size_t at = 0; at < dvs.size(); at += n) points.emplace_back(&dvs[at], &dvs[at] + n);
-    const std::vector<Evaluation> done = EvaluateBatch(*udp->problem, points);
-    pagmo::vector_double out;
-    for (const Evaluation& e : done) {
-      const auto f = udp->axes->RankedFitness(e, udp->problem->objective().divergence_penalty());
-      out.insert(out.end(), f.begin(), f.end());
-    }
-    if (sink != nullptr) sink->insert(sink->end(), done.begin(), done.end());
-    return out;
-  }
-};
-
-}  // namespace
 
 std::vector<Evaluation> EvaluateBatch(const TuningProblem& problem,
                                       const std::vector<std::vector<double>>& points) {
@@ -128,18 +84,34 @@ Nsga2Population Nsga2Generation(const TuningProblem& problem, const ParetoAxes& 
         fmt::format("nsga2: the parents have {} members ({} fitness vectors), expected {}",
                     parents.x.size(), parents.fitness.size(), options.population));
   }
-  const pagmo::problem prob{PagmoProblem{&problem, &axes}};
-  pagmo::population pop(prob, 0u, seed);
-  for (size_t k = 0; k < parents.x.size(); ++k) pop.push_back(parents.x[k], parents.fitness[k]);
-  const double m =
+  internal::PagmoNsga2Request request;
+  request.lower = problem.LowerBounds();
+  request.upper = problem.UpperBounds();
+  request.objectives = axes.size();
+  request.parents = parents.x;
+  request.parent_fitness = parents.fitness;
+  request.crossover_probability = options.crossover_probability;
+  request.crossover_eta = options.crossover_eta;
+  request.mutation_probability =
       options.mutation_probability < 0.0 ? 1.0 / problem.dimension() : options.mutation_probability;
-  pagmo::nsga2 algorithm(1u, options.crossover_probability, options.crossover_eta, m,
-                         options.mutation_eta, seed);
-  algorithm.set_bfe(pagmo::bfe{BatchFitness{offspring}});
-  pop = algorithm.evolve(pop);
+  request.mutation_eta = options.mutation_eta;
+  request.seed = seed;
+  // The offspring (and pagmo's single evaluations) are evaluated by fotune, in parallel.
+  const size_t n = request.lower.size();
+  request.batch_fitness = [&](const std::vector<double>& flat) {
+    std::vector<std::vector<double>> points;
+    for (size_t at = 0; at < flat.size(); at += n) points.emplace_back(&flat[at], &flat[at] + n);
+    const std::vector<Evaluation> done = EvaluateBatch(problem, points);
+    std::vector<double> out;
+    for (const Evaluation& e : done) {
+      const auto f = axes.RankedFitness(e, problem.objective().divergence_penalty());
+      out.insert(out.end(), f.begin(), f.end());
+    }
+    if (offspring != nullptr) offspring->insert(offspring->end(), done.begin(), done.end());
+    return out;
+  };
   Nsga2Population next;
-  next.x = pop.get_x();
-  next.fitness = pop.get_f();
+  internal::Pagmo().nsga2_generation(request, &next.x, &next.fitness);
   return next;
 }
 

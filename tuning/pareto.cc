@@ -5,10 +5,10 @@
 
 #include <algorithm>
 #include <cmath>
-#include <pagmo/utils/hypervolume.hpp>
 #include <stdexcept>
 
 #include "sim/model/metrics.h"
+#include "tuning/internal/pagmo_module.h"
 
 namespace fotune::tuning {
 
@@ -116,7 +116,7 @@ HypervolumeResult Hypervolume(const std::vector<std::vector<double>>& points,
   for (const double v : reference) {
     if (!std::isfinite(v)) throw std::invalid_argument("hypervolume: reference not finite");
   }
-  std::vector<pagmo::vector_double> counted;
+  std::vector<std::vector<double>> counted;
   for (const auto& p : points) {
     if (p.size() != reference.size()) {
       throw std::invalid_argument(fmt::format(
@@ -134,7 +134,7 @@ HypervolumeResult Hypervolume(const std::vector<std::vector<double>>& points,
     }
   }
   r.counted = static_cast<int>(counted.size());
-  if (!counted.empty()) r.value = pagmo::hypervolume(counted, true).compute(reference);
+  if (!counted.empty()) r.value = internal::Pagmo().hypervolume(counted, reference);
   return r;
 }
 

@@ -4,14 +4,16 @@
 // headless Chromium (skipped with a message when `chromium` is not installed).
 #include <gtest/gtest.h>
 
+#include <cctype>
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <regex>
 #include <set>
 #include <string>
+#include <vector>
 
 #include "tests/cli/fotune_runner.h"
 
@@ -31,6 +33,38 @@ size_t Count(const std::string& text, const std::string& what) {
   size_t n = 0;
   for (size_t p = text.find(what); p != std::string::npos; p = text.find(what, p + 1)) ++n;
   return n;
+}
+
+// Whether an attribute `name` (preceded by white space, followed by '=') appears inside any tag
+// of `html`. Scanned by hand: std::regex recurses once per character and overflows the stack
+// on the long path data of inline SVG.
+bool AnyTagHasAttribute(const std::string& html, const std::string& name) {
+  for (size_t open = html.find('<'); open != std::string::npos; open = html.find('<', open + 1)) {
+    const size_t close = html.find('>', open);
+    const std::string tag = html.substr(open, close == std::string::npos ? close : close - open);
+    for (size_t at = tag.find(name + "="); at != std::string::npos;
+         at = tag.find(name + "=", at + 1)) {
+      if (at > 0 && std::isspace(static_cast<unsigned char>(tag[at - 1]))) return true;
+    }
+    if (close == std::string::npos) break;
+    open = close;
+  }
+  return false;
+}
+
+// The values of every attribute `name`="..." or '...' preceded by white space.
+std::vector<std::string> AttributeValues(const std::string& html, const std::string& name) {
+  std::vector<std::string> out;
+  const std::string key = name + "=";
+  for (size_t at = html.find(key); at != std::string::npos; at = html.find(key, at + 1)) {
+    if (at == 0 || !std::isspace(static_cast<unsigned char>(html[at - 1]))) continue;
+    const size_t quote_at = at + key.size();
+    if (quote_at >= html.size() || (html[quote_at] != '"' && html[quote_at] != '\'')) continue;
+    const size_t end = html.find(html[quote_at], quote_at + 1);
+    if (end == std::string::npos) break;
+    if (end > quote_at + 1) out.push_back(html.substr(quote_at + 1, end - quote_at - 1));
+  }
+  return out;
 }
 
 class ReportCommandTest : public testing_cli::FotuneTest {
@@ -149,18 +183,17 @@ TEST_F(ReportCommandTest, ReportsEveryResultOfATreeEscaped) {
   EXPECT_NE(html.find("&lt;img src=x onerror=alert(1)&gt; &amp; &quot;quoted&quot;"),
             std::string::npos);
   EXPECT_EQ(html.find("<link"), std::string::npos);
-  EXPECT_FALSE(std::regex_search(html, std::regex(R"(<[^>]*\ssrc=)")));
+  EXPECT_FALSE(AnyTagHasAttribute(html, "src")) << "a tag loads something (src=)";
   EXPECT_EQ(Count(html, "<script"), 1u);  // the page's own check (docs/report.md)
   // Element ids are unique over the page (gnuplot names the same ids in every SVG).
   {
-    const std::regex id(R"re(\sid=["']([^"']+)["'])re");
     std::set<std::string> seen;
-    size_t ids = 0;
-    for (auto it = std::sregex_iterator(html.begin(), html.end(), id); it != std::sregex_iterator();
-         ++it, ++ids) {
-      EXPECT_TRUE(seen.insert((*it)[1].str()).second) << "duplicate id " << (*it)[1].str();
+    const std::vector<std::string> all = AttributeValues(html, "id");
+    for (const std::string& value : all) {
+      EXPECT_TRUE(seen.insert(value).second) << "duplicate id " << value;
       if (HasFailure()) break;
     }
+    const size_t ids = all.size();
     EXPECT_GT(ids, 100u);
   }
   // The same tree again gives the same bytes (no clock on the page).
@@ -190,14 +223,21 @@ TEST_F(ReportCommandTest, ReportsEveryResultOfATreeEscaped) {
   ASSERT_EQ(std::system(dump.c_str()), 0) << ReadFile(tmp_ / "console.log");
   const std::string dom = ReadFile(tmp_ / "dom.html");
   const std::string console = ReadFile(tmp_ / "console.log");
-  std::smatch m;
-  ASSERT_TRUE(std::regex_search(
-      dom, m, std::regex(R"re(data-rendered="svg:(\d+) tables:(\d+) sections:(\d+)")re")))
-      << "the page's script did not run: " << dom.substr(0, 300);
-  EXPECT_EQ(std::stoul(m[1]), Count(html, "<figure><svg"));
-  EXPECT_EQ(std::stoul(m[2]), Count(html, "<table"));
-  EXPECT_EQ(std::stoul(m[3]), Count(html, "<section"));
-  EXPECT_FALSE(std::regex_search(dom, std::regex("<html[^>]*data-error=")))
+  // The page's script writes data-rendered="svg:N tables:N sections:N" on <html>.
+  const size_t rendered = dom.find("data-rendered=\"svg:");
+  ASSERT_NE(rendered, std::string::npos) << "the page's script did not run: " << dom.substr(0, 300);
+  unsigned long svgs = 0, tables = 0, sections = 0;
+  ASSERT_EQ(std::sscanf(dom.c_str() + rendered, "data-rendered=\"svg:%lu tables:%lu sections:%lu\"",
+                        &svgs, &tables, &sections),
+            3)
+      << dom.substr(rendered, 80);
+  EXPECT_EQ(svgs, Count(html, "<figure><svg"));
+  EXPECT_EQ(tables, Count(html, "<table"));
+  EXPECT_EQ(sections, Count(html, "<section"));
+  const size_t html_tag = dom.find("<html");
+  ASSERT_NE(html_tag, std::string::npos);
+  EXPECT_EQ(dom.substr(html_tag, dom.find('>', html_tag) - html_tag).find("data-error="),
+            std::string::npos)
       << "a script error on the page: " << dom.substr(0, 300);
   EXPECT_EQ(console.find(":CONSOLE"), std::string::npos) << "console output:\n" << console;
   const std::string shot = "cd " + Quote(tmp_) + " && " + chrome +

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Installs every Debian package that building, testing and running fotune need.
 # Idempotent: packages already present are left alone. Needs root (or sudo).
+# --main-job: leaves out the packages only the tests use (Chromium for the report's browser test,
+# pytest for the Python module's suite), the largest download (scripts/main-job.sh).
 set -euo pipefail
 
 packages=(
@@ -8,10 +10,14 @@ packages=(
   libeigen3-dev libnlopt-cxx-dev libceres-dev libtbb-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev libfmt-dev
   libfftw3-dev libmuparser-dev gnuplot-nox libpagmo-dev
-  chromium  # headless, for the report's browser test (tests/cli/report_command_test.cc)
   libopenmpi-dev openmpi-bin
-  pybind11-dev python3-dev python3-numpy python3-pytest
+  pybind11-dev python3-dev python3-numpy
 )
+test_only_packages=(
+  chromium  # headless, for the report's browser test (tests/cli/report_command_test.cc)
+  python3-pytest
+)
+if [ "${1:-}" != "--main-job" ]; then packages+=("${test_only_packages[@]}"); fi
 
 missing=()
 for p in "${packages[@]}"; do

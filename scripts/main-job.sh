@@ -19,7 +19,7 @@
 #   results/report.html   all of the above on one self-contained page (fotune report; docs/report.md)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/install-deps.sh
+bash scripts/install-deps.sh --main-job
 bash scripts/build.sh --target fotune
 fotune=build/cli/fotune
 case=studies/cases/paper_chua.json

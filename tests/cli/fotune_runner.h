@@ -62,10 +62,15 @@ class FotuneTest : public ::testing::Test {
   // files in tmp_.
   // `env`: "NAME=value ..." set for the command only.
   Outcome Fotune(const std::string& args, const std::string& env = "") const {
+    return Run((env.empty() ? "" : env + " ") + Quote(FOTUNE_BINARY), args);
+  }
+
+  // Runs `<launcher> <args>` (shell words: an environment, mpirun, ... then the program) the
+  // same way.
+  Outcome Run(const std::string& launcher, const std::string& args) const {
     const std::filesystem::path out = tmp_ / "stdout.txt", err = tmp_ / "stderr.txt";
-    const std::string command = "cd " + Quote(tmp_) + " && " + (env.empty() ? "" : env + " ") +
-                                Quote(FOTUNE_BINARY) + " " + args + " >" + Quote(out) + " 2>" +
-                                Quote(err);
+    const std::string command = "cd " + Quote(tmp_) + " && " + launcher + " " + args + " >" +
+                                Quote(out) + " 2>" + Quote(err);
     const int status = std::system(command.c_str());
     Outcome r;
     r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;

@@ -51,17 +51,7 @@ class MpiStudyTest : public testing_cli::FotuneTest {
            std::to_string(ranks) + " " + Quote(FOTUNE_BINARY);
   }
   // Runs `mpirun -np ranks fotune <args>` in tmp_.
-  Outcome MpiFotune(int ranks, const std::string& args) const {
-    const fs::path out = tmp_ / "stdout.txt", err = tmp_ / "stderr.txt";
-    const std::string command = "cd " + Quote(tmp_) + " && " + Mpirun(ranks) + " " + args + " >" +
-                                Quote(out) + " 2>" + Quote(err);
-    const int status = std::system(command.c_str());
-    Outcome r;
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    r.out = ReadFile(out);
-    r.err = ReadFile(err);
-    return r;
-  }
+  Outcome MpiFotune(int ranks, const std::string& args) const { return Run(Mpirun(ranks), args); }
   static int JournalRecords(const fs::path& journal) {
     std::ifstream in(journal);
     int lines = 0;

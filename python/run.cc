@@ -73,14 +73,6 @@ void CheckOrder(const Gains& gains, const Case& c) {
   }
 }
 
-model::FilterKind Filter(const std::string& name) {
-  if (name != "nonlinear" && name != "linear") {
-    throw std::invalid_argument(
-        fmt::format("filter: must be \"nonlinear\" or \"linear\", got \"{}\"", name));
-  }
-  return model::FilterKindFromName(name);
-}
-
 // A JSON input given as a file path (str) or as its value (a dict).
 template <class FromFile, class FromJsonValue>
 auto FileOrValue(const py::object& value, const std::string& what, FromFile from_file,
@@ -106,25 +98,13 @@ void RegisterRuns(py::module_& m) {
         io::CaseSpec spec = c.spec;
         if (T) spec.solver.final_time_s = *T;
         if (h) spec.solver.step_s = *h;
-        if (method) {
-          const std::vector<std::string> names = fde::MethodNames();
-          if (std::find(names.begin(), names.end(), *method) == names.end()) {
-            throw std::invalid_argument(
-                fmt::format("method: \"{}\" is not one of {}", *method, fmt::join(names, ", ")));
-          }
-          spec.solver.method = fde::MethodFromName(*method);
-        }
-        if (history) {
-          const std::vector<std::string> names = fde::HistoryAlgorithmNames();
-          if (std::find(names.begin(), names.end(), *history) == names.end()) {
-            throw std::invalid_argument(
-                fmt::format("history: \"{}\" is not one of {}", *history, fmt::join(names, ", ")));
-          }
-          spec.solver.history = fde::HistoryAlgorithmFromName(*history);
-        }
+        // Unknown names throw std::invalid_argument (ValueError) naming the field and every
+        // valid name.
+        if (method) spec.solver.method = fde::MethodFromName(*method);
+        if (history) spec.solver.history = fde::HistoryAlgorithmFromName(*history);
         util::ThrowIfProblems(spec.solver.Validate());
         CheckOrder(gains, c);
-        const model::FilterKind kind = Filter(filter);
+        const model::FilterKind kind = model::FilterKindFromName(filter);
         const model::GainSet g = gains.gains;
         SimulateRun run = RunReleased([&](const util::CancelFlag& cancel) {
           const model::ClosedLoop loop(spec.plant, g, spec.reference, spec.alpha, kind);
@@ -234,7 +214,8 @@ Q: None (the set's own), "identity", "diag:q1,...,qn", a file, or an n x n matri
         options.seed = settings.seed;
         options.step_check.tolerance = step_check_tol;
         util::ThrowIfProblems(options.step_check.Validate());
-        tuning::TuningProblem problem(spec, space, objective, constraints, Filter(filter));
+        tuning::TuningProblem problem(spec, space, objective, constraints,
+                                      model::FilterKindFromName(filter));
         optimizer->CheckProblem(problem);
         tuning::TuningRun run = RunReleased([&](const util::CancelFlag& cancel) {
           problem.set_cancel(&cancel);

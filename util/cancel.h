@@ -29,9 +29,12 @@ class Cancelled : public std::runtime_error {
   Cancelled() : std::runtime_error("cancelled") {}
 };
 
-// Throws Cancelled when `flag` is set (a null flag never is).
+// Whether `flag` is set (a null flag never is).
+inline bool IsCancelled(const CancelFlag* flag) { return flag != nullptr && flag->cancelled(); }
+
+// Throws Cancelled when `flag` is set.
 inline void ThrowIfCancelled(const CancelFlag* flag) {
-  if (flag != nullptr && flag->cancelled()) throw Cancelled();
+  if (IsCancelled(flag)) throw Cancelled();
 }
 
 // Solver steps between two polls of a simulation (about a millisecond of work).

@@ -91,7 +91,7 @@ int RunWithRemote(const Study& study, const EngineOptions& options, const Journa
     stop = true;
   };
   const auto next = [&]() -> std::optional<int> {
-    if (stop || (options.cancel != nullptr && options.cancel->cancelled())) return std::nullopt;
+    if (stop || (util::IsCancelled(options.cancel))) return std::nullopt;
     const size_t k = cursor.fetch_add(1);
     if (k >= todo.size()) return std::nullopt;
     return todo[k];
@@ -285,7 +285,7 @@ EngineResult RunTrials(const Study& study, const EngineOptions& options) {
       // One trial at a time, in index order; each may use the arena's threads inside.
       arena.execute([&] {
         for (const int index : todo) {
-          if (options.cancel != nullptr && options.cancel->cancelled()) break;
+          if (util::IsCancelled(options.cancel)) break;
           const TrialRecord record =
               RunOne(study.run, index, TrialSeed(study.seed, index), &result.trials);
           result.trials[index] = writer.Append(record, header.fingerprint);
@@ -299,9 +299,8 @@ EngineResult RunTrials(const Study& study, const EngineOptions& options) {
             [&](const oneapi::tbb::blocked_range<size_t>& range) {
               for (size_t k = range.begin(); k != range.end(); ++k) {
                 const int index = todo[k];
-                if (options.cancel != nullptr && options.cancel->cancelled()) continue;
-                const TrialRecord record =
-                    RunOne(study.run, index, TrialSeed(study.seed, index), nullptr);
+                if (util::IsCancelled(options.cancel)) continue;
+                const TrialRecord record = RunTrial(study, index);
                 // Distinct tasks write distinct slots: no lock needed.
                 result.trials[index] = writer.Append(record, header.fingerprint);
                 progress.Tick(!result.trials[index]->ok);

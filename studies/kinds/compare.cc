@@ -53,19 +53,25 @@ std::vector<Variant> ReadVariants(const StudyInputs& c, const io::JsonReader& m)
 
 GnuplotFigures EnvelopesFigure(const std::vector<EnvelopeCurve>& curves,
                                const std::vector<std::pair<std::string, double>>& pass,
-                               double horizon_s) {
+                               double horizon_s, const std::string& output) {
   static constexpr const char* kColours[] = {"#3060c0", "#d06020", "#209040", "#a030a0"};
-  GnuplotFigures f{kStudyPlotPreamble, {"envelopes.png"}};
+  GnuplotFigures f{kStudyPlotPreamble, {output}};
   std::string plot, others, thresholds;
   for (size_t k = 0; k < curves.size(); ++k) {
     const std::string file = GnuplotQuoted(curves[k].file);
     const char* colour = kColours[k % 4];
+    if (curves[k].min_max) {
+      plot += fmt::format(
+          "{0}{1} skip 1 using 1:2:6 with filledcurves fs transparent solid 0.12 noborder lc rgb "
+          "'{2}' title {3} noenhanced, ",
+          k ? ", " : "", file, colour, GnuplotQuoted(curves[k].name + ": min-max"));
+    }
     plot += fmt::format(
         "{0}{1} skip 1 using 1:3:5 with filledcurves fs transparent solid 0.25 noborder lc rgb "
         "'{2}' title {3} noenhanced, {1} skip 1 using 1:4 with lines lw 2 lc rgb '{2}' title {4} "
         "noenhanced",
-        k ? ", " : "", file, colour, GnuplotQuoted(curves[k].name + ": 5-95%"),
-        GnuplotQuoted(curves[k].name + ": median"));
+        k && !curves[k].min_max ? ", " : "", file, colour,
+        GnuplotQuoted(curves[k].name + ": 5-95%"), GnuplotQuoted(curves[k].name + ": median"));
   }
   int bound_index = 0;
   for (const auto& [metric, bound] : pass) {
@@ -89,9 +95,9 @@ GnuplotFigures EnvelopesFigure(const std::vector<EnvelopeCurve>& curves,
                                     : "S_1 = y - y_d over the samples") +
       (others.empty() ? std::string() : " (pass also needs " + others + ")");
   f.script += fmt::format(
-      "set output 'envelopes.png'\nset title {} noenhanced\nset xlabel 't [s]'\n"
+      "set output {}\nset title {} noenhanced\nset xlabel 't [s]'\n"
       "set ylabel 'y - y_d' noenhanced\nset samples 1000\nset key top right\n{}plot {}\n",
-      GnuplotQuoted(title), thresholds, plot);
+      GnuplotQuoted(output), GnuplotQuoted(title), thresholds, plot);
   return f;
 }
 

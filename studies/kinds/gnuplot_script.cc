@@ -39,42 +39,59 @@ int TrialsCsvColumn(const std::filesystem::path& out_dir, const std::string& nam
 }
 
 void AddTrialsHistogram(const std::filesystem::path& out_dir, const std::string& column_name,
-                        GnuplotFigures& figures, bool log_x) {
+                        GnuplotFigures& figures, bool log_x, const std::string& split_by) {
   const int column = TrialsCsvColumn(out_dir, column_name);
   if (column <= 0) return;
-  if (!log_x) {
-    figures.script += fmt::format(
-        "set output 'cost_distribution.png'\nset title {2} "
-        "noenhanced\nset xlabel {0} noenhanced\nset ylabel 'trials'\nstats 'trials.csv' every "
-        "::1 using {1} nooutput\n"
-        "bw = (STATS_max - STATS_min) / 20.0 + 1e-300\n"
-        "bin(x) = bw * floor(x / bw) + bw / 2\nset boxwidth bw\nset style fill solid 0.5\n"
-        "plot 'trials.csv' every ::1 using (bin(${1})):(1.0) smooth frequency with boxes "
-        "notitle\n",
-        GnuplotQuoted(column_name), column,
-        GnuplotQuoted(fmt::format("Distribution of {} over the trials", column_name)));
-    figures.files.push_back("cost_distribution.png");
-    return;
-  }
-  // Bins of equal width in log10(value), counted into a datablock, drawn as boxes from the bin's
-  // lower to its upper edge on a logarithmic x axis.
+  const int split = split_by.empty() ? 0 : TrialsCsvColumn(out_dir, split_by);
+  const std::string value = log_x ? fmt::format("lg(${})", column) : fmt::format("${}", column);
+  std::string title = fmt::format("Distribution of {} over the trials", column_name);
+  if (log_x) title += " (log axis; values <= 0 left out)";
   figures.script += fmt::format(
-      "set output 'cost_distribution.png'\nset title {2} noenhanced\nset xlabel {0} "
-      "noenhanced\nset ylabel 'trials'\n"
-      "lg(v) = v > 0 ? log10(v) : 1/0\n"
-      "stats 'trials.csv' every ::1 using (lg(${1})) nooutput\n"
-      "bw = (STATS_max - STATS_min) / 20.0 + 1e-3\n"
-      "bin(v) = bw * floor(v / bw) + bw / 2\n"
-      "set table $bins\n"
-      "plot 'trials.csv' every ::1 using (bin(lg(${1}))):(1.0) smooth frequency with boxes\n"
-      "unset table\nset datafile separator whitespace\nset logscale x\nset style fill solid 0.5\n"
-      "set yrange [0:*]\n"
-      "plot $bins using (10**$1):2:(10**($1 - bw / 2)):(10**($1 + bw / 2)):(0):2 "
-      "with boxxyerror notitle\nset datafile separator ','\nunset logscale x\n"
-      "set yrange [*:*]\n",
-      GnuplotQuoted(column_name), column,
-      GnuplotQuoted(fmt::format(
-          "Distribution of {} over the trials (log axis; values <= 0 left out)", column_name)));
+      "set output 'cost_distribution.png'\nset title {} noenhanced\nset xlabel {} "
+      "noenhanced\nset ylabel 'trials'\n",
+      GnuplotQuoted(title), GnuplotQuoted(column_name));
+  if (log_x) figures.script += "lg(v) = v > 0 ? log10(v) : 1/0\n";
+  // Bins of equal width (in log10 of the value with log_x), counted into datablocks (one per
+  // class when split), drawn as boxes from the bin's lower to its upper edge.
+  figures.script += fmt::format(
+      "stats 'trials.csv' every ::1 using ({0}) nooutput\n"
+      "bw = (STATS_max - STATS_min) / 20.0 + {1}\n"
+      "bin(v) = bw * floor(v / bw) + bw / 2\n",
+      value, log_x ? "1e-3" : "1e-300");
+  struct Series {
+    std::string block, weight, colour, title;
+  };
+  std::vector<Series> series;
+  if (split > 0) {
+    const std::string is_true = fmt::format("strcol({}) eq 'true'", split);
+    series.push_back({"$bins_true", fmt::format("({} ? 1.0 : 0.0)", is_true), "#3060c0",
+                      GnuplotQuoted(fmt::format("{} = true", split_by))});
+    series.push_back({"$bins_false", fmt::format("({} ? 0.0 : 1.0)", is_true), "#d03030",
+                      GnuplotQuoted(fmt::format("{} = false", split_by))});
+  } else {
+    series.push_back({"$bins", "(1.0)", "#3060c0", "notitle"});
+  }
+  for (const Series& s : series) {
+    figures.script += fmt::format(
+        "set table {}\nplot 'trials.csv' every ::1 using (bin({})):{} smooth frequency with "
+        "boxes\nunset table\n",
+        s.block, value, s.weight);
+  }
+  const std::string x = log_x ? "(10**$1)" : "1";
+  const std::string lo = log_x ? "(10**($1 - bw / 2))" : "($1 - bw / 2)";
+  const std::string hi = log_x ? "(10**($1 + bw / 2))" : "($1 + bw / 2)";
+  figures.script += "set datafile separator whitespace\n";
+  if (log_x) figures.script += "set logscale x\n";
+  figures.script += "set style fill transparent solid 0.45\nset yrange [0:*]\nset key top right\n";
+  std::string plot;
+  for (const Series& s : series) {
+    plot += fmt::format("{}{} using {}:2:{}:{}:(0):2 with boxxyerror lc rgb '{}' {}",
+                        plot.empty() ? "plot " : ", ", s.block, x, lo, hi, s.colour,
+                        s.title == "notitle" ? s.title : "title " + s.title + " noenhanced");
+  }
+  figures.script += plot +
+                    "\nset datafile separator ','\nunset logscale x\nset style fill solid 0.5\n"
+                    "set yrange [*:*]\n";
   figures.files.push_back("cost_distribution.png");
 }
 

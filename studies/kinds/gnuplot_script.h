@@ -36,9 +36,14 @@ int TrialsCsvColumn(const std::filesystem::path& out_dir, const std::string& nam
 // Appends to `figures` a histogram (20 bins) of trials.csv's column `column_name` over the
 // trials, as cost_distribution.png; nothing when trials.csv has no such column. With `log_x` the
 // bins are equal in log10 of the value and the x axis is logarithmic (values <= 0 are left out,
-// and said in the title), for costs spread over decades.
+// and said in the title), for costs spread over decades. With `split_by`, the name of a column of
+// true/false cells (a multistart's "feasible"), the trials of each class are counted apart on
+// the same bins and drawn as two overlaid series (true first in the key), so that the costs of
+// trials that end infeasible are not read as costs of usable gain sets; without that column the
+// histogram is drawn unsplit.
 void AddTrialsHistogram(const std::filesystem::path& out_dir, const std::string& column_name,
-                        GnuplotFigures& figures, bool log_x = false);
+                        GnuplotFigures& figures, bool log_x = false,
+                        const std::string& split_by = "");
 
 // Where a convergence figure reads its data: a CSV file with one header line and one row per
 // evaluation (1-based columns). Several runs may follow each other in the file, each starting
@@ -74,17 +79,19 @@ void AddOverlayFigure(const std::vector<OverlayCurve>& curves, const std::string
 // One S_1 envelope of a sampling study: its CSV (t,min,q05,median,q95,max; a header line) and
 // the name its curves carry.
 struct EnvelopeCurve {
-  std::string file;  // relative to gnuplot's working directory; quoted
-  std::string name;  // quoted
+  std::string file;      // relative to gnuplot's working directory; quoted
+  std::string name;      // quoted
+  bool min_max = false;  // also draw the min-max band (under the 5-95% band)
 };
 
-// envelopes.png: every curve's S_1 envelope (5-95% band and median) with the pass bounds on S_1
-// drawn where they apply (max_abs_s1_tail on [T/2, T] of `horizon_s`, max_abs_s1_after from the
-// default settle time); the other bounds of `pass` (metric, upper bound) are named in the title.
-// The compare kind's figure (compare.cc), and the report's for montecarlo and compare studies.
+// `output` (envelopes.png by default): every curve's S_1 envelope (5-95% band and median) with
+// the pass bounds on S_1 drawn where they apply (max_abs_s1_tail on [T/2, T] of `horizon_s`,
+// max_abs_s1_after from the default settle time); the other bounds of `pass` (metric, upper
+// bound) are named in the title. The compare kind's figure (compare.cc), the montecarlo kind's
+// envelope.png (one curve with its min-max band), and the report's for both kinds.
 GnuplotFigures EnvelopesFigure(const std::vector<EnvelopeCurve>& curves,
                                const std::vector<std::pair<std::string, double>>& pass,
-                               double horizon_s);
+                               double horizon_s, const std::string& output = "envelopes.png");
 
 // front.png of a pareto study's summary.json (its "result": front, objectives, base_gains),
 // read from pareto.csv and base.csv; no files when the front is empty (pareto_front.cc).

@@ -39,17 +39,11 @@ LoadedStudy LoadMonteCarlo(const StudyInputs& c, const io::JsonReader& in) {
     }
     return lines;
   };
-  s.figures = [](const fs::path& out, const json&) {
-    GnuplotFigures f{kStudyPlotPreamble, {}};
+  s.figures = [pass = spec.pass, horizon = c.spec().solver.final_time_s](const fs::path& out,
+                                                                         const json&) {
+    GnuplotFigures f = EnvelopesFigure({{"envelope.csv", "samples", /*min_max=*/true}}, pass,
+                                       horizon, "envelope.png");
     AddTrialsHistogram(out, "metrics.ise", f);
-    f.script +=
-        "set output 'envelope.png'\nset title 'y - y_d over the samples'\nset xlabel 't [s]'\n"
-        "set ylabel 'y - y_d' noenhanced\nplot 'envelope.csv' every ::1 using 1:2:6 with "
-        "filledcurves "
-        "fc rgb '#d0d8f0' title 'min-max', '' every ::1 using 1:3:5 with filledcurves fc rgb "
-        "'#8098d0' title '5-95%', '' every ::1 using 1:4 with lines lw 2 lc rgb '#203060' "
-        "title 'median'\n";
-    f.files.push_back("envelope.png");
     return f;
   };
   return s;

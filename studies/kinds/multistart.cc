@@ -222,7 +222,7 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
   };
   s.figures = [](const fs::path& out, const json&) {
     GnuplotFigures f{kStudyPlotPreamble, {}};
-    AddTrialsHistogram(out, "cost", f, /*log_x=*/true);
+    AddTrialsHistogram(out, "cost", f, /*log_x=*/true, /*split_by=*/"feasible");
     if (fs::exists(out / "convergence.csv")) {
       AddConvergenceFigure({"convergence.csv", 2, 3, 4, "Convergence of every trial"}, f);
     }

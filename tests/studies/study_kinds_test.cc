@@ -335,7 +335,15 @@ TEST_F(StudyFiles, MonteCarloSummaryLineAndFigures) {
   EXPECT_TRUE(s.summary_lines(nlohmann::json()).empty());
   EXPECT_TRUE(s.summary_lines(nlohmann::json{{"samples", 0}}).empty());
   const GnuplotFigures figures = s.figures(dir_ / "mc", r.summary);
-  EXPECT_EQ(figures.files, (std::vector<std::string>{"cost_distribution.png", "envelope.png"}));
+  EXPECT_EQ(figures.files, (std::vector<std::string>{"envelope.png", "cost_distribution.png"}));
+  // The envelope draws the min-max band under the 5-95% one; a pass bound that is not on S_1 is
+  // named in the title.
+  EXPECT_NE(figures.script.find("set output 'envelope.png'"), std::string::npos);
+  EXPECT_NE(figures.script.find("'envelope.csv' skip 1 using 1:2:6 with filledcurves"),
+            std::string::npos)
+      << figures.script;
+  EXPECT_NE(figures.script.find("(pass also needs max_abs_u <= 1e+09)"), std::string::npos)
+      << figures.script;
   // The histogram reads the column of metrics.ise in trials.csv.
   const int column = TrialsCsvColumn(dir_ / "mc", "metrics.ise");
   EXPECT_GT(column, 4);
@@ -564,8 +572,15 @@ TEST_F(StudyFiles, MultistartTrialsImproveOnTheirStartsAndReproduceTheirCosts) {
   EXPECT_EQ(figures.files, (std::vector<std::string>{"cost_distribution.png", "convergence.png"}));
   const int cost = TrialsCsvColumn(dir_ / "ms", "cost");
   EXPECT_GT(cost, 4);
+  // The cost histogram counts feasible and infeasible trials apart, on the same bins.
+  const int feasible = TrialsCsvColumn(dir_ / "ms", "feasible");
+  EXPECT_GT(feasible, 4);
   for (const std::string& part :
-       {fmt::format("using (bin(lg(${}))):(1.0) smooth frequency", cost),
+       {fmt::format("using (bin(lg(${}))):(strcol({}) eq 'true' ? 1.0 : 0.0) smooth frequency",
+                    cost, feasible),
+        fmt::format("using (bin(lg(${}))):(strcol({}) eq 'true' ? 0.0 : 1.0) smooth frequency",
+                    cost, feasible),
+        std::string("title 'feasible = true'"), std::string("title 'feasible = false'"),
         std::string("set logscale x\n"), std::string("with boxxyerror"),
         std::string("'convergence.csv' skip 1 using 2:($4 == 1 ? $3 : 1/0)")}) {
     EXPECT_NE(figures.script.find(part), std::string::npos) << part << "\n" << figures.script;

@@ -901,10 +901,16 @@ void AddSweep(Report& r, const fs::path& dir, const json& header, const json& su
   for (const auto& [k, v] : result.items()) {
     if (!v.is_array()) rows.push_back({Esc(k), Cell(v)});
   }
-  r.Section(dir, "study: sweep",
-            Table({"result", "value"}, rows, "kv") +
-                "<p class=\"note\">The grid's heatmaps are the PNGs in the directory.</p>" +
-                StudyProvenance(header));
+  std::string html = Table({"result", "value"}, rows, "kv");
+  const std::vector<studies::SweepAxis> axes = studies::SweepAxesOf(result);
+  if (!axes.empty() && fs::exists(dir / "sweep_grid.csv")) {
+    const std::vector<std::string> captions =
+        axes.size() == 2 ? std::vector<std::string>{"Cost over the grid",
+                                                    "Smallest condition margin over the grid"}
+                         : std::vector<std::string>{"Cost and smallest margin along the axis"};
+    html += r.figures.Draw(dir, studies::SweepFigures(axes), captions);
+  }
+  r.Section(dir, "study: sweep", html + StudyProvenance(header));
 }
 
 // ---- discovery --------------------------------------------------------------------------

@@ -93,6 +93,25 @@ GnuplotFigures EnvelopesFigure(const std::vector<EnvelopeCurve>& curves,
                                const std::vector<std::pair<std::string, double>>& pass,
                                double horizon_s, const std::string& output = "envelopes.png");
 
+// One axis of a sweep study's figures: the coordinate's label, whether it has a log scale, and
+// whether its range is negative (then drawn as -value on the log axis: an observer pole).
+struct SweepAxis {
+  std::string label;
+  bool log = false;
+  bool negative = false;
+};
+
+// The axes of a sweep study's summary "result" (its "axes": coordinate, points, scale, lower,
+// upper); empty when `result` has none or more than two (a summary written before scale was
+// recorded reads as linear axes).
+std::vector<SweepAxis> SweepAxesOf(const nlohmann::json& result);
+
+// A sweep study's figures from its sweep_grid.csv (coordinate columns, then cost and
+// smallest_margin): heatmap_cost.png and heatmap_smallest_margin.png over two axes, sweep.png
+// (cost and smallest margin against the coordinate) over one; nothing for other axis counts.
+// The sweep kind's figures (sweep.cc) and the report's.
+GnuplotFigures SweepFigures(const std::vector<SweepAxis>& axes);
+
 // front.png of a pareto study's summary.json (its "result": front, objectives, base_gains),
 // read from pareto.csv and base.csv; no files when the front is empty (pareto_front.cc).
 GnuplotFigures ParetoFrontFigure(const nlohmann::json& summary);

@@ -22,6 +22,10 @@ using nlohmann::json;
 
 namespace {
 
+SweepAxis AxisOf(const tuning::Coordinate& k) {
+  return {k.label, k.scale == tuning::Scale::kLog, k.upper < 0};
+}
+
 // How a sweep axis is drawn from column `column` of sweep_grid.csv: a log-scaled coordinate on
 // a logarithmic axis (a negative one, such as an observer pole, as -value), else linear.
 struct AxisPlot {
@@ -30,15 +34,63 @@ struct AxisPlot {
   bool log = false;
 };
 
-AxisPlot PlotAxis(const tuning::Coordinate& k, int column) {
-  if (k.scale != tuning::Scale::kLog) return {std::to_string(column), GnuplotQuoted(k.label)};
-  if (k.upper < 0) {
+AxisPlot PlotAxis(const SweepAxis& k, int column) {
+  if (!k.log) return {std::to_string(column), GnuplotQuoted(k.label)};
+  if (k.negative) {
     return {fmt::format("(-${})", column), GnuplotQuoted("-" + k.label + " (log axis)"), true};
   }
   return {std::to_string(column), GnuplotQuoted(k.label + " (log axis)"), true};
 }
 
 }  // namespace
+
+std::vector<SweepAxis> SweepAxesOf(const nlohmann::json& result) {
+  std::vector<SweepAxis> axes;
+  if (!result.is_object() || !result.contains("axes") || !result["axes"].is_array()) return axes;
+  for (const json& a : result["axes"]) {
+    if (!a.is_object() || !a.contains("coordinate") || !a["coordinate"].is_string()) return {};
+    const json scale = a.value("scale", json());
+    const json upper = a.value("upper", json());
+    axes.push_back({a["coordinate"].get<std::string>(), scale.is_string() && scale == "log",
+                    upper.is_number() && upper.get<double>() < 0});
+  }
+  if (axes.size() > 2) return {};
+  return axes;
+}
+
+GnuplotFigures SweepFigures(const std::vector<SweepAxis>& sweep_axes) {
+  GnuplotFigures f{kStudyPlotPreamble, {}};
+  if (sweep_axes.empty() || sweep_axes.size() > 2) return f;
+  std::vector<AxisPlot> axes;
+  for (size_t a = 0; a < sweep_axes.size(); ++a) {
+    axes.push_back(PlotAxis(sweep_axes[a], static_cast<int>(a) + 1));
+  }
+  const auto logscale = [](const AxisPlot& axis, const char* name) {
+    return fmt::format("{}set logscale {}\n", axis.log ? "" : "un", name);
+  };
+  if (axes.size() == 2) {
+    for (const auto& [column, name] : {std::pair{3, "cost"}, std::pair{4, "smallest_margin"}}) {
+      f.script += fmt::format(
+          "set output 'heatmap_{0}.png'\nset title '{0} over the grid' noenhanced\n"
+          "set xlabel {1} noenhanced\nset ylabel {2} noenhanced\n{5}{6}set view map\n"
+          "set pm3d map corners2color c1\nset autoscale fix\nunset key\n"
+          "splot 'sweep_grid.csv' skip 1 using {3}:{4}:{7} with pm3d\n",
+          name, axes[0].label, axes[1].label, axes[0].value, axes[1].value, logscale(axes[0], "x"),
+          logscale(axes[1], "y"), column);
+      f.files.push_back(fmt::format("heatmap_{}.png", name));
+    }
+  } else {
+    f.script += fmt::format(
+        "set output 'sweep.png'\nset xlabel {0} noenhanced\n{1}set ylabel 'cost'\nset y2label "
+        "'smallest margin'\nset y2tics\nset autoscale xfix\nplot 'sweep_grid.csv' skip 1 using "
+        "{2}:2 with "
+        "linespoints title 'cost', '' skip 1 using {2}:3 axes x1y2 with linespoints title "
+        "'smallest margin'\n",
+        axes[0].label, logscale(axes[0], "x"), axes[0].value);
+    f.files.push_back("sweep.png");
+  }
+  return f;
+}
 
 LoadedStudy LoadSweep(const StudyInputs& c, const io::JsonReader& in) {
   if (!c.space) throw std::invalid_argument("study.space: is required for kind sweep");
@@ -102,9 +154,12 @@ LoadedStudy LoadSweep(const StudyInputs& c, const io::JsonReader& in) {
   s.study.summarize = [index, points, problem](const TrialRecords& trials) {
     json axes = json::array();
     for (size_t a = 0; a < index.size(); ++a) {
-      axes.push_back(
-          {{"coordinate", problem->space().coordinates()[static_cast<size_t>(index[a])].label},
-           {"points", points[a]}});
+      const tuning::Coordinate& k = problem->space().coordinates()[static_cast<size_t>(index[a])];
+      axes.push_back({{"coordinate", k.label},
+                      {"points", points[a]},
+                      {"scale", k.scale == tuning::Scale::kLog ? "log" : "linear"},
+                      {"lower", k.lower},
+                      {"upper", k.upper}});
     }
     std::vector<double> costs;
     for (const auto& t : trials) {
@@ -140,37 +195,10 @@ LoadedStudy LoadSweep(const StudyInputs& c, const io::JsonReader& in) {
   s.summary_lines = [](const json&) { return std::vector<std::string>{}; };
   // From sweep_grid.csv: columns coordinate(s), cost, smallest_margin.
   s.figures = [index, problem](const fs::path&, const json&) {
-    GnuplotFigures f{kStudyPlotPreamble, {}};
-    const auto& coords = problem->space().coordinates();
-    std::vector<AxisPlot> axes;
-    for (size_t a = 0; a < index.size(); ++a) {
-      axes.push_back(PlotAxis(coords[static_cast<size_t>(index[a])], static_cast<int>(a) + 1));
-    }
-    const auto logscale = [](const AxisPlot& axis, const char* name) {
-      return fmt::format("{}set logscale {}\n", axis.log ? "" : "un", name);
-    };
-    if (axes.size() == 2) {
-      for (const auto& [column, name] : {std::pair{3, "cost"}, std::pair{4, "smallest_margin"}}) {
-        f.script += fmt::format(
-            "set output 'heatmap_{0}.png'\nset title '{0} over the grid' noenhanced\n"
-            "set xlabel {1} noenhanced\nset ylabel {2} noenhanced\n{5}{6}set view map\n"
-            "set pm3d map corners2color c1\nset autoscale fix\nunset key\n"
-            "splot 'sweep_grid.csv' skip 1 using {3}:{4}:{7} with pm3d\n",
-            name, axes[0].label, axes[1].label, axes[0].value, axes[1].value,
-            logscale(axes[0], "x"), logscale(axes[1], "y"), column);
-        f.files.push_back(fmt::format("heatmap_{}.png", name));
-      }
-    } else {
-      f.script += fmt::format(
-          "set output 'sweep.png'\nset xlabel {0} noenhanced\n{1}set ylabel 'cost'\nset y2label "
-          "'smallest margin'\nset y2tics\nset autoscale xfix\nplot 'sweep_grid.csv' skip 1 using "
-          "{2}:2 with "
-          "linespoints title 'cost', '' skip 1 using {2}:3 axes x1y2 with linespoints title "
-          "'smallest margin'\n",
-          axes[0].label, logscale(axes[0], "x"), axes[0].value);
-      f.files.push_back("sweep.png");
-    }
-    return f;
+    std::vector<SweepAxis> axes;
+    for (int i : index)
+      axes.push_back(AxisOf(problem->space().coordinates()[static_cast<size_t>(i)]));
+    return SweepFigures(axes);
   };
   return s;
 }

@@ -1,6 +1,6 @@
 // `fotune report` end to end: a small results tree made here by short runs (the paper's case
 // over 2 s at h = 0.01: simulate with --compare-with, a tuning, a Monte Carlo study, a
-// multistart and a Pareto study; a few seconds in all), reported, and the page opened in
+// multistart, a Pareto and a sweep study; a few seconds in all), reported, and the page opened in
 // headless Chromium (skipped with a message when `chromium` is not installed).
 #include <gtest/gtest.h>
 
@@ -131,7 +131,15 @@ class ReportCommandTest : public testing_cli::FotuneTest {
                  {"conditions", "ab"},
                  {"reference", {1.0, 500}},
                  {"nsga2", {{"population", 8}, {"generations", 3}}}}}});
-    for (const json* study : {&mc, &ms, &po}) {
+    json sw = base;
+    sw.update({{"name", "sw"},
+               {"kind", "sweep"},
+               {"space", (source_ / "studies/spaces/paper_core.json").string()},
+               {"sweep",
+                {{"axes",
+                  {{{"coordinate", "observer_poles.real[0]"}, {"points", 2}},
+                   {{"coordinate", "c[0]"}, {"points", 2}}}}}}});
+    for (const json* study : {&mc, &ms, &po, &sw}) {
       const std::string name = (*study)["name"];
       std::ofstream(tmp_ / (name + ".json")) << study->dump(2);
       r = Fotune("study " + Quote(tmp_ / (name + ".json")) + " --quiet --threads 2 --out results/" +
@@ -153,16 +161,20 @@ TEST_F(ReportCommandTest, ReportsEveryResultOfATreeEscaped) {
         ">paper/linear <span", ">paper/tune_nlopt <span class=\"kind\">tune",
         ">paper/tuned_nlopt <span class=\"kind\">simulate",
         ">mc <span class=\"kind\">study: montecarlo", ">ms <span class=\"kind\">study: multistart",
-        ">po <span class=\"kind\">study: pareto", "id=\"tuned\"",
-        ">verify <span class=\"kind\">solver verification",
+        ">po <span class=\"kind\">study: pareto", ">sw <span class=\"kind\">study: sweep",
+        "id=\"tuned\"", ">verify <span class=\"kind\">solver verification",
         "<h3>relaxation_pece.txt</h3><pre>problem relaxation"}) {
     EXPECT_NE(html.find(section), std::string::npos) << section;
   }
   // The figures are inline SVG, one per <figure>: 5 per closed-loop run (3 runs), the tuned
   // run's overlay, the tuning's convergence and overlay, the envelope and histogram, the
   // multistart's convergence, ISE against max |u| and parallel coordinates, the front and its
-  // parallel coordinates.
-  EXPECT_EQ(Count(html, "<figure><svg"), 5u * 3 + 1 + 2 + 2 + 3 + 2);
+  // parallel coordinates, the sweep's two heatmaps.
+  EXPECT_EQ(Count(html, "<figure><svg"), 5u * 3 + 1 + 2 + 2 + 3 + 2 + 2);
+  // The sweep's heatmaps carry the axes its summary records: a negative log-scaled pole as
+  // -value on a log axis.
+  EXPECT_NE(html.find("<figcaption>Cost over the grid</figcaption>"), std::string::npos);
+  EXPECT_NE(html.find("-observer_poles.real[0] (log axis)"), std::string::npos);
   EXPECT_EQ(Count(html, "<figure>"), Count(html, "<figure><svg"));
   EXPECT_EQ(html.find("Figures not drawn"), std::string::npos);
   // The envelope carries the pass line; the tuned table holds effort next to the cost.

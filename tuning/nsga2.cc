@@ -5,6 +5,8 @@
 #include <oneapi/tbb/enumerable_thread_specific.h>
 #include <oneapi/tbb/parallel_for.h>
 
+#include <cmath>
+#include <limits>
 #include <random>
 #include <stdexcept>
 
@@ -25,6 +27,120 @@ std::vector<Evaluation> EvaluateBatch(const TuningProblem& problem,
                               }
                             });
   return out;
+}
+
+namespace {
+
+using nlohmann::json;
+
+json Real(double v) {
+  if (std::isfinite(v)) return v;
+  if (std::isnan(v)) return std::signbit(v) ? "-nan" : "nan";
+  return v > 0 ? "inf" : "-inf";
+}
+
+double RealFrom(const json& j, const std::string& path) {
+  if (j.is_number()) return j.get<double>();
+  if (j.is_string()) {
+    const std::string& s = j.get_ref<const std::string&>();
+    if (s == "nan") return std::numeric_limits<double>::quiet_NaN();
+    if (s == "-nan") return -std::numeric_limits<double>::quiet_NaN();
+    if (s == "inf") return HUGE_VAL;
+    if (s == "-inf") return -HUGE_VAL;
+  }
+  throw std::invalid_argument(fmt::format(
+      "{}: {} must be a number or \"nan\", \"-nan\", \"inf\", \"-inf\"", path, j.dump()));
+}
+
+json Named(const std::vector<std::pair<std::string, double>>& values) {
+  json out = json::array();
+  for (const auto& [name, value] : values) out.push_back({name, Real(value)});
+  return out;
+}
+
+const json& Field(const json& j, const char* name) {
+  if (!j.is_object() || !j.contains(name)) {
+    throw std::invalid_argument(fmt::format("evaluation.{}: is required", name));
+  }
+  return j[name];
+}
+
+std::vector<double> RealsFrom(const json& j, const char* name) {
+  const json& a = Field(j, name);
+  if (!a.is_array())
+    throw std::invalid_argument(fmt::format("evaluation.{}: must be an array", name));
+  std::vector<double> out;
+  for (size_t k = 0; k < a.size(); ++k) {
+    out.push_back(RealFrom(a[k], fmt::format("evaluation.{}[{}]", name, k)));
+  }
+  return out;
+}
+
+std::vector<std::pair<std::string, double>> NamedFrom(const json& j, const char* name) {
+  const json& a = Field(j, name);
+  if (!a.is_array())
+    throw std::invalid_argument(fmt::format("evaluation.{}: must be an array", name));
+  std::vector<std::pair<std::string, double>> out;
+  for (size_t k = 0; k < a.size(); ++k) {
+    const std::string path = fmt::format("evaluation.{}[{}]", name, k);
+    if (!a[k].is_array() || a[k].size() != 2 || !a[k][0].is_string()) {
+      throw std::invalid_argument(path + ": must be [name, value]");
+    }
+    out.emplace_back(a[k][0].get<std::string>(), RealFrom(a[k][1], path + "[1]"));
+  }
+  return out;
+}
+
+template <typename T>
+T Get(const json& j, const char* name) {
+  const json& v = Field(j, name);
+  try {
+    return v.get<T>();
+  } catch (const json::exception&) {
+    throw std::invalid_argument(
+        fmt::format("evaluation.{}: {} has the wrong type", name, v.dump()));
+  }
+}
+
+}  // namespace
+
+json EvaluationToJson(const Evaluation& e) {
+  json x = json::array(), constraints = json::array();
+  for (const double v : e.x) x.push_back(Real(v));
+  for (const double v : e.constraints) constraints.push_back(Real(v));
+  return {{"x", x},
+          {"cost", Real(e.cost)},
+          {"objective", Real(e.objective)},
+          {"parts", Named(e.parts)},
+          {"metrics", Named(e.metrics)},
+          {"margins", Named(e.margins)},
+          {"constraints", constraints},
+          {"feasible", e.feasible},
+          {"failed", e.failed},
+          {"failure", e.failure},
+          {"rhs_evals", e.rhs_evals},
+          {"scenarios", e.scenarios},
+          {"yield", Real(e.yield)},
+          {"failed_scenarios", e.failed_scenarios}};
+}
+
+Evaluation EvaluationFromJson(const json& j) {
+  Evaluation e;
+  e.x = RealsFrom(j, "x");
+  e.cost = RealFrom(Field(j, "cost"), "evaluation.cost");
+  e.objective = RealFrom(Field(j, "objective"), "evaluation.objective");
+  e.parts = NamedFrom(j, "parts");
+  e.metrics = NamedFrom(j, "metrics");
+  e.margins = NamedFrom(j, "margins");
+  e.constraints = RealsFrom(j, "constraints");
+  e.feasible = Get<bool>(j, "feasible");
+  e.failed = Get<bool>(j, "failed");
+  e.failure = Get<std::string>(j, "failure");
+  e.rhs_evals = Get<long>(j, "rhs_evals");
+  e.scenarios = Get<int>(j, "scenarios");
+  e.yield = RealFrom(Field(j, "yield"), "evaluation.yield");
+  e.failed_scenarios = Get<int>(j, "failed_scenarios");
+  return e;
 }
 
 util::Problems Nsga2Options::Validate() const {
@@ -50,10 +166,27 @@ util::Problems Nsga2Options::Validate() const {
   return out;
 }
 
+namespace {
+
+std::vector<Evaluation> Evaluated(const TuningProblem& problem,
+                                  const std::vector<std::vector<double>>& points,
+                                  const BatchEvaluator& evaluate) {
+  if (!evaluate) return EvaluateBatch(problem, points);
+  std::vector<Evaluation> out = evaluate(points);
+  if (out.size() != points.size()) {
+    throw std::logic_error(
+        fmt::format("nsga2: the batch evaluator returned {} evaluations for {} points", out.size(),
+                    points.size()));
+  }
+  return out;
+}
+
+}  // namespace
+
 Nsga2Population Nsga2Initial(const TuningProblem& problem, const ParetoAxes& axes,
                              const Nsga2Options& options,
                              const std::optional<std::vector<double>>& base, uint64_t seed,
-                             std::vector<Evaluation>* evaluated) {
+                             std::vector<Evaluation>* evaluated, const BatchEvaluator& evaluate) {
   util::ThrowIfProblems(options.Validate(), "nsga2");
   const auto lo = problem.LowerBounds(), hi = problem.UpperBounds();
   std::mt19937_64 rng(seed);
@@ -66,7 +199,7 @@ Nsga2Population Nsga2Initial(const TuningProblem& problem, const ParetoAxes& axe
     }
     pop.x.push_back(std::move(x));
   }
-  const std::vector<Evaluation> done = EvaluateBatch(problem, pop.x);
+  const std::vector<Evaluation> done = Evaluated(problem, pop.x, evaluate);
   for (const Evaluation& e : done) {
     pop.fitness.push_back(axes.RankedFitness(e, problem.objective().divergence_penalty()));
   }
@@ -76,7 +209,8 @@ Nsga2Population Nsga2Initial(const TuningProblem& problem, const ParetoAxes& axe
 
 Nsga2Population Nsga2Generation(const TuningProblem& problem, const ParetoAxes& axes,
                                 const Nsga2Options& options, const Nsga2Population& parents,
-                                unsigned seed, std::vector<Evaluation>* offspring) {
+                                unsigned seed, std::vector<Evaluation>* offspring,
+                                const BatchEvaluator& evaluate) {
   util::ThrowIfProblems(options.Validate(), "nsga2");
   if (static_cast<int>(parents.x.size()) != options.population ||
       parents.fitness.size() != parents.x.size()) {
@@ -101,7 +235,7 @@ Nsga2Population Nsga2Generation(const TuningProblem& problem, const ParetoAxes& 
   request.batch_fitness = [&](const std::vector<double>& flat) {
     std::vector<std::vector<double>> points;
     for (size_t at = 0; at < flat.size(); at += n) points.emplace_back(&flat[at], &flat[at] + n);
-    const std::vector<Evaluation> done = EvaluateBatch(problem, points);
+    const std::vector<Evaluation> done = Evaluated(problem, points, evaluate);
     std::vector<double> out;
     for (const Evaluation& e : done) {
       const auto f = axes.RankedFitness(e, problem.objective().divergence_penalty());

@@ -11,14 +11,17 @@
 // violating ahead of the more violating, failed runs last. A generation's offspring are one batch
 // (a pagmo user-defined batch fitness evaluator) evaluated by EvaluateBatch: in parallel with
 // oneTBB in the calling arena, each evaluation written to its own slot by index, so results do
-// not depend on the number of threads. Each generation's randomness comes from its own seed (a
-// fresh nsga2(1 generation, ..., seed)), so generation g is a function of generation g-1 and
-// seed g alone: what resuming from a journal needs.
+// not depend on the number of threads (or by a caller's BatchEvaluator, which must keep that). Each
+// generation's randomness comes from its own seed (a fresh nsga2(1 generation, ..., seed)), so
+// generation g is a function of generation g-1 and seed g alone: what resuming from a journal
+// needs.
 //
 // Thread safety: the functions may run concurrently on distinct problems or the same const
 // problem; each uses TBB inside.
 #pragma once
 
+#include <functional>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -33,6 +36,20 @@ namespace fotune::tuning {
 // current arena, one workspace per thread); result k is points[k]'s, whatever the threads.
 std::vector<Evaluation> EvaluateBatch(const TuningProblem& problem,
                                       const std::vector<std::vector<double>>& points);
+
+// Evaluates a batch of points (optimiser coordinates): result k is points[k]'s, whatever runs them
+// (another process, the worker ranks of an MPI job: studies/kinds/pareto.cc). Must return
+// exactly points.size() evaluations; throw to fail the batch. Empty: EvaluateBatch.
+using BatchEvaluator =
+    std::function<std::vector<Evaluation>(const std::vector<std::vector<double>>& points)>;
+
+// An Evaluation as JSON and back, exactly: every field, doubles as JSON numbers (nlohmann prints
+// the shortest text that parses back to the same double) or, when not finite, as the strings
+// "nan", "-nan", "inf", "-inf"; the named values as [name, value] pairs in their order. What a
+// BatchEvaluator that runs elsewhere sends back. EvaluationFromJson throws std::invalid_argument
+// naming the field for JSON that EvaluationToJson did not write.
+nlohmann::json EvaluationToJson(const Evaluation& e);
+Evaluation EvaluationFromJson(const nlohmann::json& j);
 
 // pagmo::nsga2's parameters (the same ranges pagmo checks).
 struct Nsga2Options {
@@ -54,18 +71,21 @@ struct Nsga2Population {
 };
 
 // The first population: `base` (clamped into the space) first when given, then uniform draws in
-// the bounds from std::mt19937_64(seed); evaluated as one batch, appended to *evaluated.
+// the bounds from std::mt19937_64(seed); evaluated as one batch (by `evaluate`, empty:
+// EvaluateBatch), appended to *evaluated.
 Nsga2Population Nsga2Initial(const TuningProblem& problem, const ParetoAxes& axes,
                              const Nsga2Options& options,
                              const std::optional<std::vector<double>>& base, uint64_t seed,
-                             std::vector<Evaluation>* evaluated);
+                             std::vector<Evaluation>* evaluated,
+                             const BatchEvaluator& evaluate = {});
 
 // One generation of pagmo::nsga2 from `parents` (options.population members) with `seed`:
-// offspring evaluated as one batch (appended to *offspring in batch order), then the best
-// population-many of parents and offspring. Throws std::invalid_argument for a population of
-// the wrong size or invalid options.
+// offspring evaluated as one batch (by `evaluate`, empty: EvaluateBatch; appended to *offspring
+// in batch order), then the best population-many of parents and offspring. Throws
+// std::invalid_argument for a population of the wrong size or invalid options.
 Nsga2Population Nsga2Generation(const TuningProblem& problem, const ParetoAxes& axes,
                                 const Nsga2Options& options, const Nsga2Population& parents,
-                                unsigned seed, std::vector<Evaluation>* offspring);
+                                unsigned seed, std::vector<Evaluation>* offspring,
+                                const BatchEvaluator& evaluate = {});
 
 }  // namespace fotune::tuning

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
+#include <limits>
 #include <map>
 #include <stdexcept>
 #include <string>
@@ -13,6 +15,7 @@
 #include "tuning/export.h"
 #include "tuning/feasibility.h"
 #include "tuning/nlopt_backend.h"
+#include "tuning/nsga2.h"
 #include "tuning/objective.h"
 #include "tuning/optimizer.h"
 #include "tuning/problem.h"
@@ -405,6 +408,107 @@ TEST(Problem, DivergedRunGetsAFinitePenaltyAndIsCounted) {
   Evaluation best;
   ASSERT_TRUE(tracker.Best(best));
   EXPECT_EQ(best.x, good.x);
+}
+
+// The same bits (NaN payloads aside: a NaN must stay a NaN of the same sign).
+bool SameBits(double a, double b) {
+  if (std::isnan(a) || std::isnan(b)) {
+    return std::isnan(a) && std::isnan(b) && std::signbit(a) == std::signbit(b);
+  }
+  return std::memcmp(&a, &b, sizeof a) == 0;
+}
+
+void ExpectSameEvaluation(const Evaluation& a, const Evaluation& b) {
+  const auto same_reals = [](const std::vector<double>& u, const std::vector<double>& v) {
+    if (u.size() != v.size()) return false;
+    for (size_t k = 0; k < u.size(); ++k)
+      if (!SameBits(u[k], v[k])) return false;
+    return true;
+  };
+  const auto same_named = [](const auto& u, const auto& v) {
+    if (u.size() != v.size()) return false;
+    for (size_t k = 0; k < u.size(); ++k)
+      if (u[k].first != v[k].first || !SameBits(u[k].second, v[k].second)) return false;
+    return true;
+  };
+  EXPECT_TRUE(same_reals(a.x, b.x));
+  EXPECT_TRUE(SameBits(a.cost, b.cost)) << a.cost << " " << b.cost;
+  EXPECT_TRUE(SameBits(a.objective, b.objective)) << a.objective << " " << b.objective;
+  EXPECT_TRUE(same_named(a.parts, b.parts));
+  EXPECT_TRUE(same_named(a.metrics, b.metrics));
+  EXPECT_TRUE(same_named(a.margins, b.margins));
+  EXPECT_TRUE(same_reals(a.constraints, b.constraints));
+  EXPECT_EQ(a.feasible, b.feasible);
+  EXPECT_EQ(a.failed, b.failed);
+  EXPECT_EQ(a.failure, b.failure);
+  EXPECT_EQ(a.rhs_evals, b.rhs_evals);
+  EXPECT_EQ(a.scenarios, b.scenarios);
+  EXPECT_TRUE(SameBits(a.yield, b.yield));
+  EXPECT_EQ(a.failed_scenarios, b.failed_scenarios);
+}
+
+// Through the JSON text, as a batch evaluated by another process (an MPI worker rank) returns it.
+Evaluation RoundTrip(const Evaluation& e) {
+  return EvaluationFromJson(nlohmann::json::parse(EvaluationToJson(e).dump()));
+}
+
+TEST(Problem, AnEvaluationSurvivesItsJsonTextExactly) {
+  const model::GainSet base = io::LoadGainFile(Source("studies/gains/paper.json"));
+  const Space space = Space::FromJson(nlohmann::json::parse(R"({"parameters": [
+      {"name": "r", "index": 0, "lower": -50, "upper": 50}]})"),
+                                      base);
+  ConstraintOptions constraints;
+  constraints.conditions = {"ab1"};
+  const TuningProblem problem(ShortPaperCase(20.0), space, Objective(), constraints);
+  TuningProblem::Workspace ws;
+  // A finished run and a diverged one (its metrics NaN).
+  for (const double r : {5.0, -5.0}) {
+    const Evaluation e = problem.Evaluate({r}, ws);
+    ASSERT_FALSE(e.metrics.empty());
+    EXPECT_EQ(e.failed, r < 0);
+    ExpectSameEvaluation(e, RoundTrip(e));
+  }
+  // Every field set, with the doubles JSON numbers cannot hold and some that are easy to lose.
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = HUGE_VAL;
+  Evaluation e;
+  e.x = {0.1 + 0.2, -0.0, 5e-324, 1.7976931348623157e308};
+  e.cost = inf;
+  e.objective = -inf;
+  e.parts = {{"ise", 1.0 / 3.0}, {"ise", 2.0}};  // order and repeats kept
+  e.metrics = {{"iae", nan}, {"max_abs_u", -nan}, {"tv_u", 123456789.123456789}};
+  e.margins = {{"ab1", -inf}, {"max_abs_u", 1e-300}};
+  e.constraints = {nan, 0.0};
+  e.feasible = false;
+  e.failed = true;
+  e.failure = "diverged at t = 1.5 s: \"x\"\n\u00e9";
+  e.rhs_evals = 9007199254740993L;  // 2^53 + 1: not a double
+  e.scenarios = 64;
+  e.yield = 0.984375;
+  e.failed_scenarios = 1;
+  const nlohmann::json j = EvaluationToJson(e);
+  EXPECT_EQ(j["cost"], "inf");
+  EXPECT_EQ(j["metrics"][0][1], "nan");
+  EXPECT_EQ(j["metrics"][1][1], "-nan");
+  ExpectSameEvaluation(e, RoundTrip(e));
+  ExpectSameEvaluation(EvaluationFromJson(j), RoundTrip(RoundTrip(e)));
+
+  // JSON it did not write names the field.
+  nlohmann::json bad = j;
+  bad["metrics"][2][1] = "NaN";
+  try {
+    EvaluationFromJson(bad);
+    ADD_FAILURE() << "accepted " << bad.dump();
+  } catch (const std::invalid_argument& error) {
+    EXPECT_NE(std::string(error.what()).find("evaluation.metrics[2][1]: \"NaN\" must be a number"),
+              std::string::npos)
+        << error.what();
+  }
+  bad = j;
+  bad.erase("rhs_evals");
+  EXPECT_THROW(EvaluationFromJson(bad), std::invalid_argument);
+  bad = j;
+  bad["feasible"] = 1;
+  EXPECT_THROW(EvaluationFromJson(bad), std::invalid_argument);
 }
 
 // The workspace keeps one closed loop (an expression plant parsed once) and gives it each

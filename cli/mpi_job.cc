@@ -55,7 +55,7 @@ std::optional<Launch> LaunchFromEnvironment() {
 
 namespace {
 
-constexpr int kTagRequest = 1, kTagReply = 2;
+constexpr int kTagRequest = 1, kTagReply = 2, kTagTasks = 3;
 constexpr int kNoneLeft = 1, kCancelled = 2;
 
 // Sleeps between polls: 20 us after activity, doubling up to 500 us while idle.
@@ -105,7 +105,8 @@ bool MpiJob::RootOk(bool ok) const {
   return value == 1;
 }
 
-MpiWorkers::MpiWorkers(const MpiJob& job) : size_(job.size()), records_by_rank_(job.size(), 0) {}
+MpiWorkers::MpiWorkers(const MpiJob& job)
+    : size_(job.size()), records_by_rank_(job.size(), 0), tasks_by_rank_(job.size(), 0) {}
 
 void MpiWorkers::Serve(const std::function<std::optional<int>()>& next,
                        const std::function<void(std::string_view line)>& deliver) {
@@ -164,6 +165,94 @@ void MpiWorkers::Serve(const std::function<std::optional<int>()>& next,
   }
 }
 
+namespace {
+
+// A request's first line, "WANT FINAL": false when malformed.
+bool ParseRequestHead(std::string_view text, size_t* eol, int* want, int* final) {
+  *eol = text.find('\n');
+  return *eol != std::string_view::npos &&
+         std::sscanf(std::string(text.substr(0, *eol)).c_str(), "%d %d", want, final) == 2;
+}
+
+}  // namespace
+
+void MpiWorkers::ServeTasks(const std::function<std::optional<std::string>(bool* finished)>& next,
+                            const std::function<void(std::string_view line)>& deliver) {
+  if (done_) throw std::logic_error("MpiWorkers: served twice");
+  done_ = true;
+  int active = size_ - 1;
+  // Per rank: tasks it holds (sent, result not yet received), and the WANT of its request that
+  // waits for tasks (0: none waits).
+  std::vector<int> holds(size_, 0), waiting(size_, 0);
+  std::string buffer, reply;
+  Backoff backoff;
+  while (active > 0) {
+    bool busy = false;
+    int flag = 0;
+    MPI_Status status;
+    MPI_Iprobe(MPI_ANY_SOURCE, kTagRequest, MPI_COMM_WORLD, &flag, &status);
+    if (flag) {
+      busy = true;
+      int bytes = 0;
+      MPI_Get_count(&status, MPI_CHAR, &bytes);
+      const int source = status.MPI_SOURCE;
+      buffer.resize(bytes);
+      MPI_Recv(buffer.data(), bytes, MPI_CHAR, source, kTagRequest, MPI_COMM_WORLD,
+               MPI_STATUS_IGNORE);
+      largest_request_ = std::max(largest_request_, static_cast<size_t>(bytes));
+      const std::string_view text(buffer);
+      size_t eol = 0;
+      int want = 0, final = 0;
+      if (!ParseRequestHead(text, &eol, &want, &final)) {
+        Abort(fmt::format("rank {} sent a malformed request", source));
+      }
+      for (size_t begin = eol + 1; begin < text.size(); begin = eol + 1) {
+        eol = text.find('\n', begin);
+        if (eol == std::string_view::npos) Abort(fmt::format("rank {} sent a torn result", source));
+        deliver(text.substr(begin, eol - begin));
+        ++tasks_by_rank_[source];
+        --holds[source];
+      }
+      if (final) {
+        --active;
+      } else {
+        waiting[source] = std::max(want, 1);
+      }
+    }
+    // Answer every waiting request that can be: with tasks; with none when the rank still holds
+    // some (it sends their results next); with "none left" once the trials have ended. A rank
+    // that holds nothing waits for the next batch.
+    for (int rank = 1; rank < size_; ++rank) {
+      if (waiting[rank] == 0) continue;
+      bool finished = false;
+      int got = 0;
+      reply = "0\n";
+      while (got < waiting[rank]) {
+        const std::optional<std::string> line = next(&finished);
+        if (!line) break;
+        reply += *line;
+        reply += '\n';
+        ++got;
+      }
+      if (got == 0 && holds[rank] == 0) {
+        if (!finished) continue;
+        reply[0] = static_cast<char>('0' + kNoneLeft);
+      }
+      MPI_Send(reply.data(), static_cast<int>(reply.size()), MPI_CHAR, rank, kTagTasks,
+               MPI_COMM_WORLD);
+      largest_reply_ = std::max(largest_reply_, reply.size());
+      holds[rank] += got;
+      waiting[rank] = 0;
+      busy = true;
+    }
+    if (busy) {
+      backoff.Reset();
+    } else {
+      backoff.Wait();
+    }
+  }
+}
+
 void MpiWorkers::Cancel() noexcept {
   if (done_) return;
   done_ = true;
@@ -180,9 +269,97 @@ void MpiWorkers::Cancel() noexcept {
   }
 }
 
+namespace {
+
+// A worker rank of a sequential study: takes tasks (rank 0's task lines), runs them with
+// studies::RunTaskLine on `threads` threads, sends the result lines back, until rank 0 says none
+// are left. Returns the tasks it ran, or nullopt when rank 0 cancelled.
+std::optional<int> RunTaskWorker(const studies::Study& study, int threads) {
+  oneapi::tbb::global_control allow(oneapi::tbb::global_control::max_allowed_parallelism,
+                                    threads + 1);
+  oneapi::tbb::task_arena arena(threads, 0);
+  std::mutex mutex;
+  std::condition_variable finished_cv;
+  std::vector<std::string> finished;  // result lines, under mutex
+  std::vector<std::string> pending;   // collected, not yet sent
+  int in_flight = 0, ran = 0;
+  bool none_left = false, awaiting = false;
+  std::string message, buffer;
+  Backoff backoff;
+  while (true) {
+    {
+      std::unique_lock<std::mutex> lock(mutex);
+      if (finished.empty() && (awaiting || in_flight > 0)) {
+        finished_cv.wait_for(lock, std::chrono::microseconds(backoff.us()));
+        backoff.Grow();
+      }
+      for (std::string& line : finished) pending.push_back(std::move(line));
+      in_flight -= static_cast<int>(finished.size());
+      ran += static_cast<int>(finished.size());
+      if (!finished.empty()) backoff.Reset();
+      finished.clear();
+    }
+    // Send when there are results, or when holding nothing (to ask for tasks, or to end).
+    if (!awaiting && (!pending.empty() || in_flight == 0)) {
+      const bool final = none_left && in_flight == 0;
+      const int want = none_left ? 0 : std::max(0, 2 * threads - in_flight);
+      message = fmt::format("{} {}\n", want, final ? 1 : 0);
+      for (const std::string& line : pending) {
+        message += line;
+        message += '\n';
+      }
+      pending.clear();
+      MPI_Send(message.data(), static_cast<int>(message.size()), MPI_CHAR, 0, kTagRequest,
+               MPI_COMM_WORLD);
+      if (final) return ran;
+      awaiting = true;
+    }
+    if (!awaiting) continue;
+    int flag = 0;
+    MPI_Status status;
+    MPI_Iprobe(0, MPI_ANY_TAG, MPI_COMM_WORLD, &flag, &status);
+    if (!flag) continue;
+    if (status.MPI_TAG == kTagReply) {  // Cancel's [flags] before any work
+      int flags = 0;
+      MPI_Recv(&flags, 1, MPI_INT, 0, kTagReply, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+      if (flags & kCancelled) return std::nullopt;
+      Abort("rank 0 sent trial indices for a sequential study");
+    }
+    int bytes = 0;
+    MPI_Get_count(&status, MPI_CHAR, &bytes);
+    buffer.resize(bytes);
+    MPI_Recv(buffer.data(), bytes, MPI_CHAR, 0, kTagTasks, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+    awaiting = false;
+    backoff.Reset();
+    const std::string_view text(buffer);
+    size_t eol = text.find('\n');
+    if (eol == std::string_view::npos) Abort("rank 0 sent a malformed task message");
+    if (text[0] - '0' == kNoneLeft) none_left = true;
+    for (size_t begin = eol + 1; begin < text.size(); begin = eol + 1) {
+      eol = text.find('\n', begin);
+      if (eol == std::string_view::npos) Abort("rank 0 sent a torn task line");
+      ++in_flight;
+      arena.enqueue([&, line = std::string(text.substr(begin, eol - begin))] {
+        std::string result;
+        try {
+          result = studies::RunTaskLine(study, line);
+        } catch (const std::exception& e) {
+          Abort(fmt::format("task {}: {}", line.substr(0, 40), e.what()));
+        }
+        const std::lock_guard<std::mutex> lock(mutex);
+        finished.push_back(std::move(result));
+        finished_cv.notify_one();
+      });
+    }
+  }
+}
+
+}  // namespace
+
 std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& study,
                                  const std::string& fingerprint, int threads) {
   if (threads < 1) Abort("RunWorkerRank: threads must be >= 1");
+  if (study.sequential) return RunTaskWorker(study, threads);
   // The arena's threads are all TBB workers (no slot for this thread, which polls MPI); allow
   // that many beyond a default limit set by the cores this rank is bound to.
   oneapi::tbb::global_control allow(oneapi::tbb::global_control::max_allowed_parallelism,
@@ -289,9 +466,14 @@ MpiJob::MpiJob() { throw std::logic_error("fotune was built without MPI"); }
 MpiJob::~MpiJob() = default;
 bool MpiJob::AllOk(bool ok) const { return ok; }
 bool MpiJob::RootOk(bool ok) const { return ok; }
-MpiWorkers::MpiWorkers(const MpiJob& job) : size_(job.size()), records_by_rank_(1, 0) {}
+MpiWorkers::MpiWorkers(const MpiJob& job)
+    : size_(job.size()), records_by_rank_(1, 0), tasks_by_rank_(1, 0) {}
 void MpiWorkers::Serve(const std::function<std::optional<int>()>&,
                        const std::function<void(std::string_view)>&) {
+  throw std::logic_error("fotune was built without MPI");
+}
+void MpiWorkers::ServeTasks(const std::function<std::optional<std::string>(bool*)>&,
+                            const std::function<void(std::string_view)>&) {
   throw std::logic_error("fotune was built without MPI");
 }
 void MpiWorkers::Cancel() noexcept {}

@@ -1,7 +1,8 @@
 // `fotune study` as one of the ranks of an MPI job (mpirun, srun): docs/scaling.md is the user's
 // view. Rank 0 owns the study directory and runs studies::RunStudy with an MpiWorkers (a
 // studies::RemoteWorkers); every other rank runs RunWorkerRank, which asks rank 0 for trial
-// indices, runs them on its own threads and sends each record back.
+// indices (a sequential study: tasks), runs them on its own threads and sends each record
+// (result) back.
 //
 // Protocol (MPI_COMM_WORLD, point to point, all MPI calls on the thread that initialised MPI:
 // MPI_THREAD_FUNNELED):
@@ -15,6 +16,22 @@
 //       study started; end without work).
 // Every message but FINAL gets exactly one reply, and a worker sends again only after it; so a
 // message is about 30 bytes plus 200-500 bytes per record (measured in docs/scaling.md).
+//
+// A sequential study (Study::sequential: pareto's NSGA-II generations) runs its trials on rank 0;
+// what the workers run are the tasks of the batches those trials map (TrialContext::map: one
+// point of a generation's population each). The same request on tag 1 carries task results
+// instead of records, and the reply is text on tag 3:
+//   worker -> 0, tag 1 (MPI_CHAR): "WANT FINAL\n" then zero or more result lines
+//       (studies::RunTaskLine: [id, true, result] or [id, false, "message"], each ending in '\n').
+//       A worker sends when it has results, or when it holds no task (to ask, or to end).
+//   0 -> worker, tag 3 (MPI_CHAR): "FLAGS\n" then up to WANT task lines (studies::FormatTaskLine:
+//       [id, task], each ending in '\n'); FLAGS "1": no task will come (send FINAL). Rank 0
+//       answers at once when it has tasks or the worker still holds some (then possibly with
+//       none); a worker that holds nothing gets its answer when the next batch starts: between
+//       batches (rank 0 choosing the next generation) it waits, polling as below.
+//   Cancel's reply is the same [flags] on tag 2 as above.
+// A task that throws on a worker is a result line with its message: the batch then fails as it
+// would in one process (the trial's record says why), nothing crashes.
 // Waiting is polling (MPI_Iprobe) with a sleep that grows from 20 us to 500 us when idle, so
 // that waiting ranks do not take a core from the trials (Open MPI's blocking calls spin).
 //
@@ -70,11 +87,14 @@ class MpiWorkers : public studies::RemoteWorkers {
   explicit MpiWorkers(const MpiJob& job);
   void Serve(const std::function<std::optional<int>()>& next,
              const std::function<void(std::string_view line)>& deliver) override;
+  void ServeTasks(const std::function<std::optional<std::string>(bool* finished)>& next,
+                  const std::function<void(std::string_view line)>& deliver) override;
   void Cancel() noexcept override;
 
-  // Records received from each rank (index 0 unused), and the largest message received and
-  // sent, in bytes.
+  // Records (task results, for a sequential study) received from each rank (index 0 unused),
+  // and the largest message received and sent, in bytes.
   const std::vector<int>& records_by_rank() const { return records_by_rank_; }
+  const std::vector<long>& tasks_by_rank() const { return tasks_by_rank_; }
   size_t largest_request_bytes() const { return largest_request_; }
   size_t largest_reply_bytes() const { return largest_reply_; }
 
@@ -82,13 +102,15 @@ class MpiWorkers : public studies::RemoteWorkers {
   int size_;
   bool done_ = false;
   std::vector<int> records_by_rank_;
+  std::vector<long> tasks_by_rank_;
   size_t largest_request_ = 0, largest_reply_ = 0;
 };
 
-// A worker rank (rank > 0): runs the trials rank 0 hands out, on `threads` threads (>= 1), until
-// none are left. Returns the trials it ran, or nullopt when rank 0 cancelled (its error is
-// reported there). Trial exceptions make failed records as in RunTrials; any other error
-// aborts the job (MPI_Abort), since rank 0 would wait for this rank forever.
+// A worker rank (rank > 0): runs the trials rank 0 hands out (a sequential study: the tasks),
+// on `threads` threads (>= 1), until none are left. Returns the trials (tasks) it ran, or
+// nullopt when rank 0 cancelled (its error is reported there). Trial exceptions make failed
+// records as in RunTrials, task exceptions failed results; any other error aborts the job
+// (MPI_Abort), since rank 0 would wait for this rank forever.
 std::optional<int> RunWorkerRank(const MpiJob& job, const studies::Study& study,
                                  const std::string& fingerprint, int threads);
 

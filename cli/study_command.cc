@@ -52,20 +52,29 @@ struct Ranks {
   throw UsageError(message);
 }
 
-// "rank 0: 10, rank 1: 11" (the trials each rank ran), or a range for many ranks.
-std::string RankCounts(const studies::EngineResult& r, const MpiWorkers& workers) {
-  std::vector<int> counts = workers.records_by_rank();
-  counts[0] = r.ran - r.ran_remote;
+// "rank 0: 10, rank 1: 11" (the trials each rank ran; a sequential study's: "tasks by rank:"
+// and the tasks each ran), or a range for many ranks.
+std::string RankCounts(const studies::EngineResult& r, const MpiWorkers& workers, bool sequential) {
+  std::vector<long> counts;
+  if (sequential) {
+    counts = workers.tasks_by_rank();
+    counts[0] = r.tasks - r.tasks_remote;
+  } else {
+    counts.assign(workers.records_by_rank().begin(), workers.records_by_rank().end());
+    counts[0] = r.ran - r.ran_remote;
+  }
+  const std::string what = sequential ? "tasks by rank: " : "";
   if (counts.size() <= 8) {
     std::vector<std::string> parts;
     for (size_t k = 0; k < counts.size(); ++k)
       parts.push_back(fmt::format("rank {}: {}", k, counts[k]));
-    return fmt::format("{}; largest message {} B", fmt::join(parts, ", "),
-                       workers.largest_request_bytes());
+    return fmt::format("{}{}; largest message {} B", what, fmt::join(parts, ", "),
+                       std::max(workers.largest_request_bytes(), workers.largest_reply_bytes()));
   }
   const auto [lo, hi] = std::minmax_element(counts.begin() + 1, counts.end());
-  return fmt::format("rank 0: {}, ranks 1-{}: {} to {} each; largest message {} B", counts[0],
-                     counts.size() - 1, *lo, *hi, workers.largest_request_bytes());
+  return fmt::format("{}rank 0: {}, ranks 1-{}: {} to {} each; largest message {} B", what,
+                     counts[0], counts.size() - 1, *lo, *hi,
+                     std::max(workers.largest_request_bytes(), workers.largest_reply_bytes()));
 }
 
 int RunStudy(const StudyArgs& args) {
@@ -158,12 +167,6 @@ int RunStudy(const StudyArgs& args) {
   if (ranks.many()) {
     workers.emplace(*ranks.job);
     options.remote = &*workers;
-    if (loaded.study.sequential) {
-      std::cerr << fmt::format(
-          "fotune: note: study {} ({}) is sequential (each trial continues the one before): it "
-          "runs on rank 0 alone with {} threads; the other {} ranks have no work and end now\n",
-          loaded.study.name, loaded.kind, options.threads, ranks.size - 1);
-    }
   }
   studies::LoadedStudyRun run;
   try {
@@ -184,7 +187,7 @@ int RunStudy(const StudyArgs& args) {
       loaded.study.name, loaded.kind, finished, r.ran, r.skipped, r.failed, r.missing,
       r.wall_time_s,
       workers ? fmt::format("{} ranks x {} threads ({})", ranks.size, r.threads,
-                            RankCounts(r, *workers))
+                            RankCounts(r, *workers, loaded.study.sequential))
               : fmt::format("{} threads", r.threads));
   const nlohmann::json summary = r.summary;
   if (run.complete) {

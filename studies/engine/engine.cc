@@ -10,6 +10,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
 #include <exception>
 #include <iostream>
 #include <mutex>
@@ -31,13 +32,14 @@ namespace {
 constexpr const char* kJournalName = "trials.jsonl";
 
 TrialRecord RunOne(const TrialFunction& run, int index, uint64_t seed,
-                   const std::vector<std::optional<TrialRecord>>* earlier) {
+                   const std::vector<std::optional<TrialRecord>>* earlier,
+                   const TaskMap* map = nullptr) {
   const auto start = std::chrono::steady_clock::now();
   TrialRecord record;
   record.trial = index;
   record.seed = seed;
   try {
-    const TrialContext context{index, seed, earlier};
+    const TrialContext context{index, seed, earlier, map};
     record.result = oneapi::tbb::this_task_arena::isolate([&] { return run(context); });
     record.ok = true;
   } catch (const std::exception& e) {
@@ -72,6 +74,132 @@ bool SameRecord(const TrialRecord& a, const TrialRecord& b) {
   return a.trial == b.trial && a.seed == b.seed && a.ok == b.ok && a.error == b.error &&
          a.result == b.result;
 }
+
+// The batches a sequential study's trials map (TrialContext::map), one at a time: this
+// process's threads and the remote workers (through ServeTasks, on another thread) take tasks
+// from one cursor; each result line is parsed into its slot by index. Task k of a batch has id
+// base + k, ids growing across batches, so that a result is matched to its task exactly.
+class TaskBoard {
+ public:
+  TaskBoard(const Study& study, int threads) : study_(study), threads_(threads) {}
+
+  // The trial's thread, inside the arena.
+  std::vector<nlohmann::json> Map(const std::vector<nlohmann::json>& tasks) {
+    const size_t n = tasks.size();
+    {
+      const std::lock_guard<std::mutex> lock(mutex_);
+      if (broken_) std::rethrow_exception(broken_);
+      lines_.clear();
+      for (size_t k = 0; k < n; ++k) lines_.push_back(FormatTaskLine(base_ + k, tasks[k]));
+      results_.assign(n, nlohmann::json());
+      out_.assign(n, 0);
+      cursor_ = done_ = 0;
+    }
+    oneapi::tbb::parallel_for(
+        0, threads_,
+        [&](int) {
+          while (const std::optional<size_t> k = TakeLocal()) {
+            nlohmann::json result = nlohmann::json::parse(RunTaskLine(study_, lines_[*k]));
+            const std::lock_guard<std::mutex> lock(mutex_);
+            results_[*k] = std::move(result);
+            ++done_;
+          }
+        },
+        oneapi::tbb::simple_partitioner());
+    std::unique_lock<std::mutex> lock(mutex_);
+    done_cv_.wait(lock, [&] { return done_ == n || broken_; });
+    if (broken_) std::rethrow_exception(broken_);
+    base_ += static_cast<int64_t>(n);
+    tasks_ += static_cast<long>(n);
+    lines_.clear();
+    std::vector<nlohmann::json> out(n);
+    for (size_t k = 0; k < n; ++k) {
+      nlohmann::json& r = results_[k];
+      if (!r[1].get<bool>()) {
+        throw std::runtime_error(r[2].get<std::string>());  // the first failed task's message
+      }
+      out[k] = std::move(r[2]);
+    }
+    return out;
+  }
+
+  // The serving thread: a task for a remote worker.
+  std::optional<std::string> Next(bool* finished) {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    *finished = finished_;
+    if (cursor_ >= lines_.size()) return std::nullopt;
+    out_[cursor_] = 1;
+    return lines_[cursor_++];
+  }
+
+  // The serving thread: a remote worker's result line. Throws std::invalid_argument for a line
+  // that is not the result of a task handed out and not yet returned.
+  void Deliver(std::string_view line) {
+    const std::string where = "a worker rank's task result";
+    nlohmann::json r;
+    try {
+      r = nlohmann::json::parse(line);
+    } catch (const nlohmann::json::exception& e) {
+      throw std::invalid_argument(fmt::format("{}: not JSON: {}", where, e.what()));
+    }
+    if (!r.is_array() || r.size() != 3 || !r[0].is_number_integer() || !r[1].is_boolean() ||
+        (!r[1].get<bool>() && !r[2].is_string())) {
+      throw std::invalid_argument(where + ": must be [id, true, result] or [id, false, message]");
+    }
+    const int64_t id = r[0].get<int64_t>();
+    const std::lock_guard<std::mutex> lock(mutex_);
+    if (id < base_ || id - base_ >= static_cast<int64_t>(lines_.size()) || !out_[id - base_]) {
+      throw std::invalid_argument(
+          fmt::format("{}: task {} was not handed out (a bug in fotune){}", where, id,
+                      r[1].get<bool>() ? "" : ": " + r[2].get<std::string>()));
+    }
+    const size_t k = static_cast<size_t>(id - base_);
+    out_[k] = 0;
+    results_[k] = std::move(r);
+    ++done_;
+    ++remote_;
+    done_cv_.notify_all();
+  }
+
+  // No batch will come (the trials ended): Next says finished.
+  void Finish() {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    finished_ = true;
+  }
+  // The serving failed: Map throws `error` instead of waiting for results that will not come.
+  void Break(std::exception_ptr error) {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    if (!broken_) broken_ = error;
+    finished_ = true;
+    done_cv_.notify_all();
+  }
+  bool broken() {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    return broken_ != nullptr;
+  }
+  long tasks() const { return tasks_; }
+  long remote() const { return remote_; }
+
+ private:
+  std::optional<size_t> TakeLocal() {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    if (cursor_ >= lines_.size()) return std::nullopt;
+    return cursor_++;
+  }
+
+  const Study& study_;
+  const int threads_;
+  std::mutex mutex_;
+  std::condition_variable done_cv_;
+  std::vector<std::string> lines_;       // the batch's task lines
+  std::vector<nlohmann::json> results_;  // parsed result lines, by index
+  std::vector<char> out_;                // handed to a remote worker, not yet returned
+  size_t cursor_ = 0, done_ = 0;
+  int64_t base_ = 0;
+  bool finished_ = false;
+  std::exception_ptr broken_;
+  long tasks_ = 0, remote_ = 0;
+};
 
 // The trials of `todo` shared between this process's `threads` (on a thread of their own) and
 // options.remote's workers (served on the calling thread), from one queue. Returns how many the
@@ -160,6 +288,45 @@ int RunWithRemote(const Study& study, const EngineOptions& options, const Journa
   return remote;
 }
 
+// A sequential study's trials (`loop`) on a thread of their own while `remote` is served their
+// batches' tasks on the calling thread. The first error (the trials', a bad result line) is
+// rethrown once both have finished.
+void RunSequentialWithRemote(RemoteWorkers& remote, TaskBoard& board,
+                             const std::function<void()>& loop) {
+  std::mutex error_mutex;
+  std::exception_ptr error;
+  const auto fail = [&](std::exception_ptr e) {
+    {
+      const std::lock_guard<std::mutex> lock(error_mutex);
+      if (!error) error = e;
+    }
+    board.Break(e);
+  };
+  std::thread local([&] {
+    try {
+      loop();
+    } catch (...) {
+      fail(std::current_exception());
+    }
+    board.Finish();
+  });
+  try {
+    remote.ServeTasks([&](bool* finished) { return board.Next(finished); },
+                      [&](std::string_view line) {
+                        if (board.broken()) return;
+                        try {
+                          board.Deliver(line);
+                        } catch (...) {
+                          fail(std::current_exception());
+                        }
+                      });
+  } catch (...) {
+    fail(std::current_exception());
+  }
+  local.join();
+  if (error) std::rethrow_exception(error);
+}
+
 }  // namespace
 
 uint64_t TrialSeed(uint64_t study_seed, int index) {
@@ -194,6 +361,37 @@ util::Problems EngineOptions::Validate() const {
 
 TrialRecord RunTrial(const Study& study, int index) {
   return RunOne(study.run, index, TrialSeed(study.seed, index), nullptr);
+}
+
+std::string FormatTaskLine(int64_t id, const nlohmann::json& task) {
+  return nlohmann::json::array({id, task})
+      .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
+std::string RunTaskLine(const Study& study, std::string_view line) {
+  int64_t id = -1;
+  std::string error;
+  try {
+    const nlohmann::json j = nlohmann::json::parse(line);
+    if (!j.is_array() || j.size() != 2 || !j[0].is_number_integer()) {
+      throw std::invalid_argument("a task line must be [id, task]");
+    }
+    id = j[0].get<int64_t>();
+    if (!study.evaluate) throw std::logic_error("the study has no evaluate function");
+    nlohmann::json result =
+        oneapi::tbb::this_task_arena::isolate([&] { return study.evaluate(j[1]); });
+    return nlohmann::json::array({id, true, std::move(result)})
+        .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+  } catch (const std::bad_alloc&) {
+    throw;
+  } catch (const std::exception& e) {
+    error = e.what();
+    if (error.empty()) error = "exception with an empty message";
+  } catch (...) {
+    error = "unknown exception (not derived from std::exception)";
+  }
+  return nlohmann::json::array({id, false, error})
+      .dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }
 
 EngineResult RunTrials(const Study& study, const EngineOptions& options) {
@@ -273,25 +471,37 @@ EngineResult RunTrials(const Study& study, const EngineOptions& options) {
       allow.emplace(oneapi::tbb::global_control::max_allowed_parallelism, result.threads);
     }
     oneapi::tbb::task_arena arena(result.threads);
-    if (options.remote && study.sequential) {
-      guard.served = true;
-      options.remote->Serve([] { return std::optional<int>(); }, [](std::string_view) {});
-    }
     if (options.remote && !study.sequential) {
       guard.served = true;
       result.ran_remote = RunWithRemote(study, options, header, todo, arena, result.threads, writer,
                                         progress, result.trials);
     } else if (study.sequential) {
-      // One trial at a time, in index order; each may use the arena's threads inside.
-      arena.execute([&] {
-        for (const int index : todo) {
-          if (util::IsCancelled(options.cancel)) break;
-          const TrialRecord record =
-              RunOne(study.run, index, TrialSeed(study.seed, index), &result.trials);
-          result.trials[index] = writer.Append(record, header.fingerprint);
-          progress.Tick(!result.trials[index]->ok);
-        }
-      });
+      // One trial at a time, in index order; each may use the arena's threads inside, and map
+      // batches over them and the remote workers.
+      TaskBoard board(study, result.threads);
+      const TaskMap map = [&](const std::vector<nlohmann::json>& tasks) {
+        return board.Map(tasks);
+      };
+      const auto loop = [&] {
+        arena.execute([&] {
+          for (const int index : todo) {
+            if (util::IsCancelled(options.cancel) || board.broken()) break;
+            const TrialRecord record = RunOne(study.run, index, TrialSeed(study.seed, index),
+                                              &result.trials, study.evaluate ? &map : nullptr);
+            if (board.broken()) break;  // the serving failed, not the trial: journal nothing
+            result.trials[index] = writer.Append(record, header.fingerprint);
+            progress.Tick(!result.trials[index]->ok);
+          }
+        });
+      };
+      if (options.remote) {
+        guard.served = true;
+        RunSequentialWithRemote(*options.remote, board, loop);
+      } else {
+        loop();
+      }
+      result.tasks = board.tasks();
+      result.tasks_remote = board.remote();
     } else {
       arena.execute([&] {
         oneapi::tbb::parallel_for(

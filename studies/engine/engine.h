@@ -27,8 +27,10 @@
 // Other processes (the worker ranks of an MPI job, docs/scaling.md): with EngineOptions::remote
 // the process that holds the journal hands trial indices to them on request, from the same queue
 // its own threads take from, and appends the records they send back. Slots by index, journal and
-// reductions are as above, so the bytes are the same as in one process. A sequential study runs
-// on this process alone (the others are released at once, without work).
+// reductions are as above, so the bytes are the same as in one process. A sequential study's
+// trials run here one at a time, but the batches they map (TrialContext::map: a generation's
+// population) are shared between this process's threads and the workers the same way, task by
+// task, each result into its slot by index.
 //
 // Errors: bad studies or options, an existing journal without resume, a journal of another study
 // (fingerprint) or shard, are std::invalid_argument with a message naming the field or file.
@@ -49,6 +51,17 @@
 
 namespace fotune::studies {
 
+struct Study;
+
+// Runs Study::evaluate on every task of a batch and returns the results, result k task k's,
+// whoever ran it (TrialContext::map). Throws std::runtime_error with the message of the
+// lowest-indexed task that threw, once every task has finished.
+using TaskMap =
+    std::function<std::vector<nlohmann::json>(const std::vector<nlohmann::json>& tasks)>;
+// A pure function of its task (Study::evaluate): the same result in any process that loaded the
+// same study, on any thread; thread-safe. Throw to fail the task.
+using TaskFunction = std::function<nlohmann::json(const nlohmann::json& task)>;
+
 // What a trial knows about itself.
 struct TrialContext {
   int index = 0;      // 0 <= index < trial_count
@@ -57,6 +70,12 @@ struct TrialContext {
   // trials before `index` are all finished (resumed or just run; a failed one is a record with
   // ok = false). Null for an ordinary study.
   const std::vector<std::optional<TrialRecord>>* earlier = nullptr;
+  // A sequential study with Study::evaluate only (null otherwise): maps a batch of tasks over
+  // this process's threads (tbb::parallel_for in the arena) and, with EngineOptions::remote,
+  // over the remote workers' too, from one queue. Every task and result goes through its JSON
+  // text (FormatTaskLine, RunTaskLine) wherever it runs, so the results are the same bytes
+  // however the batch was shared out. Call it from the trial's own thread only.
+  const TaskMap* map = nullptr;
 };
 
 // Runs one trial; must be safe to call from several threads at once. The result should be a JSON
@@ -84,10 +103,26 @@ class RemoteWorkers {
   // while the engine's own threads run trials on another thread.
   virtual void Serve(const std::function<std::optional<int>()>& next,
                      const std::function<void(std::string_view line)>& deliver) = 0;
+  // For a sequential study, instead of Serve: serves the workers tasks until every one of them
+  // has finished. On request, hands out task lines taken from `next` (FormatTaskLine; nullopt
+  // with *finished false: none now, more may come, the worker waits; nullopt with *finished
+  // true: none will come, the worker ends) and passes each result line a worker sends back
+  // (RunTaskLine's) to `deliver`, which must not throw. Called once by RunTrials on the calling
+  // thread while the trials run on another thread; `next` and `deliver` are thread-safe.
+  virtual void ServeTasks(const std::function<std::optional<std::string>(bool* finished)>& next,
+                          const std::function<void(std::string_view line)>& deliver) = 0;
   // Releases the workers without work when RunTrials fails before Serve (bad options, a locked
   // or foreign journal). Must not throw.
   virtual void Cancel() noexcept = 0;
 };
+
+// The line a task travels as: [id, task] (compact JSON, no newline).
+std::string FormatTaskLine(int64_t id, const nlohmann::json& task);
+// Runs study.evaluate on a task line in an isolated TBB region and returns the result line:
+// [id, true, result], or [id, false, "message"] when it threw (or the line is malformed: id -1
+// then). Never throws but for std::bad_alloc. What a worker runs for each task, and this
+// process's threads too.
+std::string RunTaskLine(const Study& study, std::string_view line);
 
 // What is computed: all of it but `name` and the functions enters the fingerprint.
 struct Study {
@@ -104,6 +139,10 @@ struct Study {
   // any study; a sequential study cannot be sharded (EngineOptions::shard must be 0/1). Not part
   // of the fingerprint (a kind sets it from its definition).
   bool sequential = false;
+  // A sequential study's unit of work inside a trial, if it has one (a generation's offspring:
+  // one point each): TrialContext::map runs it on the tasks of a batch, in this process and in
+  // the remote workers, which hold the same Study. Optional; not part of the fingerprint.
+  TaskFunction evaluate;
 
   // Every problem ({"trial_count", "-1 must be >= 0"}, util/validation.h); empty when fine.
   util::Problems Validate() const;
@@ -134,12 +173,14 @@ struct EngineResult {
   JournalHeader header;  // study name, fingerprint, seed, trial count, shard
   // Size trial_count, by index: the finished trials of this shard (resumed or run now).
   std::vector<std::optional<TrialRecord>> trials;
-  int ran = 0;         // trials run by this call
-  int ran_remote = 0;  // of which run by options.remote's workers
-  int skipped = 0;     // trials of this shard already in the journal
-  int failed = 0;      // failed records among `trials`
-  int missing = 0;     // trials of this shard without a record (0 unless the study was stopped)
-  int threads = 0;     // arena size used
+  int ran = 0;            // trials run by this call
+  int ran_remote = 0;     // of which run by options.remote's workers
+  long tasks = 0;         // tasks mapped by the trials run now (TrialContext::map)
+  long tasks_remote = 0;  // of which run by options.remote's workers
+  int skipped = 0;        // trials of this shard already in the journal
+  int failed = 0;         // failed records among `trials`
+  int missing = 0;        // trials of this shard without a record (0 unless the study was stopped)
+  int threads = 0;        // arena size used
   double wall_time_s = 0.0;
   nlohmann::ordered_json summary;  // what RunStudy wrote to summary.json (null after RunTrials)
 };

@@ -161,9 +161,27 @@ class FakeRemote : public RemoteWorkers {
       deliver(FormatRecordLine(record, fingerprint_));
     }
   }
+  // Runs every task it gets, polling while the trials choose their next batch.
+  void ServeTasks(const std::function<std::optional<std::string>(bool*)>& next,
+                  const std::function<void(std::string_view)>& deliver) override {
+    ++served;
+    bool finished = false;
+    while (true) {
+      if (const std::optional<std::string> line = next(&finished)) {
+        ++tasks;
+        std::string result = RunTaskLine(study_, *line);
+        if (corrupt_seed && tasks == 3) result = "[123456" + result.substr(result.find(','));
+        deliver(result);
+      } else if (finished) {
+        return;
+      } else {
+        std::this_thread::sleep_for(std::chrono::microseconds(50));
+      }
+    }
+  }
   void Cancel() noexcept override { ++cancelled; }
 
-  int served = 0, cancelled = 0, handed_out = 0;
+  int served = 0, cancelled = 0, handed_out = 0, tasks = 0;
   bool corrupt_seed = false;
 
  private:
@@ -225,17 +243,103 @@ TEST_F(EngineTest, RemoteWorkersAreCancelledWhenTheStudyCannotStart) {
   EXPECT_EQ(remote.cancelled, 2);
 }
 
-TEST_F(EngineTest, ASequentialStudyReleasesTheRemoteWorkersWithoutWork) {
-  Study study = MakeToyStudy(6, 100, 1);
+// A sequential study whose trials map batches of tasks: trial i maps 12 tasks derived from
+// trial i-1's result (a chain, as NSGA-II's generations); a task of value < 0 throws, which
+// fails the trial of trial_to_fail.
+Study MakeMappingStudy(int trial_to_fail) {
+  Study study;
+  study.name = "mapping";
+  study.definition = {{"toy", "mapping"}, {"fail", trial_to_fail}};
+  study.seed = 3;
+  study.trial_count = 5;
   study.sequential = true;
+  study.evaluate = [](const nlohmann::json& task) {
+    const double x = task.get<double>();
+    if (x < 0) throw std::runtime_error("task " + task.dump() + " refused");
+    double y = x;
+    for (int k = 0; k < 20000; ++k) y = std::sin(y + 0.1 * k) * 1.0001 + x * 1e-3;
+    return nlohmann::json{{"y", y}, {"inf", HUGE_VAL}};
+  };
+  study.run = [trial_to_fail](const TrialContext& t) {
+    double start = 0.5;
+    if (t.index > 0) start = (*t.earlier)[t.index - 1]->result.value("sum", 0.25);
+    std::vector<nlohmann::json> tasks;
+    for (int k = 0; k < 12; ++k)
+      tasks.push_back(start + 0.01 * k + static_cast<double>(t.seed % 7));
+    if (t.index == trial_to_fail) tasks[5] = -1.0;
+    const std::vector<nlohmann::json> results = (*t.map)(tasks);
+    double sum = 0;
+    nlohmann::json ys = nlohmann::json::array();
+    for (const nlohmann::json& r : results) {
+      sum += r["y"].get<double>();
+      ys.push_back(r["y"]);
+    }
+    return nlohmann::json{{"sum", sum}, {"ys", ys}};
+  };
+  return study;
+}
+
+TEST_F(EngineTest, ASequentialStudyMapsItsBatchesOverTheRemoteWorkersWithTheBytesOfOneProcess) {
+  const Study study = MakeMappingStudy(-1);
+  const EngineResult one = RunStudy(study, Options(Dir("one"), 1));
+  EXPECT_EQ(one.tasks, 60);
+  EXPECT_EQ(one.tasks_remote, 0);
+  RunStudy(study, Options(Dir("two"), 2));
+  ExpectSameOutputs(Dir("one"), Dir("two"));
   FakeRemote remote(study, "");
-  EngineOptions options = Options(Dir("seq"));
+  EngineOptions options = Options(Dir("remote"), 1);
   options.remote = &remote;
-  const EngineResult r = RunTrials(study, options);
+  const EngineResult r = RunStudy(study, options);
   EXPECT_EQ(remote.served, 1);
-  EXPECT_EQ(remote.handed_out, 0);
-  EXPECT_EQ(r.ran, 6);
+  EXPECT_EQ(remote.handed_out, 0);  // no trial: tasks
+  EXPECT_EQ(r.ran, 5);
   EXPECT_EQ(r.ran_remote, 0);
+  EXPECT_EQ(r.tasks, 60);
+  EXPECT_EQ(r.tasks_remote, remote.tasks);
+  EXPECT_GT(r.tasks_remote, 0);
+  EXPECT_LT(r.tasks_remote, 60);
+  EXPECT_EQ(r.failed, 0);
+  ExpectSameOutputs(Dir("one"), Dir("remote"));
+}
+
+TEST_F(EngineTest, AThrowingTaskFailsItsTrialLocallyOrRemotely) {
+  const Study study = MakeMappingStudy(2);
+  const EngineResult one = RunStudy(study, Options(Dir("one"), 2));
+  ASSERT_TRUE(one.trials[2] && !one.trials[2]->ok);
+  EXPECT_EQ(one.trials[2]->error, "task -1.0 refused");
+  EXPECT_EQ(one.failed, 3);  // trial 2, and 3 and 4, which continue it
+  FakeRemote remote(study, "");
+  EngineOptions options = Options(Dir("remote"), 1);
+  options.remote = &remote;
+  const EngineResult r = RunStudy(study, options);
+  EXPECT_GT(r.tasks_remote, 0);
+  ExpectSameOutputs(Dir("one"), Dir("remote"));
+}
+
+TEST_F(EngineTest, ABadRemoteTaskResultStopsTheStudyAndJournalsNoFailure) {
+  const Study study = MakeMappingStudy(-1);
+  FakeRemote remote(study, "");
+  remote.corrupt_seed = true;  // its 3rd result has another task's id
+  EngineOptions options = Options(Dir("bad"), 1);
+  options.remote = &remote;
+  try {
+    RunTrials(study, options);
+    ADD_FAILURE() << "a result of a task not handed out was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("task 123456 was not handed out"), std::string::npos)
+        << e.what();
+  }
+  // The trials before the bad result are journaled; the one it broke is not a failed record.
+  const JournalContents journal = ReadJournal(fs::path(Dir("bad")) / "trials.jsonl");
+  ASSERT_TRUE(journal.header);
+  EXPECT_LT(journal.records.size(), 5u);
+  for (const TrialRecord& record : journal.records) EXPECT_TRUE(record.ok) << record.error;
+  options.resume = true;
+  options.remote = nullptr;
+  const EngineResult resumed = RunStudy(study, options);
+  EXPECT_EQ(resumed.failed, 0);
+  RunStudy(study, Options(Dir("one"), 1));
+  ExpectSameOutputs(Dir("one"), Dir("bad"));
 }
 
 // N threads run N trials at once, also beyond the cores (2 here): each trial waits for the others.

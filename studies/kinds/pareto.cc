@@ -6,12 +6,15 @@
 //            journalled, resumable, sharded);
 //   nsga2    pagmo2's NSGA-II (tuning/nsga2.h): trial 0 the first population, trial g generation
 //            g, a sequential study (engine.h): one trial at a time, each evaluating its
-//            offspring in parallel, journalled per generation, resumable, not shardable.
+//            offspring in parallel (mapped as one task per point: over the threads, and over the
+//            ranks of an MPI job), journalled per generation, resumable, not shardable.
 // Every trial returns the nondominated points of what it evaluated; the front is the
 // nondominated set of all of them (pareto_front.h).
 #include <fmt/format.h>
 #include <fmt/ranges.h>
+#include <oneapi/tbb/enumerable_thread_specific.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <stdexcept>
@@ -205,11 +208,35 @@ void LoadNsga2(const StudyInputs& c, const io::JsonReader& p, const ParetoSetup&
   const std::vector<double> base_x = c.space->FromGains(c.gains);
   s.study.trial_count = o.generations + 1;
   s.study.sequential = true;
+  // A task is one point (optimiser coordinates), its result the point's Evaluation: what the
+  // trials' batches (the offspring) are mapped as, here and on the worker ranks of an MPI job.
+  using Workspaces = oneapi::tbb::enumerable_thread_specific<tuning::TuningProblem::Workspace>;
+  const auto workspaces = std::make_shared<Workspaces>();
+  const int dimension = problem->dimension();
+  s.study.evaluate = [problem, workspaces, dimension](const json& task) {
+    if (!task.is_array() || static_cast<int>(task.size()) != dimension ||
+        !std::all_of(task.begin(), task.end(), [](const json& v) { return v.is_number(); })) {
+      throw std::invalid_argument(
+          fmt::format("an nsga2 task must be a point of {} numbers, not {}", dimension,
+                      task.dump(-1, ' ', false, json::error_handler_t::replace).substr(0, 200)));
+    }
+    return tuning::EvaluationToJson(
+        problem->Evaluate(task.get<std::vector<double>>(), workspaces->local()));
+  };
   s.study.run = [problem, axes, o, base_x](const TrialContext& t) {
+    tuning::BatchEvaluator batch;
+    if (t.map) {
+      batch = [&t](const std::vector<std::vector<double>>& points) {
+        const std::vector<json> results = (*t.map)(std::vector<json>(points.begin(), points.end()));
+        std::vector<tuning::Evaluation> out;
+        for (const json& r : results) out.push_back(tuning::EvaluationFromJson(r));
+        return out;
+      };
+    }
     std::vector<tuning::Evaluation> seen;
     tuning::Nsga2Population pop;
     if (t.index == 0) {
-      pop = tuning::Nsga2Initial(*problem, axes, o, base_x, t.seed, &seen);
+      pop = tuning::Nsga2Initial(*problem, axes, o, base_x, t.seed, &seen, batch);
     } else {
       const auto& before = (*t.earlier)[static_cast<size_t>(t.index - 1)];
       if (!before || !before->ok) {
@@ -219,7 +246,8 @@ void LoadNsga2(const StudyInputs& c, const io::JsonReader& p, const ParetoSetup&
       const json& parents = before->result["population"];
       pop.x = parents["x"].get<std::vector<std::vector<double>>>();
       pop.fitness = parents["fitness"].get<std::vector<std::vector<double>>>();
-      pop = tuning::Nsga2Generation(*problem, axes, o, pop, static_cast<unsigned>(t.seed), &seen);
+      pop = tuning::Nsga2Generation(*problem, axes, o, pop, static_cast<unsigned>(t.seed), &seen,
+                                    batch);
     }
     json out = ArchiveJson(axes, seen);
     out["generation"] = t.index;

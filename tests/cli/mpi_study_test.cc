@@ -1,6 +1,8 @@
 // `fotune study` under mpirun (FOTUNE_MPIEXEC): the bytes of a one-process run on 2 and 3 ranks,
-// kill -9 of a worker rank then --resume on one rank, and bad input. Registered only when CMake
-// found MPI (tests/CMakeLists.txt). Ranks are oversubscribed: the machine may have fewer cores.
+// kill -9 of a worker rank then --resume on one rank, for a montecarlo study and a sequential
+// one (pareto's NSGA-II, its populations spread over the ranks), and bad input. Registered only
+// when CMake found MPI (tests/CMakeLists.txt). Ranks are oversubscribed: the machine may have fewer
+// cores.
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -45,6 +47,34 @@ class MpiStudyTest : public testing_cli::FotuneTest {
     study["montecarlo"]["samples"] = samples;
     std::ofstream(tmp_ / "mc.json") << study.dump(2);
     return Quote(tmp_ / "mc.json");
+  }
+  // studies/paper_pareto.json reduced (the paper's case with T = horizon_s, paper_core, ISE
+  // against max|u| with ab and bb): NSGA-II with `population` members over `generations`
+  // generations, in tmp_/pareto.json.
+  std::string WritePareto(double horizon_s, int population, int generations) const {
+    std::ifstream in(source_ / "studies/paper_pareto.json");
+    json study = json::parse(in);
+    for (const char* file : {"case", "gains", "space"}) {
+      study[file] = (source_ / "studies" / study[file].get<std::string>()).string();
+    }
+    study["seed"] = 5;
+    study["horizon_s"] = horizon_s;
+    study["pareto"]["nsga2"] = {{"population", population}, {"generations", generations}};
+    std::ofstream(tmp_ / "pareto.json") << study.dump(2);
+    return Quote(tmp_ / "pareto.json");
+  }
+  // The counts of "tasks by rank: rank 0: N, rank 1: M, ..." in a run's summary line, by rank.
+  static std::vector<int> TasksByRank(const std::string& out) {
+    std::vector<int> counts;
+    const size_t at = out.find("tasks by rank: ");
+    if (at == std::string::npos) return counts;
+    const std::string line = out.substr(at, out.find(';', at) - at);
+    const std::regex rank(R"(rank ([0-9]+): ([0-9]+))");
+    for (std::sregex_iterator it(line.begin(), line.end(), rank), end; it != end; ++it) {
+      if (std::stoi((*it)[1]) != static_cast<int>(counts.size())) return {};
+      counts.push_back(std::stoi((*it)[2]));
+    }
+    return counts;
   }
   std::string Mpirun(int ranks) const {
     return std::string(FOTUNE_MPIEXEC) + " --allow-run-as-root --oversubscribe -np " +
@@ -197,34 +227,82 @@ TEST_F(MpiStudyTest, KillingAWorkerEndsTheJobAndResumeOnOneRankGivesTheSameBytes
   ExpectSameOutputs(tmp_ / "ref", tmp_ / "killed");
 }
 
-// A sequential study (pareto's NSGA-II generations) runs on rank 0 alone, and says so.
-TEST_F(MpiStudyTest, ASequentialStudyRunsOnRankZeroAloneAndSaysSo) {
-  json c = json::parse(ReadFile(source_ / "studies/cases/paper_chua.json"));
-  c["horizon_s"] = 1.0;
-  std::ofstream(tmp_ / "case.json") << c.dump(2);
-  const json study = {{"name", "pareto_mpi"},
-                      {"kind", "pareto"},
-                      {"seed", 5},
-                      {"case", (tmp_ / "case.json").string()},
-                      {"gains", (source_ / "studies/gains/paper.json").string()},
-                      {"space", (source_ / "studies/spaces/paper_core.json").string()},
-                      {"pareto",
-                       {{"objectives", {"ise", "max_abs_u"}},
-                        {"method", "nsga2"},
-                        {"conditions", "ab,bb"},
-                        {"nsga2", {{"population", 16}, {"generations", 3}}}}}};
-  std::ofstream(tmp_ / "pareto.json") << study.dump(2);
-  const std::string file = Quote(tmp_ / "pareto.json");
-  const Outcome one = Fotune("study " + file + " --quiet --no-plot --threads 1 --out one");
-  ASSERT_EQ(one.code, 0) << one.out << one.err;
-  const Outcome two = MpiFotune(2, "study " + file + " --quiet --no-plot --out two");
-  ASSERT_EQ(two.code, 0) << two.out << two.err;
-  EXPECT_NE(two.err.find("is sequential (each trial continues the one before): it runs on rank 0 "
-                         "alone with 1 threads; the other 1 ranks have no work"),
+// A sequential study (pareto's NSGA-II generations): the generations run on rank 0, their
+// populations are spread over every rank, and every output has the bytes of one process.
+TEST_F(MpiStudyTest, AParetoStudySpreadsItsGenerationsOverTheRanksWithTheBytesOfOneProcess) {
+  constexpr int kPopulation = 16, kGenerations = 3;
+  const std::string file = WritePareto(2.0, kPopulation, kGenerations);
+  for (const char* threads : {"1", "2"}) {
+    const Outcome r = Fotune("study " + file + " --quiet --no-plot --threads " + threads +
+                             " --out one_" + threads);
+    ASSERT_EQ(r.code, 0) << r.out << r.err;
+  }
+  // The front has points, so that the exported gain files are compared too.
+  ASSERT_TRUE(fs::exists(tmp_ / "one_1" / "front" / "point_0.json"));
+  ExpectSameOutputs(tmp_ / "one_1", tmp_ / "one_2");
+  for (const int ranks : {2, 3}) {
+    const std::string dir = "mpi_" + std::to_string(ranks);
+    const Outcome r = MpiFotune(ranks, "study " + file + " --quiet --no-plot --out " + dir);
+    ASSERT_EQ(r.code, 0) << r.out << r.err;
+    EXPECT_EQ(r.err.find("no work"), std::string::npos) << r.err;
+    const std::vector<int> tasks = TasksByRank(r.out);
+    ASSERT_EQ(tasks.size(), static_cast<size_t>(ranks)) << r.out;
+    // Every point of every population evaluated once, by some rank; each worker rank asks
+    // at once for two of each batch of 16: every one got some.
+    int sum = 0;
+    for (int rank = 0; rank < ranks; ++rank) {
+      sum += tasks[rank];
+      if (rank > 0) EXPECT_GT(tasks[rank], 0) << "rank " << rank << ": " << r.out;
+    }
+    EXPECT_EQ(sum, kPopulation * (kGenerations + 1)) << r.out;
+    ExpectSameOutputs(tmp_ / "one_1", tmp_ / dir);
+    EXPECT_EQ(JournalRecords(tmp_ / dir / "trials.jsonl"), kGenerations + 1);
+  }
+}
+
+TEST_F(MpiStudyTest, KillingAWorkerMidParetoEndsTheJobAndResumeKeepsTheGenerations) {
+  constexpr int kGenerations = 8;
+  const std::string file = WritePareto(10.0, 16, kGenerations);
+  const Outcome ref = Fotune("study " + file + " --quiet --no-plot --threads 2 --out ref");
+  ASSERT_EQ(ref.code, 0) << ref.out << ref.err;
+
+  const fs::path journal = tmp_ / "killed" / "trials.jsonl";
+  const std::string command = "cd " + Quote(tmp_) + " && exec " + Mpirun(2) + " study " + file +
+                              " --quiet --no-plot --out killed >killed.out 2>killed.err";
+  const pid_t mpirun = fork();
+  ASSERT_GE(mpirun, 0);
+  if (mpirun == 0) {
+    execl("/bin/sh", "sh", "-c", command.c_str(), static_cast<char*>(nullptr));
+    _exit(127);
+  }
+  // Wait for two generations, then kill -9 rank 1 (it evaluates points of the third).
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (JournalRecords(journal) < 2 && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  int killed = 0;
+  for (const pid_t child : Children(mpirun)) {
+    if (IsRank(child, 1) && kill(child, SIGKILL) == 0) ++killed;
+  }
+  const int at_kill = JournalRecords(journal);
+  int status = 0;
+  ASSERT_EQ(waitpid(mpirun, &status, 0), mpirun);
+  ASSERT_EQ(killed, 1) << "rank 1 not found among mpirun's children";
+  EXPECT_FALSE(WIFEXITED(status) && WEXITSTATUS(status) == 0)
+      << "mpirun ended normally after a rank was killed";
+  const int after = JournalRecords(journal);
+  ASSERT_GE(at_kill, 2);
+  ASSERT_LT(after, kGenerations + 1) << "the study finished before the kill took effect";
+  EXPECT_FALSE(fs::exists(tmp_ / "killed" / "summary.json"));
+
+  const Outcome resumed =
+      Fotune("study " + file + " --quiet --no-plot --threads 2 --resume --out killed");
+  ASSERT_EQ(resumed.code, 0) << resumed.out << resumed.err;
+  EXPECT_NE(resumed.out.find(std::to_string(kGenerations + 1 - after) + " run now, " +
+                             std::to_string(after) + " resumed"),
             std::string::npos)
-      << two.err;
-  EXPECT_EQ(WorkerTrials(two.out), 0) << two.out;
-  ExpectSameOutputs(tmp_ / "one", tmp_ / "two");
+      << resumed.out;
+  ExpectSameOutputs(tmp_ / "ref", tmp_ / "killed");
 }
 
 TEST_F(MpiStudyTest, ShardAndZeroThreadsAndALockedDirectoryAreRefusedWithNothingWritten) {

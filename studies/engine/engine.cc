@@ -89,6 +89,10 @@ class TaskBoard {
     {
       const std::lock_guard<std::mutex> lock(mutex_);
       if (broken_) std::rethrow_exception(broken_);
+      // Fresh ids even when the last batch was cut short: a late result of it cannot pass for
+      // one of this batch.
+      base_ = next_id_;
+      next_id_ += static_cast<int64_t>(n);
       lines_.clear();
       for (size_t k = 0; k < n; ++k) lines_.push_back(FormatTaskLine(base_ + k, tasks[k]));
       results_.assign(n, nlohmann::json());
@@ -109,7 +113,6 @@ class TaskBoard {
     std::unique_lock<std::mutex> lock(mutex_);
     done_cv_.wait(lock, [&] { return done_ == n || broken_; });
     if (broken_) std::rethrow_exception(broken_);
-    base_ += static_cast<int64_t>(n);
     tasks_ += static_cast<long>(n);
     lines_.clear();
     std::vector<nlohmann::json> out(n);
@@ -195,7 +198,7 @@ class TaskBoard {
   std::vector<nlohmann::json> results_;  // parsed result lines, by index
   std::vector<char> out_;                // handed to a remote worker, not yet returned
   size_t cursor_ = 0, done_ = 0;
-  int64_t base_ = 0;
+  int64_t base_ = 0, next_id_ = 0;  // id of the batch's task 0; of the next batch's
   bool finished_ = false;
   std::exception_ptr broken_;
   long tasks_ = 0, remote_ = 0;

@@ -59,7 +59,9 @@ struct Study;
 using TaskMap =
     std::function<std::vector<nlohmann::json>(const std::vector<nlohmann::json>& tasks)>;
 // A pure function of its task (Study::evaluate): the same result in any process that loaded the
-// same study, on any thread; thread-safe. Throw to fail the task.
+// same study, on any thread; thread-safe. Throw to fail the task. Task and result travel as JSON
+// text, where a double prints as the shortest text that reads back to the same bits but a
+// non-finite one becomes null: encode those (as tuning::EvaluationToJson does).
 using TaskFunction = std::function<nlohmann::json(const nlohmann::json& task)>;
 
 // What a trial knows about itself.

@@ -46,9 +46,15 @@ struct Ranks {
   bool many() const { return size > 1; }
 };
 
+// How a rank other than 0 of an MPI job ends when the job cannot run (bad input, a locked
+// directory): with 0, quietly, since rank 0 reports the error and its exit code (2) is the
+// job's (mpirun returns the first non-zero one). A worker's non-zero exit would make mpirun kill
+// rank 0 at once, possibly before its message is out (seen: "fotune: error: " cut short).
+constexpr int kWorkerRankRefused = kExitOk;
+
 // Bad input found alike on every rank (the same command line): rank 0 reports it.
 [[noreturn]] void Refuse(const Ranks& ranks, const std::string& message) {
-  if (ranks.rank > 0) throw QuietExit(kExitBadInput);
+  if (ranks.rank > 0) throw QuietExit(kWorkerRankRefused);
   throw UsageError(message);
 }
 
@@ -143,7 +149,7 @@ int RunStudy(const StudyArgs& args) {
             std::cerr << fmt::format("fotune: error: rank {}: {}\n", ranks.rank, e.what());
           }
         }
-        throw QuietExit(kExitBadInput);
+        throw QuietExit(kWorkerRankRefused);
       }
       if (!error) {
         throw UsageError(
@@ -158,7 +164,7 @@ int RunStudy(const StudyArgs& args) {
     const std::string fingerprint =
         studies::Fingerprint(loaded.study.definition, loaded.study.seed, loaded.study.trial_count);
     if (!RunWorkerRank(*ranks.job, loaded.study, fingerprint, options.threads)) {
-      throw QuietExit(kExitBadInput);  // rank 0 failed to start the study and says why
+      throw QuietExit(kWorkerRankRefused);  // rank 0 failed to start the study and says why
     }
     return kExitOk;
   }

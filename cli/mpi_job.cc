@@ -371,9 +371,11 @@ std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& st
   std::vector<std::string> pending;   // collected, not yet sent
   int in_flight = 0, ran = 0;
   bool none_left = false, awaiting = false;
-  // Indices held per thread: 2, or more when a round trip to rank 0 takes longer than a trial
-  // (short trials), so that the threads never wait for work: up to 64.
-  int per_thread = 2;
+  // Indices held per thread: 1 until a trial has been timed and while a round trip to rank 0 is
+  // negligible against a trial (long trials: holding a second index would keep it from an idle
+  // rank, e.g. both starts of a two-start study on one rank), else 1 + 2 x round trip / trial
+  // rounded up, 2 to 64, so that the threads of short trials never wait for work.
+  int per_thread = 1;
   double trial_s = 0, round_trip_s = 0;  // running means
   int trials_timed = 0, trips = 0;
   std::chrono::steady_clock::time_point sent;
@@ -429,7 +431,8 @@ std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& st
         const std::lock_guard<std::mutex> lock(mutex);
         if (trials_timed > 0) {
           const double ratio = 2.0 * round_trip_s / std::max(trial_s, 1e-7);
-          per_thread = static_cast<int>(std::clamp(std::ceil(ratio), 2.0, 64.0));
+          per_thread =
+              ratio < 0.01 ? 1 : static_cast<int>(std::clamp(std::ceil(1.0 + ratio), 2.0, 64.0));
         }
       }
       if (count < 1) Abort("rank 0 sent an empty reply");

@@ -8,8 +8,9 @@
 // MPI_THREAD_FUNNELED):
 //   worker -> 0, tag 1 (MPI_CHAR): "WANT FINAL\n" then zero or more journal lines, each ending
 //       in '\n' (studies::FormatRecordLine of the trials finished since the last message). WANT:
-//       how many more indices the worker can take (its threads x 2, or up to x 64 when a
-//       round trip to rank 0 takes longer than a trial, less those it holds);
+//       how many more indices the worker can take (its threads x 1 while a round trip to rank 0
+//       is under 1/200 of a trial, else x 2 up to x 64 as round trips grow against trials, less
+//       those it holds);
 //       FINAL = 1: the worker has nothing left and ends (no reply).
 //   0 -> worker, tag 2 (MPI_INT): [flags, index...]: up to WANT indices; flags bit 0: no trials
 //       are left (send the last records, then FINAL), bit 1: cancelled (rank 0 failed before the

@@ -82,6 +82,11 @@ class Backoff {
 }  // namespace
 
 MpiJob::MpiJob() {
+  // Open MPI's default point-to-point layer on this machine is UCX, whose start-up takes half
+  // of MPI_Init + MPI_Finalize (380 ms against 175 ms with ob1, docs/scaling.md); fotune's
+  // messages are a few kB, which ob1 (shared memory, TCP) carries as well. A choice made by
+  // the user (mpirun --mca pml X, or OMPI_MCA_pml in the environment) is kept.
+  setenv("OMPI_MCA_pml", "ob1", /*overwrite=*/0);
   int provided = 0;
   MPI_Init_thread(nullptr, nullptr, MPI_THREAD_FUNNELED, &provided);
   MPI_Comm_rank(MPI_COMM_WORLD, &rank_);

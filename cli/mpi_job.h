@@ -62,8 +62,10 @@ struct Launch {
 };
 std::optional<Launch> LaunchFromEnvironment();
 
-// MPI_Init_thread (MPI_THREAD_FUNNELED) on construction, MPI_Finalize on destruction. One per
-// process; only in an MPI build (the constructor throws std::logic_error otherwise).
+// MPI_Init_thread (MPI_THREAD_FUNNELED) on construction, MPI_Finalize on destruction; sets
+// OMPI_MCA_pml=ob1 first unless the environment already names a pml (Open MPI's UCX start-up
+// doubles the fixed cost of a job; docs/scaling.md). One per process; only in an MPI build (the
+// constructor throws std::logic_error otherwise).
 class MpiJob {
  public:
   MpiJob();

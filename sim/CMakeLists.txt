@@ -16,6 +16,7 @@ add_library(fotune_sim
   model/closed_loop.cc
   model/metrics.cc
   model/simulation.cc
+  model/batch_simulation.cc
   io/case_file.cc
   io/json_reader.cc
   io/gain_file.cc
@@ -26,3 +27,6 @@ target_link_libraries(fotune_sim PUBLIC fotune_util Eigen3::Eigen fmt::fmt nlohm
 # No FMA contraction anywhere in the simulation: the AVX-512 builds of the history's loops
 # (sim/fde/soe_history.cc) must give the bits of the baseline ISA, which has no FMA.
 target_compile_options(fotune_sim PRIVATE -ffp-contract=off)
+# The 8-lane vectors of the batched right-hand side (model/loop_kernel.h) pass through inline
+# functions; GCC warns that their ABI would differ between ISAs, which no exported symbol uses.
+target_compile_options(fotune_sim PRIVATE -Wno-psabi)

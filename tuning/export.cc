@@ -58,6 +58,11 @@ nlohmann::json BestGainsJson(const TuningProblem& problem, const Evaluation& bes
     j["provenance"]["robust"] = {{"scenarios", best.scenarios},
                                  {"yield", best.yield},
                                  {"failed_scenarios", best.failed_scenarios}};
+    // Which path ran (robust "simulation"), only when it is not the default one.
+    if (problem.objective().robust()->simulation == RobustSimulation::kBatch) {
+      j["provenance"]["robust"]["simulation"] = "batch";
+      j["provenance"]["robust"]["batched_scenarios"] = best.batched_scenarios;
+    }
   }
   return j;
 }

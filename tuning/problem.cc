@@ -69,9 +69,9 @@ model::SimulationResult TuningProblem::Simulate(const model::GainSet& gains, Wor
   return SimulateCase(spec_, gains, workspace, record_trace);
 }
 
-model::SimulationResult TuningProblem::SimulateCase(const io::CaseSpec& spec,
+const model::ClosedLoop& TuningProblem::PrepareLoop(const io::CaseSpec& spec,
                                                     const model::GainSet& gains,
-                                                    Workspace& workspace, bool record_trace) const {
+                                                    Workspace& workspace) const {
   if (!workspace.loop || workspace.loop_owner != this) {
     workspace.loop =
         std::make_unique<model::ClosedLoop>(spec.plant, gains, spec.reference, spec.alpha, filter_);
@@ -79,7 +79,13 @@ model::SimulationResult TuningProblem::SimulateCase(const io::CaseSpec& spec,
   } else {
     workspace.loop->SetGains(gains);
   }
-  const model::ClosedLoop& loop = *workspace.loop;
+  return *workspace.loop;
+}
+
+model::SimulationResult TuningProblem::SimulateCase(const io::CaseSpec& spec,
+                                                    const model::GainSet& gains,
+                                                    Workspace& workspace, bool record_trace) const {
+  const model::ClosedLoop& loop = PrepareLoop(spec, gains, workspace);
   if (!workspace.solver || workspace.solver->dim() != loop.dim()) {
     workspace.solver = std::make_unique<fde::FdeSolver>(spec.solver, loop.dim());
   }

@@ -25,6 +25,7 @@
 #include <vector>
 
 #include "sim/io/case_file.h"
+#include "sim/model/batch_simulation.h"
 #include "sim/model/closed_loop.h"
 #include "tuning/objective.h"
 #include "tuning/space.h"
@@ -63,6 +64,9 @@ struct Evaluation {
   int scenarios = 0;
   double yield = 0.0;
   int failed_scenarios = 0;
+  // Of the S scenarios, how many ran in batches (robust "simulation": "batch"; robust.h); the
+  // others ran one at a time. 0 with "single".
+  int batched_scenarios = 0;
 };
 
 class TuningProblem {
@@ -77,6 +81,8 @@ class TuningProblem {
     // Robust objectives: one workspace per scenario (index = scenario), made on first use.
     std::vector<Workspace> scenarios;
     const TuningProblem* scenarios_owner = nullptr;
+    // Robust objectives with "simulation": "batch": one batch simulator per pass of scenarios.
+    std::vector<std::unique_ptr<model::BatchSimulator>> batches;
   };
 
   // Throws std::invalid_argument naming the field when the pieces do not fit: the space's order
@@ -129,6 +135,9 @@ class TuningProblem {
   std::vector<std::pair<std::string, double>> ConditionMargins(const model::GainSet& g) const;
   model::SimulationResult SimulateCase(const io::CaseSpec& spec, const model::GainSet& gains,
                                        Workspace& workspace, bool record_trace) const;
+  // workspace.loop for `spec` with `gains` (built on first use, else given the gains).
+  const model::ClosedLoop& PrepareLoop(const io::CaseSpec& spec, const model::GainSet& gains,
+                                       Workspace& workspace) const;
   // Fills e.objective, parts, metrics, failed, failure, rhs_evals, scenarios, yield,
   // failed_scenarios and appends the limit margins to e.margins (robust_problem.cc).
   void EvaluateRobust(const model::GainSet& gains, Workspace& workspace, Evaluation& e) const;

@@ -85,6 +85,10 @@ double Aggregate::Of(std::vector<double> values) const {
   return mean(values.data(), values.data() + values.size());
 }
 
+const char* RobustSimulationName(RobustSimulation simulation) {
+  return simulation == RobustSimulation::kBatch ? "batch" : "single";
+}
+
 RobustSpec RobustSpec::FromJson(const io::JsonReader& r) {
   RobustSpec s;
   s.samples = r.Integer("samples", 32, 1, 100000);
@@ -126,6 +130,13 @@ RobustSpec RobustSpec::FromJson(const io::JsonReader& r) {
     throw std::invalid_argument(
         fmt::format("{}: {} is outside [0, 1e6]", r.PathOf("tie_break"), s.tie_break));
   }
+  const std::string simulation = r.String("simulation", "single");
+  if (simulation == "batch") {
+    s.simulation = RobustSimulation::kBatch;
+  } else if (simulation != "single") {
+    throw std::invalid_argument(fmt::format("{}: unknown simulation '{}' (valid: single, batch)",
+                                            r.PathOf("simulation"), simulation));
+  }
   r.Finish();
   return s;
 }
@@ -152,6 +163,7 @@ nlohmann::json RobustSpec::ToJson() const {
     j["yield_temperature"] = yield_temperature;
     j["tie_break"] = tie_break;
   }
+  if (simulation == RobustSimulation::kBatch) j["simulation"] = RobustSimulationName(simulation);
   return j;
 }
 

@@ -8,7 +8,8 @@
 //              "aggregate": "mean",            "mean" | "worst" | "cvar:BETA" | "yield"
 //              "pass": {"max_abs_u": 150},     the montecarlo pass schema; required for "yield"
 //              "yield_temperature": 0.05,      yield only: tau of the surrogate, > 0
-//              "tie_break": 0.01}              yield only: weight of the mean cost, >= 0
+//              "tie_break": 0.01,              yield only: weight of the mean cost, >= 0
+//              "simulation": "single"}         "single" | "batch" (default "single")
 //
 // Scenarios (drawn once, when the TuningProblem is built: common random numbers across every
 // evaluation): scenario 0 is the nominal case when include_nominal, then `samples` draws, draw i
@@ -35,6 +36,15 @@
 // and sigma(m_s / tau) = 0 for a failed scenario. The first part is a smooth stand-in for the
 // fraction failing (it moves while every scenario passes or fails, so local optimisers can move);
 // the tie-break ranks gain sets of equal yield by their mean cost.
+// Simulation: "single" runs every scenario as its own simulation (model::Simulate); "batch"
+// runs scenarios that share the solver options (alpha, T, h, ...) together, kRobustBatchLanes
+// to a pass (model::BatchSimulator, sim/model/batch_simulation.h), and the scenarios it cannot
+// batch (an expression plant, a method other than pece, a history other than soe, an alpha of
+// its own: an uncertainty with an "alpha" draw) one at a time. Both give the same bits: a batch
+// lane performs the operations of its one-at-a-time run (tests/tuning/batch_test.cc); "batch"
+// is faster per core (docs/performance.md, "Batched simulation"). Evaluation::batched_scenarios
+// counts the scenarios that ran in batches.
+//
 // The evaluation also records the yield (fraction of scenarios that passed: not failed and
 // every pass bound met; without pass bounds, not failed) and the number of failed scenarios.
 #pragma once
@@ -51,6 +61,13 @@
 namespace fotune::tuning {
 
 enum class AggregateKind { kMean, kWorst, kCvar, kYield };
+
+enum class RobustSimulation { kSingle, kBatch };
+// "single" | "batch".
+const char* RobustSimulationName(RobustSimulation simulation);
+// Scenarios per batched pass with "simulation": "batch" (docs/performance.md measures 8, 16 and
+// 32).
+inline constexpr int kRobustBatchLanes = 8;
 
 struct Aggregate {
   AggregateKind kind = AggregateKind::kMean;
@@ -74,12 +91,16 @@ struct RobustSpec {
   PassSpec pass;
   double yield_temperature = 0.05;
   double tie_break = 0.01;
+  RobustSimulation simulation = RobustSimulation::kSingle;
 
   // Reads the "robust" object at `r` (its reader); throws std::invalid_argument naming the JSON
   // path: samples outside [1, 100000], a seed that is not an integer >= 0, no uncertainty, an
   // unknown aggregate, cvar outside (0, 1), yield without pass, yield_temperature <= 0,
-  // tie_break < 0, yield_temperature or tie_break with another aggregate, unknown keys.
+  // tie_break < 0, yield_temperature or tie_break with another aggregate, a simulation other
+  // than "single" or "batch", unknown keys.
   static RobustSpec FromJson(const io::JsonReader& r);
+  // The spec as read; "simulation" appears only when it is "batch" (so that the outputs of
+  // objectives without it keep their bytes).
   nlohmann::json ToJson() const;
   int scenario_count() const { return samples + (include_nominal ? 1 : 0); }
   // The metrics' aggregate: the objective's, the mean for yield.

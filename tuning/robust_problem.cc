@@ -3,6 +3,7 @@
 #include <oneapi/tbb/blocked_range.h>
 #include <oneapi/tbb/parallel_for.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "tuning/problem.h"
@@ -36,16 +37,71 @@ void TuningProblem::EvaluateRobust(const model::GainSet& gains, Workspace& works
   }
   const double T = spec_.solver.final_time_s;
   std::vector<ScenarioOutcome> outcomes(count);
-  tbb::parallel_for(tbb::blocked_range<size_t>(0, count), [&](const tbb::blocked_range<size_t>& r) {
-    for (size_t s = r.begin(); s != r.end(); ++s) {
-      const model::SimulationResult run =
-          SimulateCase(scenarios_[s], gains, workspace.scenarios[s], false);
-      ScenarioOutcome& out = outcomes[s];
-      out.value = objective_.Evaluate(run, T);
-      out.rhs_evals = run.solve.rhs_evaluations;
-      out.pass_margin = out.value.failed ? -INFINITY : PassMargin(robust.pass, out.value.metrics);
+  auto score = [&](size_t s, const model::SimulationResult& run) {
+    ScenarioOutcome& out = outcomes[s];
+    out.value = objective_.Evaluate(run, T);
+    out.rhs_evals = run.solve.rhs_evaluations;
+    out.pass_margin = out.value.failed ? -INFINITY : PassMargin(robust.pass, out.value.metrics);
+  };
+  // The work: batches of scenarios (robust "simulation": "batch") and single scenarios. Batches
+  // are formed in scenario order among scenarios with equal solver options, kRobustBatchLanes at
+  // most; a lane's result does not depend on its batch, so neither do the sums below.
+  std::vector<std::vector<size_t>> batches;
+  std::vector<size_t> singles;
+  if (robust.simulation == RobustSimulation::kBatch) {
+    std::vector<char> grouped(count, 0);
+    for (size_t s = 0; s < count; ++s) {
+      if (grouped[s]) continue;
+      std::vector<size_t> group;
+      std::vector<const model::ClosedLoop*> loops;
+      for (size_t o = s; o < count; ++o) {
+        if (grouped[o] || !(scenarios_[o].solver == scenarios_[s].solver)) continue;
+        grouped[o] = 1;
+        group.push_back(o);
+        loops.push_back(&PrepareLoop(scenarios_[o], gains, workspace.scenarios[o]));
+      }
+      if (group.size() < 2 || !model::BatchRefusal(loops, scenarios_[s].solver).empty()) {
+        singles.insert(singles.end(), group.begin(), group.end());
+        continue;
+      }
+      for (size_t first = 0; first < group.size(); first += kRobustBatchLanes) {
+        const size_t last = std::min(group.size(), first + kRobustBatchLanes);
+        batches.emplace_back(group.begin() + static_cast<std::ptrdiff_t>(first),
+                             group.begin() + static_cast<std::ptrdiff_t>(last));
+      }
+    }
+    std::sort(singles.begin(), singles.end());
+  } else {
+    for (size_t s = 0; s < count; ++s) singles.push_back(s);
+  }
+  if (workspace.batches.size() < batches.size()) workspace.batches.resize(batches.size());
+  for (auto& b : workspace.batches) {
+    if (!b) b = std::make_unique<model::BatchSimulator>();
+  }
+  const size_t items = batches.size() + singles.size();
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, items), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t item = r.begin(); item != r.end(); ++item) {
+      if (item < batches.size()) {
+        const std::vector<size_t>& batch = batches[item];
+        std::vector<const model::ClosedLoop*> loops;
+        std::vector<Eigen::VectorXd> x0;
+        for (const size_t s : batch) {
+          loops.push_back(workspace.scenarios[s].loop.get());
+          x0.push_back(scenarios_[s].x0);
+        }
+        model::SimulationOptions options;
+        options.record_trace = false;
+        options.cancel = cancel_;
+        const std::vector<model::SimulationResult> runs =
+            workspace.batches[item]->Simulate(loops, x0, scenarios_[batch[0]].solver, options);
+        for (size_t k = 0; k < batch.size(); ++k) score(batch[k], runs[k]);
+      } else {
+        const size_t s = singles[item - batches.size()];
+        score(s, SimulateCase(scenarios_[s], gains, workspace.scenarios[s], false));
+      }
     }
   });
+  e.batched_scenarios = static_cast<int>(count - singles.size());
 
   // Serial, in scenario order: the same sums at any thread count.
   int passed = 0;

@@ -6,6 +6,8 @@
 #include <cstring>
 #include <stdexcept>
 
+#include "sim/model/loop_kernel.h"
+
 namespace fotune::model {
 
 FilterKind FilterKindFromName(const std::string& name) {
@@ -19,14 +21,31 @@ const char* FilterKindName(FilterKind kind) {
   return kind == FilterKind::kNonlinear ? "nonlinear" : "linear";
 }
 
-namespace {
+namespace internal {
 
-// MODEL.md (24): the S_1 gain of tau_1 beyond c_1, 1/(2 b11) + (b14 + b15 + b16 (1 + a1))/2.
-double Tau1Gain(const GainSet& g) {
-  return 1.0 / (2.0 * g.b1[0]) + (g.b4[0] + g.b15 + g.b16 * (1.0 + g.a[0])) / 2.0;
+// MODEL.md (24): tau_1's S_1 gain beyond c_1 is 1/(2 b11) + (b14 + b15 + b16 (1 + a1))/2.
+void FillCoefficients(const GainSet& g, LoopCoefficients<double>& out) {
+  const int n = g.order();
+  out.centres.assign(g.fuzzy.centres.begin(), g.fuzzy.centres.end());
+  out.inv_width = 1.0 / g.fuzzy.width;
+  out.a.assign(g.a.begin(), g.a.end());
+  out.c.assign(g.c.begin(), g.c.end());
+  out.r.assign(g.r.begin(), g.r.end());
+  out.zeta.assign(g.zeta.begin(), g.zeta.end());
+  out.zeta1.assign(g.zeta1.begin(), g.zeta1.end());
+  out.zetab1.assign(g.zetab1.begin(), g.zetab1.end());
+  out.etab.assign(g.etab.begin(), g.etab.end());
+  out.omega = g.omega;
+  out.tau1_gain = 1.0 / (2.0 * g.b1[0]) + (g.b4[0] + g.b15 + g.b16 * (1.0 + g.a[0])) / 2.0;
+  out.tau_s_gain.resize(static_cast<size_t>(n));
+  out.xi_gain.resize(static_cast<size_t>(n));
+  for (int i = 0; i < n; ++i) {
+    out.tau_s_gain[static_cast<size_t>(i)] = g.b4[i] / (2.0 * g.a[i] * g.a[i]);
+    out.xi_gain[static_cast<size_t>(i)] = g.eta[i] / g.a[i];
+  }
 }
 
-}  // namespace
+}  // namespace internal
 
 // MODEL.md 2: x, xh, phi, xi, theta, Mh in this order, 3n + nR + 2(n-1) entries.
 Layout::Layout(int order, int rule_count) : n(order), rules(rule_count) {
@@ -55,13 +74,14 @@ ClosedLoop::ClosedLoop(Plant plant, GainSet gains, Reference reference, double a
     throw std::invalid_argument(
         fmt::format("alpha: {} is outside the allowed range (0, 1]", alpha));
   }
+  coefficients_ = std::make_unique<internal::LoopCoefficients<double>>();
+  scratch_ = std::make_unique<internal::LoopScratch<double>>();
   SetDerivedGains();
-  psi_.resize(n, layout_.rules);
-  logw_.resize(static_cast<size_t>(layout_.rules));
-  for (auto* v : {&f_, &fh_, &Dh_, &S_, &tau_}) v->resize(static_cast<size_t>(n));
+  scratch_->Resize(n, layout_.rules);
   time_.d.resize(static_cast<size_t>(n));
-  for (auto* v : {&vt_, &dtheta_}) v->resize(static_cast<size_t>(n - 1));
 }
+
+ClosedLoop::~ClosedLoop() = default;
 
 ClosedLoop::ClosedLoop(const ClosedLoop& other)
     : ClosedLoop(other.plant_, other.gains_, other.reference_, other.alpha_, other.filter_) {}
@@ -79,16 +99,7 @@ void ClosedLoop::SetGains(GainSet gains) {
   last_.valid = false;  // the cached signals were computed with the old gains
 }
 
-void ClosedLoop::SetDerivedGains() {
-  const GainSet& g = gains_;
-  tau1_gain_ = Tau1Gain(g);
-  tau_s_gain_.resize(static_cast<size_t>(layout_.n));
-  xi_gain_.resize(static_cast<size_t>(layout_.n));
-  for (int i = 0; i < layout_.n; ++i) {
-    tau_s_gain_[static_cast<size_t>(i)] = g.b4[i] / (2.0 * g.a[i] * g.a[i]);
-    xi_gain_[static_cast<size_t>(i)] = g.eta[i] / g.a[i];
-  }
-}
+void ClosedLoop::SetDerivedGains() { internal::FillCoefficients(gains_, *coefficients_); }
 
 const ClosedLoop::TimeTerms& ClosedLoop::TimeTermsAt(double t) const {
   if (!time_.valid || time_.t != t) {
@@ -102,97 +113,16 @@ const ClosedLoop::TimeTerms& ClosedLoop::TimeTermsAt(double t) const {
 }
 
 void ClosedLoop::Compute(double t, const double* X, double* dX, Signals* out) const {
-  const Layout& L = layout_;
-  const int n = L.n, R = L.rules;
-  const GainSet& g = gains_;
-  const double* x = X + L.x;
-  const double* xh = X + L.xh;
-  const double* phi = X + L.phi;
-  const double* xi = X + L.xi;
-  const double* theta = X + L.theta;
-  const double* Mh = X + L.Mh;
-
-  // MODEL.md (9): psi_i(xh_1..xh_i), normalised products of Gaussian memberships, in log form.
-  const double inv_width = 1.0 / g.fuzzy.width;
-  for (int l = 0; l < R; ++l) logw_[l] = 0.0;
-  for (int i = 0; i < n; ++i) {
-    double top = -INFINITY;
-    for (int l = 0; l < R; ++l) {
-      const double z = xh[i] - g.fuzzy.centres[static_cast<size_t>(l)];
-      logw_[l] -= z * z * inv_width;
-      top = std::max(top, logw_[l]);
-    }
-    double sum = 0.0;
-    for (int l = 0; l < R; ++l) {
-      const double w = std::exp(logw_[l] - top);
-      psi_(i, l) = w;
-      sum += w;
-    }
-    double dot = 0.0;
-    for (int l = 0; l < R; ++l) {
-      psi_(i, l) /= sum;
-      dot += xi[i * R + l] * psi_(i, l);
-    }
-    fh_[i] = dot / g.a[i];
-    // MODEL.md (28): the disturbance estimate Dh_i = phi_i + a_i xh_i.
-    Dh_[i] = phi[i] + g.a[i] * xh[i];
-  }
-
-  // MODEL.md (22): the error surfaces, then (24) the virtual controls with the filter.
-  const double y = x[0];
-  const double ey = y - xh[0];
   const TimeTerms& time_terms = TimeTermsAt(t);
   const double y_d = time_terms.y_d;
   const double dy_d = time_terms.dy_d;
-  S_[0] = y - y_d;
-  for (int i = 1; i < n; ++i) S_[i] = xh[i] - theta[i - 1];
-  // MODEL.md (20)/(25): the filter rate D^a theta_i = -vt_i/zeta_i [- S_i - Mh_i^2 vt_i /
-  // sqrt(Mh_i^2 vt_i^2 + omega^2) when nonlinear, MODEL.md 3.5].
-  auto filter = [&](int i) {
-    const double v = vt_[i];
-    double rate = -v / g.zeta[i];
-    if (filter_ == FilterKind::kNonlinear) {
-      const double m2 = Mh[i] * Mh[i];
-      rate -= S_[i] + m2 * v / std::sqrt(m2 * v * v + g.omega * g.omega);
-    }
-    return rate;
-  };
-  // MODEL.md (24): tau_1 = -c_1 S_1 - fh_1 - Dh_1 + D^a y_d - tau1_gain_ S_1.
-  tau_[0] = -g.c[0] * S_[0] - fh_[0] - Dh_[0] + dy_d - tau1_gain_ * S_[0];
-  for (int i = 0; i < n; ++i) {
-    if (i > 0) {
-      // MODEL.md (24): tau_i = -c_i S_i - r_i ey - S_{i-1} - fh_i - Dh_i - b_i4/(2 a_i^2) S_i
-      // + D^a theta_{i-1}.
-      tau_[i] = -g.c[i] * S_[i] - g.r[i] * ey - S_[i - 1] - fh_[i] - Dh_[i] -
-                tau_s_gain_[i] * S_[i] + dtheta_[i - 1];
-    }
-    if (i < n - 1) {
-      vt_[i] = theta[i] - tau_[i];  // MODEL.md (22)
-      dtheta_[i] = filter(i);
-    }
-  }
-  const double u = tau_[n - 1];  // MODEL.md (24): u = tau_n
-
-  if (dX != nullptr) {
-    // MODEL.md (8) and 3.6: the right-hand sides.
-    plant_.Nonlinearities(x, f_.data());
-    const double* d = time_terms.d.data();
-    for (int i = 0; i < n; ++i) {
-      const double next_x = i + 1 < n ? x[i + 1] : u;
-      const double next_xh = i + 1 < n ? xh[i + 1] : u;
-      dX[L.x + i] = next_x + f_[i] + d[i];                                     // (8)
-      dX[L.xh + i] = next_xh + fh_[i] + Dh_[i] + g.r[i] * ey;                  // (11)
-      dX[L.phi + i] = -g.a[i] * (next_xh + fh_[i] + phi[i] + g.a[i] * xh[i]);  // (28)
-      const double gain = xi_gain_[i] * S_[i];
-      for (int l = 0; l < R; ++l) {
-        dX[L.xi + i * R + l] = gain * psi_(i, l) - g.etab[i] * xi[i * R + l];  // (26)
-      }
-    }
-    for (int i = 0; i < n - 1; ++i) {
-      dX[L.theta + i] = dtheta_[i];                                        // (20)/(25)
-      dX[L.Mh + i] = g.zeta1[i] * std::abs(vt_[i]) - g.zetab1[i] * Mh[i];  // (21)
-    }
-  }
+  const internal::LoopPoint<double> point = internal::ComputeLoop(
+      layout_, filter_, *coefficients_, X, y_d, dy_d, time_terms.d.data(),
+      [this](const double* x, double* f) { plant_.Nonlinearities(x, f); },
+      [](double v) { return internal::LaneExp(v); }, dX, *scratch_);
+  const double u = point.u;
+  const double ey = point.ey;
+  const Layout& L = layout_;
 
   // Remember the point and its scalars: the scratch vectors now hold its signals.
   last_.valid = true;
@@ -213,12 +143,12 @@ void ClosedLoop::FillSignals(double t, const double* X, Signals* out) const {
   out->dy_d = last_.dy_d;
   out->u = last_.u;
   out->ey = last_.ey;
-  out->S = S_;
-  out->tau = tau_;
-  out->vt = vt_;
-  out->dtheta = dtheta_;
-  out->Dh = Dh_;
-  out->fh = fh_;
+  out->S.assign(scratch_->S.begin(), scratch_->S.end());
+  out->tau.assign(scratch_->tau.begin(), scratch_->tau.end());
+  out->vt.assign(scratch_->vt.begin(), scratch_->vt.end());
+  out->dtheta.assign(scratch_->dtheta.begin(), scratch_->dtheta.end());
+  out->Dh.assign(scratch_->Dh.begin(), scratch_->Dh.end());
+  out->fh.assign(scratch_->fh.begin(), scratch_->fh.end());
   out->d = TimeTermsAt(t).d;
   out->xi_norm.resize(static_cast<size_t>(n));
   for (int i = 0; i < n; ++i) {
@@ -272,7 +202,7 @@ void ClosedLoop::Evaluate(double t, const Eigen::VectorXd& X, Signals& signals) 
 
 ClosedLoop::StepSignals ClosedLoop::EvaluateStep(double t, const Eigen::VectorXd& X) const {
   if (!IsLastPoint(t, X)) Compute(t, X.data(), nullptr, nullptr);
-  return {S_[0], last_.u, last_.y_d};
+  return {scratch_->S[0], last_.u, last_.y_d};
 }
 
 fde::FdeSystem ClosedLoop::AsSystem() const {

@@ -23,6 +23,7 @@
 #pragma once
 
 #include <Eigen/Dense>
+#include <memory>
 #include <vector>
 
 #include "sim/fde/solver.h"
@@ -31,6 +32,13 @@
 #include "sim/model/reference.h"
 
 namespace fotune::model {
+
+namespace internal {
+template <class V>
+struct LoopCoefficients;
+template <class V>
+struct LoopScratch;
+}  // namespace internal
 
 enum class FilterKind {
   kNonlinear,  // D^a theta = -vt/zeta - S - Mh^2 vt / sqrt(Mh^2 vt^2 + omega^2)
@@ -59,6 +67,7 @@ class ClosedLoop {
   ClosedLoop(Plant plant, GainSet gains, Reference reference, double alpha, FilterKind filter);
   ClosedLoop(const ClosedLoop& other);
   ClosedLoop& operator=(const ClosedLoop&) = delete;
+  ~ClosedLoop();
 
   // Replaces the gains (validated as by the constructor; same number of fuzzy rules), keeping
   // the plant as it is: an expression plant is not parsed again. This is how tuning reuses one
@@ -104,15 +113,12 @@ class ClosedLoop {
   double alpha_;
   FilterKind filter_;
   Layout layout_;
-  double tau1_gain_ = 0.0;  // 1/(2 b11) + (b14 + b15 + b16 (1 + a1))/2
-  // Per block i, the quotients of gains that Compute multiplies by S_i (the same divisions, done
-  // once per gain set): b_i4 / (2 a_i^2) in tau_i, eta_i / a_i in the weights' law (26).
-  std::vector<double> tau_s_gain_, xi_gain_;
+  // The gains as the right-hand side reads them (loop_kernel.h), with the quotients it multiplies
+  // by (1/(2 b11) + (b14 + b15 + b16 (1 + a1))/2; per block b_i4 / (2 a_i^2) and eta_i / a_i)
+  // computed once per gain set, and the scratch of one evaluation.
+  std::unique_ptr<internal::LoopCoefficients<double>> coefficients_;
+  std::unique_ptr<internal::LoopScratch<double>> scratch_;
   void SetDerivedGains();
-  // Scratch for one evaluation.
-  mutable Eigen::MatrixXd psi_;       // n x R, row i = psi_{i+1}
-  mutable std::vector<double> logw_;  // R
-  mutable std::vector<double> f_, fh_, Dh_, S_, tau_, vt_, dtheta_;
   // The time terms at the last t asked for: y_d, D^a y_d and d(t). The solvers evaluate every
   // step's time at least twice (pece: the predicted and the corrected state, then the observer),
   // so they are computed once per step.

@@ -48,7 +48,11 @@ int SampleStride(const fde::FdeOptions& solver_options, const SimulationOptions&
   return static_cast<int>(stride);
 }
 
-void Finish(SimulationResult& r, double horizon_s) {
+}  // namespace
+
+namespace internal {
+
+void FinishRun(SimulationResult& r, double horizon_s) {
   r.metrics = ComputeMetrics(r.series, horizon_s);
   r.metrics.diverged = r.solve.status != fde::SolveStatus::kOk;
   r.metrics.diverged_at = r.solve.failure_time_s;
@@ -59,7 +63,7 @@ void Finish(SimulationResult& r, double horizon_s) {
   r.metrics.rhs_evals = r.solve.rhs_evaluations;
 }
 
-}  // namespace
+}  // namespace internal
 
 SimulationResult Simulate(const ClosedLoop& loop, const Eigen::VectorXd& x0,
                           const fde::FdeOptions& solver_options, const SimulationOptions& options,
@@ -121,7 +125,7 @@ SimulationResult Simulate(const ClosedLoop& loop, const Eigen::VectorXd& x0,
     for (int i = 0; i < n; ++i) row.push_back(s.xi_norm[static_cast<size_t>(i)]);
     r.trace.push_back(std::move(row));
   });
-  Finish(r, solver_options.final_time_s);
+  internal::FinishRun(r, solver_options.final_time_s);
   return r;
 }
 
@@ -159,7 +163,7 @@ SimulationResult SimulateFree(const Plant& plant, const Eigen::VectorXd& x0,
         for (int i = 0; i < n; ++i) row.push_back(x[i]);
         r.trace.push_back(std::move(row));
       });
-  Finish(r, solver_options.final_time_s);
+  internal::FinishRun(r, solver_options.final_time_s);
   return r;
 }
 

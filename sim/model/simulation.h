@@ -39,6 +39,12 @@ SimulationResult Simulate(const ClosedLoop& loop, const Eigen::VectorXd& x0,
                           const fde::FdeOptions& solver_options, const SimulationOptions& options,
                           fde::FdeSolver* solver = nullptr);
 
+namespace internal {
+// Fills r.metrics from r.series (ComputeMetrics over [0, horizon]) and r.solve (the status
+// fields): the end of every run, one at a time or batched (batch_simulation.h).
+void FinishRun(SimulationResult& r, double horizon_s);
+}  // namespace internal
+
 // metrics.json of `fotune simulate` (and the Python module's simulate): the run's metrics
 // (Metrics::ToJson), then "case", "filter", "method", "history", "h" and "T". With `free`
 // (the plant alone) the filter reads "none (free plant)" and the closed-loop metrics are left

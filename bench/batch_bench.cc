@@ -1,0 +1,203 @@
+// 32 scenarios of the paper's case (T = 20 s, h = 1e-3, pece, soe) under studies/robustness_mc's
+// uncertainty without its alpha draw (a batch shares alpha), simulated one at a time
+// (model::Simulate, one reused solver) and as batches (model::BatchSimulator) of `lanes` loops,
+// paired: each iteration runs both on the same thread, so load on a shared machine affects both
+// alike. Counters are the thread's CPU time (CLOCK_THREAD_CPUTIME_ID) per simulation:
+//   single_ms   one-at-a-time
+//   batch_ms    batched, `lanes` lanes per pass (32 / lanes passes)
+//   speedup     single_ms / batch_ms (per core: one thread)
+//
+//   FOTUNE_SOURCE_DIR=. ./build/bench/batch_bench --benchmark_repetitions=5
+#include <benchmark/benchmark.h>
+#include <malloc.h>
+#include <time.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <string>
+
+#include "sim/io/case_file.h"
+#include "sim/io/gain_file.h"
+#include "sim/io/json_reader.h"
+#include "sim/model/batch_simulation.h"
+#include "sim/model/simulation.h"
+#include "tuning/uncertainty.h"
+#include "util/seed.h"
+
+namespace {
+
+using namespace fotune;
+
+double ThreadCpuSeconds() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+std::string Source(const std::string& relative) {
+  const char* root = std::getenv("FOTUNE_SOURCE_DIR");
+  return std::string(root ? root : ".") + "/" + relative;
+}
+
+constexpr int kScenarios = 32;
+
+void BM_Batch32(benchmark::State& state) {
+  const int lanes = static_cast<int>(state.range(0));
+  const io::CaseSpec base = io::LoadCaseFile(Source("studies/cases/paper_chua.json"));
+  const model::GainSet gains = io::LoadGainFile(Source("studies/gains/paper.json"));
+  nlohmann::json study = io::ReadJsonFile(Source("studies/robustness_mc.json"), "study");
+  study["montecarlo"]["uncertainty"].erase("alpha");
+  const tuning::Uncertainty u =
+      tuning::ReadUncertainty(io::JsonReader(study["montecarlo"], "study.montecarlo"));
+  std::vector<io::CaseSpec> cases;
+  std::vector<model::ClosedLoop> loops;
+  loops.reserve(kScenarios);
+  for (int i = 0; i < kScenarios; ++i) {
+    nlohmann::json desc;
+    cases.push_back(tuning::Perturb(base, u, util::SplitMix64Seed(2026, i), desc));
+    loops.emplace_back(cases.back().plant, gains, cases.back().reference, cases.back().alpha,
+                       model::FilterKind::kNonlinear);
+  }
+  model::SimulationOptions so;
+  so.record_trace = false;
+  fde::FdeSolver solver(base.solver, loops[0].dim());
+  model::BatchSimulator batch;
+  auto run_single = [&] {
+    for (int i = 0; i < kScenarios; ++i) {
+      benchmark::DoNotOptimize(
+          model::Simulate(loops[i], cases[i].x0, base.solver, so, &solver).metrics.ise);
+    }
+  };
+  auto run_batch = [&] {
+    for (int first = 0; first < kScenarios; first += lanes) {
+      std::vector<const model::ClosedLoop*> group;
+      std::vector<Eigen::VectorXd> x0;
+      for (int i = first; i < first + lanes && i < kScenarios; ++i) {
+        group.push_back(&loops[i]);
+        x0.push_back(cases[i].x0);
+      }
+      benchmark::DoNotOptimize(batch.Simulate(group, x0, base.solver, so).back().metrics.ise);
+    }
+  };
+  run_single();  // warm-up
+  run_batch();
+  double single_s = 0, batch_s = 0;
+  for (auto _ : state) {
+    const double t0 = ThreadCpuSeconds();
+    run_single();
+    const double t1 = ThreadCpuSeconds();
+    run_batch();
+    const double t2 = ThreadCpuSeconds();
+    single_s += t1 - t0;
+    batch_s += t2 - t1;
+  }
+  const double sims = static_cast<double>(state.iterations()) * kScenarios;
+  state.counters["single_ms"] = 1e3 * single_s / sims;
+  state.counters["batch_ms"] = 1e3 * batch_s / sims;
+  state.counters["speedup"] = single_s / batch_s;
+}
+BENCHMARK(BM_Batch32)->Arg(8)->Arg(16)->Arg(32)->Unit(benchmark::kMillisecond)->Iterations(2);
+
+// The bound on the difference: `count` scenarios (as above, seed 2026) with the gains of
+// `gain_file`, batched (8 lanes a pass, vector exp) and one at a time; counters: the largest
+// relative difference |batch - single| / max(|single|, 1e-300) over every metric of the table and
+// every scenario (max_rel_diff), that metric's table index (worst_metric) and scenario
+// (worst_scenario); statuses must agree (status_mismatches). Second argument: vector_exp (1) or
+// not (0: max_rel_diff must be 0).
+// For scale, ulp_x0_max_rel is the same largest relative difference between the one-at-a-time
+// run and itself with x1(0) moved by one ulp (the dynamics' own amplification of a rounding),
+// and metrics_above_1e-12 counts the (scenario, metric) pairs whose batch difference is above
+// 1e-12 relative.
+void BM_BatchBound(benchmark::State& state, const char* gain_file) {
+  const int count = static_cast<int>(state.range(0));
+  const io::CaseSpec base = io::LoadCaseFile(Source("studies/cases/paper_chua.json"));
+  const model::GainSet gains = io::LoadGainFile(Source(gain_file));
+  nlohmann::json study = io::ReadJsonFile(Source("studies/robustness_mc.json"), "study");
+  study["montecarlo"]["uncertainty"].erase("alpha");
+  const tuning::Uncertainty u =
+      tuning::ReadUncertainty(io::JsonReader(study["montecarlo"], "study.montecarlo"));
+  std::vector<io::CaseSpec> cases;
+  std::vector<model::ClosedLoop> loops;
+  loops.reserve(static_cast<size_t>(count));
+  for (int i = 0; i < count; ++i) {
+    nlohmann::json desc;
+    cases.push_back(tuning::Perturb(base, u, util::SplitMix64Seed(2026, i), desc));
+    loops.emplace_back(cases.back().plant, gains, cases.back().reference, cases.back().alpha,
+                       model::FilterKind::kNonlinear);
+  }
+  model::SimulationOptions so;
+  so.record_trace = false;
+  fde::FdeSolver solver(base.solver, loops[0].dim());
+  model::BatchOptions batch_options;
+  batch_options.vector_exp = state.range(1) != 0;
+  model::BatchSimulator batch(batch_options);
+  double worst = 0, worst_metric = -1, mismatches = 0, failed = 0, worst_scenario = -1;
+  double sensitivity = 0, above = 0;
+  for (auto _ : state) {
+    for (int first = 0; first < count; first += 8) {
+      std::vector<const model::ClosedLoop*> group;
+      std::vector<Eigen::VectorXd> x0;
+      for (int i = first; i < first + 8 && i < count; ++i) {
+        group.push_back(&loops[static_cast<size_t>(i)]);
+        x0.push_back(cases[static_cast<size_t>(i)].x0);
+      }
+      const std::vector<model::SimulationResult> runs = batch.Simulate(group, x0, base.solver, so);
+      for (size_t k = 0; k < runs.size(); ++k) {
+        const size_t i = static_cast<size_t>(first) + k;
+        const model::SimulationResult single =
+            model::Simulate(loops[i], cases[i].x0, base.solver, so, &solver);
+        // The run's own sensitivity: x1(0) one ulp higher, one at a time.
+        Eigen::VectorXd nudged = cases[i].x0;
+        nudged[0] = std::nextafter(nudged[0], INFINITY);
+        const model::SimulationResult ulp =
+            model::Simulate(loops[i], nudged, base.solver, so, &solver);
+        if (single.solve.status != runs[k].solve.status) ++mismatches;
+        if (!single.solve.ok()) ++failed;
+        const auto& table = model::MetricTable();
+        for (size_t m = 0; m < table.size(); ++m) {
+          const double a = runs[k].metrics.*table[m].member;
+          const double b = single.metrics.*table[m].member;
+          const double rel = std::abs(a - b) / std::max(std::abs(b), 1e-300);
+          const double c = ulp.metrics.*table[m].member;
+          sensitivity = std::max(sensitivity, std::abs(c - b) / std::max(std::abs(b), 1e-300));
+          if (rel > 1e-12) ++above;
+          if (rel > worst) {
+            worst = rel;
+            worst_metric = static_cast<double>(m);
+            worst_scenario = static_cast<double>(i);
+          }
+        }
+      }
+    }
+  }
+  state.counters["max_rel_diff"] = worst;
+  state.counters["worst_metric"] = worst_metric;
+  state.counters["status_mismatches"] = mismatches;
+  state.counters["failed_runs"] = failed;
+  state.counters["worst_scenario"] = worst_scenario;
+  state.counters["metrics_above_1e-12"] = above;
+  state.counters["ulp_x0_max_rel"] = sensitivity;
+}
+BENCHMARK_CAPTURE(BM_BatchBound, paper, "studies/gains/paper.json")
+    ->Args({256, 1})
+    ->Args({256, 0})
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond);
+BENCHMARK_CAPTURE(BM_BatchBound, ceres_tuned_900131d, "tests/data/ceres_tuned_900131d.json")
+    ->Args({256, 1})
+    ->Args({256, 0})
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond);
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // As the fotune CLI does: keep large freed blocks in the heap (no page faults per run).
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  benchmark::Initialize(&argc, argv);
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

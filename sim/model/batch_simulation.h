@@ -1,0 +1,79 @@
+// Batched simulation: K closed loops of the same structure advanced together in one solver pass
+// (a robust objective's scenarios, a Monte Carlo study's samples, a population of gain sets).
+//
+// What the lanes share, and what may differ:
+//   shared     plant order and kind (the built-in Chua-Hartley plant), number of fuzzy rules,
+//              alpha, filter kind, the solver options (method "pece", history "soe", T, h)
+//   per lane   plant parameters, disturbance terms, reference, gains (any values), x(0)
+// BatchRefusal() says why a set of loops cannot be batched (an expression plant, another method
+// or history, loops that differ in alpha, order, rules or filter); Simulate() then throws with
+// that reason, and callers run those loops one at a time (model::Simulate).
+//
+// Layout: the lanes are rounded up to whole packs of kLanePack (8) loops, the missing ones
+// filled with copies of the pack's first lane (whose results are dropped); state component c of
+// lane p*8 + q is entry p*8*dim + c*8 + q of one vector of dimension 8 * packs * dim. The pece
+// stepper and the soe history (sim/fde) run on that vector as on any other: their arithmetic is
+// element by element. The right-hand side is loop_kernel.h's, instantiated on 8-lane vectors.
+//
+// Same bits (BatchOptions::vector_exp false): every operation a lane sees is the operation the
+// one-at-a-time path (model::Simulate with the same solver options) performs on that loop, in the
+// same order, so a lane's series, metrics and status are bitwise those of model::Simulate. With
+// vector_exp (the default) the fuzzy basis' exponentials differ from std::exp by a few ulp, and a
+// lane's metrics from model::Simulate's by rounding (bound measured in docs/performance.md).
+// Either way a lane's result is independent of K, of its position and of its neighbours, and
+// the same on every x86-64 machine (tests/tuning/batch_test.cc): lanes never interact.
+//
+// Divergence: a lane whose state leaves the divergence bound (or turns non-finite), or whose
+// right-hand side turns non-finite, is frozen at that step with its own status, failure time
+// and message (those model::Simulate reports); its later values are pushed to the history as
+// zeros and ignored, and the other lanes go on. The pass ends when every lane is done.
+//
+// Thread safety: a BatchSimulator holds the solver workspace; one thread at a time.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "sim/fde/solver.h"
+#include "sim/model/closed_loop.h"
+#include "sim/model/simulation.h"
+
+namespace fotune::model {
+
+// Why `loops` cannot run as one batch with `solver_options` (one line naming the field), or
+// empty when they can. An empty list cannot.
+std::string BatchRefusal(const std::vector<const ClosedLoop*>& loops,
+                         const fde::FdeOptions& solver_options);
+
+struct BatchOptions {
+  // The exponentials of the fuzzy basis (15 per evaluation of the paper's loop, the largest cost
+  // of a batched right-hand side) in vector arithmetic (loop_kernel.h, LaneVectorExp: within a
+  // few ulp of std::exp) instead of std::exp lane by lane. true: faster, and a lane differs
+  // from its one-at-a-time run by rounding (the measured bound is in docs/performance.md,
+  // "Batched simulation"); false: every lane has the bits of its one-at-a-time run.
+  bool vector_exp = true;
+};
+
+class BatchSimulator {
+ public:
+  explicit BatchSimulator(BatchOptions options = {});
+  ~BatchSimulator();
+
+  // Runs loops[k] from plant state x0[k], every lane in one pass; result k is lane k's, as
+  // model::Simulate would give it without a trace (options.record_trace must be false;
+  // options.cancel is polled as Simulate polls it). SolveSummary::wall_time_s of each lane is the
+  // pass's wall time divided by the lane count. Throws std::invalid_argument with BatchRefusal's
+  // reason, on a size mismatch, on a bad x0 (as ClosedLoop::InitialState) or with a trace.
+  std::vector<SimulationResult> Simulate(const std::vector<const ClosedLoop*>& loops,
+                                         const std::vector<Eigen::VectorXd>& x0,
+                                         const fde::FdeOptions& solver_options,
+                                         const SimulationOptions& options);
+
+ private:
+  struct Workspace;
+  BatchOptions options_;
+  std::unique_ptr<Workspace> workspace_;
+};
+
+}  // namespace fotune::model

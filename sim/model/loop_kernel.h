@@ -1,0 +1,240 @@
+// The closed loop's right-hand side as one template over the value type of a lane: `double` for
+// one loop (ClosedLoop::Compute) or LanePack, kLanePack loops in the lanes of a GCC vector
+// (batch_simulation.h). Both instantiations perform the same IEEE operations in the same order
+// per lane (element-wise vector arithmetic; exp, sqrt and fabs lane by lane with the scalar
+// functions), so a lane's values are bitwise those of the scalar path given the same inputs.
+// Internal to sim/model: MODEL.md's equations are documented in closed_loop.h/.cc.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <new>
+#include <vector>
+
+#include "sim/model/closed_loop.h"
+
+namespace fotune::model::internal {
+
+inline constexpr int kLanePack = 8;
+// kLanePack loops' values of one quantity (GCC/Clang vector extension; aligned to its size, so
+// arrays of it live in LaneVector).
+typedef double LanePack __attribute__((vector_size(kLanePack * sizeof(double))));
+
+// std::allocator with 64-byte alignment (LanePack's; harmless for double).
+template <class T>
+struct LaneAllocator {
+  using value_type = T;
+  LaneAllocator() = default;
+  template <class U>
+  LaneAllocator(const LaneAllocator<U>&) {}
+  T* allocate(size_t count) {
+    return static_cast<T*>(::operator new(count * sizeof(T), std::align_val_t(64)));
+  }
+  void deallocate(T* p, size_t) { ::operator delete(p, std::align_val_t(64)); }
+  template <class U>
+  bool operator==(const LaneAllocator<U>&) const {
+    return true;
+  }
+};
+template <class V>
+using LaneVector = std::vector<V, LaneAllocator<V>>;
+
+// Everything below is inlined into its caller, so that each ISA build of a caller (target_clones)
+// holds its own copy: the vectors never cross a call between code built for different ISAs (their
+// calling conventions differ: GCC's -Wpsabi).
+#define FOTUNE_LANE_INLINE inline __attribute__((always_inline))
+
+FOTUNE_LANE_INLINE double LaneExp(double v) { return std::exp(v); }
+FOTUNE_LANE_INLINE double LaneSqrt(double v) { return std::sqrt(v); }
+FOTUNE_LANE_INLINE double LaneAbs(double v) { return std::abs(v); }
+FOTUNE_LANE_INLINE double LaneMax(double a, double b) { return std::max(a, b); }
+FOTUNE_LANE_INLINE LanePack LaneExp(LanePack v) {
+  LanePack r;
+  for (int l = 0; l < kLanePack; ++l) r[l] = std::exp(v[l]);
+  return r;
+}
+FOTUNE_LANE_INLINE LanePack LaneSqrt(LanePack v) {
+  LanePack r;
+  for (int l = 0; l < kLanePack; ++l) r[l] = std::sqrt(v[l]);
+  return r;
+}
+FOTUNE_LANE_INLINE LanePack LaneAbs(LanePack v) {
+  LanePack r;
+  for (int l = 0; l < kLanePack; ++l) r[l] = std::abs(v[l]);
+  return r;
+}
+// e^v lane by lane in vector arithmetic (BatchOptions::vector_exp): v = k ln2 + r with
+// k = round(v / ln2) and |r| <= ln2/2 (Cody-Waite, fdlibm's two-part ln2), e^r by its Taylor
+// polynomial of degree 12 (truncation below 2e-16 relative) in Horner form, times 2^k built in
+// the exponent bits. Within a few ulp of std::exp (tests/tuning/batch_test.cc measures the
+// metrics it moves); below -708 it gives 0 (std::exp: subnormals down to -745), above 709 +inf;
+// NaN stays NaN. Plain multiplies and adds (no FMA): the same bits in every ISA build.
+FOTUNE_LANE_INLINE LanePack LaneVectorExp(LanePack v) {
+  typedef long long LaneInt __attribute__((vector_size(kLanePack * sizeof(long long))));
+  const LanePack zero = LanePack{} + 0.0;
+  const LanePack low = zero - 708.0, high = zero + 709.0;
+  LanePack x = v < low ? low : v;
+  x = x > high ? high : x;
+  const double magic = 6755399441055744.0;  // 1.5 * 2^52: adding it rounds to an integer
+  const LanePack k = (x * 1.4426950408889634 + magic) - magic;
+  const LanePack r = (x - k * 6.93147180369123816490e-01) - k * 1.90821492927058770002e-10;
+  LanePack p = zero + 1.0 / 479001600.0;  // 1/12!
+  p = p * r + 1.0 / 39916800.0;
+  p = p * r + 1.0 / 3628800.0;
+  p = p * r + 1.0 / 362880.0;
+  p = p * r + 1.0 / 40320.0;
+  p = p * r + 1.0 / 5040.0;
+  p = p * r + 1.0 / 720.0;
+  p = p * r + 1.0 / 120.0;
+  p = p * r + 1.0 / 24.0;
+  p = p * r + 1.0 / 6.0;
+  p = p * r + 0.5;
+  p = p * r + 1.0;
+  p = p * r + 1.0;
+  const LaneInt bits = (__builtin_convertvector(k, LaneInt) + 1023) << 52;
+  LanePack scale;
+  std::memcpy(&scale, &bits, sizeof scale);
+  LanePack out = p * scale;
+  out = v < low ? zero : out;
+  out = v > high ? zero + INFINITY : out;
+  return out;
+}
+
+// std::max(a, b) lane by lane: (a < b) ? b : a.
+FOTUNE_LANE_INLINE LanePack LaneMax(LanePack a, LanePack b) { return a < b ? b : a; }
+
+// The gains as Compute reads them, with the quotients it multiplies by computed once per gain
+// set (ClosedLoop::SetDerivedGains: the same divisions).
+template <class V>
+struct LoopCoefficients {
+  LaneVector<V> centres;                    // R
+  V inv_width{};                            // 1 / fuzzy.width
+  LaneVector<V> a, c, r;                    // n
+  LaneVector<V> zeta, zeta1, zetab1;        // n - 1
+  LaneVector<V> etab, tau_s_gain, xi_gain;  // n
+  V omega{}, tau1_gain{};
+};
+
+// The coefficients of one gain set (closed_loop.cc).
+void FillCoefficients(const GainSet& gains, LoopCoefficients<double>& out);
+
+// Scratch for one evaluation (sized by Resize).
+template <class V>
+struct LoopScratch {
+  LaneVector<V> psi;   // n x R, row-major
+  LaneVector<V> logw;  // R
+  LaneVector<V> f, fh, Dh, S, tau, vt, dtheta;
+  void Resize(int n, int R) {
+    psi.resize(static_cast<size_t>(n * R));
+    logw.resize(static_cast<size_t>(R));
+    for (auto* v : {&f, &fh, &Dh, &S, &tau}) v->resize(static_cast<size_t>(n));
+    for (auto* v : {&vt, &dtheta}) v->resize(static_cast<size_t>(n - 1));
+  }
+};
+
+// What ComputeLoop yields besides dX.
+template <class V>
+struct LoopPoint {
+  V u{}, ey{};
+};
+
+// The signals and (dX not null) the right-hand side at X, given the time terms y_d, D^a y_d and
+// d (n values) at t. `nonlinearities(x, f)` writes the plant's f_i(x). MODEL.md 3's order.
+// `exp` is the exponential of the fuzzy basis (LaneExp: std::exp in every lane).
+template <class V, class Nonlinearities, class Exp>
+FOTUNE_LANE_INLINE LoopPoint<V> ComputeLoop(const Layout& L, FilterKind filter_kind,
+                                            const LoopCoefficients<V>& g, const V* X, V y_d, V dy_d,
+                                            const V* d, const Nonlinearities& nonlinearities,
+                                            const Exp& exp, V* dX, LoopScratch<V>& s) {
+  const int n = L.n, R = L.rules;
+  const V* x = X + L.x;
+  const V* xh = X + L.xh;
+  const V* phi = X + L.phi;
+  const V* xi = X + L.xi;
+  const V* theta = X + L.theta;
+  const V* Mh = X + L.Mh;
+  V* psi = s.psi.data();
+  V* logw = s.logw.data();
+
+  // MODEL.md (9): psi_i(xh_1..xh_i), normalised products of Gaussian memberships, in log form.
+  const V inv_width = g.inv_width;
+  for (int l = 0; l < R; ++l) logw[l] = V{} + 0.0;
+  for (int i = 0; i < n; ++i) {
+    V top = V{} - INFINITY;
+    for (int l = 0; l < R; ++l) {
+      const V z = xh[i] - g.centres[static_cast<size_t>(l)];
+      logw[l] -= z * z * inv_width;
+      top = LaneMax(top, logw[l]);
+    }
+    V sum = V{} + 0.0;
+    for (int l = 0; l < R; ++l) {
+      const V w = exp(logw[l] - top);
+      psi[i * R + l] = w;
+      sum += w;
+    }
+    V dot = V{} + 0.0;
+    for (int l = 0; l < R; ++l) {
+      psi[i * R + l] /= sum;
+      dot += xi[i * R + l] * psi[i * R + l];
+    }
+    s.fh[i] = dot / g.a[i];
+    // MODEL.md (28): the disturbance estimate Dh_i = phi_i + a_i xh_i.
+    s.Dh[i] = phi[i] + g.a[i] * xh[i];
+  }
+
+  // MODEL.md (22): the error surfaces, then (24) the virtual controls with the filter.
+  const V y = x[0];
+  const V ey = y - xh[0];
+  s.S[0] = y - y_d;
+  for (int i = 1; i < n; ++i) s.S[i] = xh[i] - theta[i - 1];
+  // MODEL.md (20)/(25): the filter rate D^a theta_i = -vt_i/zeta_i [- S_i - Mh_i^2 vt_i /
+  // sqrt(Mh_i^2 vt_i^2 + omega^2) when nonlinear, MODEL.md 3.5].
+  auto filter = [&](int i) {
+    const V v = s.vt[i];
+    V rate = -v / g.zeta[i];
+    if (filter_kind == FilterKind::kNonlinear) {
+      const V m2 = Mh[i] * Mh[i];
+      rate -= s.S[i] + m2 * v / LaneSqrt(m2 * v * v + g.omega * g.omega);
+    }
+    return rate;
+  };
+  // MODEL.md (24): tau_1 = -c_1 S_1 - fh_1 - Dh_1 + D^a y_d - tau1_gain S_1.
+  s.tau[0] = -g.c[0] * s.S[0] - s.fh[0] - s.Dh[0] + dy_d - g.tau1_gain * s.S[0];
+  for (int i = 0; i < n; ++i) {
+    if (i > 0) {
+      // MODEL.md (24): tau_i = -c_i S_i - r_i ey - S_{i-1} - fh_i - Dh_i - b_i4/(2 a_i^2) S_i
+      // + D^a theta_{i-1}.
+      s.tau[i] = -g.c[i] * s.S[i] - g.r[i] * ey - s.S[i - 1] - s.fh[i] - s.Dh[i] -
+                 g.tau_s_gain[i] * s.S[i] + s.dtheta[i - 1];
+    }
+    if (i < n - 1) {
+      s.vt[i] = theta[i] - s.tau[i];  // MODEL.md (22)
+      s.dtheta[i] = filter(i);
+    }
+  }
+  const V u = s.tau[n - 1];  // MODEL.md (24): u = tau_n
+
+  if (dX != nullptr) {
+    // MODEL.md (8) and 3.6: the right-hand sides.
+    nonlinearities(x, s.f.data());
+    for (int i = 0; i < n; ++i) {
+      const V next_x = i + 1 < n ? x[i + 1] : u;
+      const V next_xh = i + 1 < n ? xh[i + 1] : u;
+      dX[L.x + i] = next_x + s.f[i] + d[i];                                     // (8)
+      dX[L.xh + i] = next_xh + s.fh[i] + s.Dh[i] + g.r[i] * ey;                 // (11)
+      dX[L.phi + i] = -g.a[i] * (next_xh + s.fh[i] + phi[i] + g.a[i] * xh[i]);  // (28)
+      const V gain = g.xi_gain[i] * s.S[i];
+      for (int l = 0; l < R; ++l) {
+        dX[L.xi + i * R + l] = gain * psi[i * R + l] - g.etab[i] * xi[i * R + l];  // (26)
+      }
+    }
+    for (int i = 0; i < n - 1; ++i) {
+      dX[L.theta + i] = s.dtheta[i];                                       // (20)/(25)
+      dX[L.Mh + i] = g.zeta1[i] * LaneAbs(s.vt[i]) - g.zetab1[i] * Mh[i];  // (21)
+    }
+  }
+  return {u, ey};
+}
+
+}  // namespace fotune::model::internal

@@ -42,6 +42,49 @@ std::string Source(const std::string& relative) {
 
 constexpr int kScenarios = 32;
 
+// One path alone, for profiles (perf record ... --benchmark_filter=BM_OnePath/1): 0 the 32 runs
+// one at a time, 1 batched 8 to a pass.
+void BM_OnePath(benchmark::State& state) {
+  const io::CaseSpec base = io::LoadCaseFile(Source("studies/cases/paper_chua.json"));
+  const model::GainSet gains = io::LoadGainFile(Source("studies/gains/paper.json"));
+  nlohmann::json study = io::ReadJsonFile(Source("studies/robustness_mc.json"), "study");
+  study["montecarlo"]["uncertainty"].erase("alpha");
+  const tuning::Uncertainty u =
+      tuning::ReadUncertainty(io::JsonReader(study["montecarlo"], "study.montecarlo"));
+  std::vector<io::CaseSpec> cases;
+  std::vector<model::ClosedLoop> loops;
+  loops.reserve(kScenarios);
+  for (int i = 0; i < kScenarios; ++i) {
+    nlohmann::json desc;
+    cases.push_back(tuning::Perturb(base, u, util::SplitMix64Seed(2026, i), desc));
+    loops.emplace_back(cases.back().plant, gains, cases.back().reference, cases.back().alpha,
+                       model::FilterKind::kNonlinear);
+  }
+  model::SimulationOptions so;
+  so.record_trace = false;
+  fde::FdeSolver solver(base.solver, loops[0].dim());
+  model::BatchSimulator batch;
+  for (auto _ : state) {
+    if (state.range(0) == 0) {
+      for (int i = 0; i < kScenarios; ++i) {
+        benchmark::DoNotOptimize(
+            model::Simulate(loops[i], cases[i].x0, base.solver, so, &solver).metrics.ise);
+      }
+    } else {
+      for (int first = 0; first < kScenarios; first += 8) {
+        std::vector<const model::ClosedLoop*> group;
+        std::vector<Eigen::VectorXd> x0;
+        for (int i = first; i < first + 8; ++i) {
+          group.push_back(&loops[i]);
+          x0.push_back(cases[i].x0);
+        }
+        benchmark::DoNotOptimize(batch.Simulate(group, x0, base.solver, so).back().metrics.ise);
+      }
+    }
+  }
+}
+BENCHMARK(BM_OnePath)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(3);
+
 void BM_Batch32(benchmark::State& state) {
   const int lanes = static_cast<int>(state.range(0));
   const io::CaseSpec base = io::LoadCaseFile(Source("studies/cases/paper_chua.json"));
@@ -100,11 +143,11 @@ void BM_Batch32(benchmark::State& state) {
 BENCHMARK(BM_Batch32)->Arg(8)->Arg(16)->Arg(32)->Unit(benchmark::kMillisecond)->Iterations(2);
 
 // The bound on the difference: `count` scenarios (as above, seed 2026) with the gains of
-// `gain_file`, batched (8 lanes a pass, vector exp) and one at a time; counters: the largest
+// `gain_file`, batched (8 lanes a pass) and one at a time; counters: the largest
 // relative difference |batch - single| / max(|single|, 1e-300) over every metric of the table and
 // every scenario (max_rel_diff), that metric's table index (worst_metric) and scenario
-// (worst_scenario); statuses must agree (status_mismatches). Second argument: vector_exp (1) or
-// not (0: max_rel_diff must be 0).
+// (worst_scenario); statuses must agree (status_mismatches). Second argument: the default
+// BatchOptions (1) or vector_exp and vector_trig off (0: max_rel_diff must be 0).
 // For scale, ulp_x0_max_rel is the same largest relative difference between the one-at-a-time
 // run and itself with x1(0) moved by one ulp (the dynamics' own amplification of a rounding),
 // and metrics_above_1e-12 counts the (scenario, metric) pairs whose batch difference is above
@@ -130,7 +173,7 @@ void BM_BatchBound(benchmark::State& state, const char* gain_file) {
   so.record_trace = false;
   fde::FdeSolver solver(base.solver, loops[0].dim());
   model::BatchOptions batch_options;
-  batch_options.vector_exp = state.range(1) != 0;
+  batch_options.vector_exp = batch_options.vector_trig = state.range(1) != 0;
   model::BatchSimulator batch(batch_options);
   double worst = 0, worst_metric = -1, mismatches = 0, failed = 0, worst_scenario = -1;
   double sensitivity = 0, above = 0;

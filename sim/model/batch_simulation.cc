@@ -234,21 +234,91 @@ std::vector<SimulationResult> BatchSimulator::Simulate(const std::vector<const C
         ref.amplitude * std::pow(ref.frequency_rad_s, loop.alpha());
     weyl_shift[static_cast<size_t>(lane)] = loop.alpha() * std::numbers::pi / 2.0;
   }
+  // Per pack, the time terms' constants, for vector_trig: the reference's A, w, p, offset and
+  // Weyl factors; per disturbance term amplitude, frequency, phase, offset. A lane whose
+  // reference is Caputo or one of whose disturbance terms is an expression gets the scalar
+  // values (`scalar_lane`).
+  struct TimeConstants {
+    LanePack a, w, p, offset, weyl_factor, weyl_shift;
+    std::vector<LanePack> da, dw, dp, doffset;
+    std::vector<int> scalar_lanes;
+  };
+  std::vector<TimeConstants> time_constants(static_cast<size_t>(packs));
+  for (int lane = 0; lane < lanes; ++lane) {
+    const ClosedLoop& loop = *loops[static_cast<size_t>(source(lane))];
+    TimeConstants& c = time_constants[static_cast<size_t>(lane / kLanePack)];
+    const int q = lane % kLanePack;
+    const Reference& ref = loop.reference();
+    c.a[q] = ref.amplitude;
+    c.w[q] = ref.frequency_rad_s;
+    c.p[q] = ref.phase_rad;
+    c.offset[q] = ref.offset;
+    c.weyl_factor[q] = weyl_factor[static_cast<size_t>(lane)];
+    c.weyl_shift[q] = weyl_shift[static_cast<size_t>(lane)];
+    c.da.resize(static_cast<size_t>(n));
+    c.dw.resize(static_cast<size_t>(n));
+    c.dp.resize(static_cast<size_t>(n));
+    c.doffset.resize(static_cast<size_t>(n));
+    bool scalar = ref.derivative != ReferenceDerivative::kWeyl;
+    for (int i = 0; i < n; ++i) {
+      const DisturbanceTerm& term = loop.plant().disturbances()[static_cast<size_t>(i)];
+      scalar = scalar || term.is_expression();
+      c.da[static_cast<size_t>(i)][q] = term.amplitude;
+      c.dw[static_cast<size_t>(i)][q] = term.frequency_rad_s;
+      c.dp[static_cast<size_t>(i)][q] = term.phase_rad;
+      c.doffset[static_cast<size_t>(i)][q] = term.offset;
+    }
+    if (scalar) c.scalar_lanes.push_back(q);
+  }
+  // The time terms of one lane with the scalar functions (Reference::Value, the Weyl form above
+  // or Reference::FractionalDerivative, Plant::Disturbances).
+  auto scalar_time_terms = [&](int lane, double t) {
+    const ClosedLoop& loop = *loops[static_cast<size_t>(source(lane))];
+    Pack& k = pack[static_cast<size_t>(lane / kLanePack)];
+    const int q = lane % kLanePack;
+    const Reference& ref = loop.reference();
+    k.y_d[q] = ref.Value(t);
+    k.dy_d[q] = ref.derivative == ReferenceDerivative::kWeyl
+                    ? weyl_factor[static_cast<size_t>(lane)] *
+                          std::cos(ref.frequency_rad_s * t + ref.phase_rad +
+                                   weyl_shift[static_cast<size_t>(lane)])
+                    : ref.FractionalDerivative(t, loop.alpha());
+    loop.plant().Disturbances(t, d.data());
+    for (int i = 0; i < n; ++i) k.d[static_cast<size_t>(i)][q] = d[static_cast<size_t>(i)];
+  };
+  auto within = [](LanePack v) {
+    for (int q = 0; q < kLanePack; ++q) {
+      if (!(std::abs(v[q]) <= internal::kLaneTrigLimit)) return false;
+    }
+    return true;
+  };
   auto time_terms_at = [&](double t) {
     if (t == time_terms_t) return;
-    for (int lane = 0; lane < lanes; ++lane) {
-      const ClosedLoop& loop = *loops[static_cast<size_t>(source(lane))];
-      Pack& k = pack[static_cast<size_t>(lane / kLanePack)];
-      const int q = lane % kLanePack;
-      k.y_d[q] = loop.reference().Value(t);
-      const Reference& ref = loop.reference();
-      k.dy_d[q] = ref.derivative == ReferenceDerivative::kWeyl
-                      ? weyl_factor[static_cast<size_t>(lane)] *
-                            std::cos(ref.frequency_rad_s * t + ref.phase_rad +
-                                     weyl_shift[static_cast<size_t>(lane)])
-                      : ref.FractionalDerivative(t, loop.alpha());
-      loop.plant().Disturbances(t, d.data());
-      for (int i = 0; i < n; ++i) k.d[static_cast<size_t>(i)][q] = d[static_cast<size_t>(i)];
+    for (int p = 0; p < packs; ++p) {
+      Pack& k = pack[static_cast<size_t>(p)];
+      const TimeConstants& c = time_constants[static_cast<size_t>(p)];
+      // The arguments as the scalar functions form them.
+      const LanePack reference_arg = c.w * t + c.p;
+      const LanePack weyl_arg = c.w * t + c.p + c.weyl_shift;
+      bool vector = options_.vector_trig && within(reference_arg) && within(weyl_arg);
+      for (int i = 0; i < n && vector; ++i) {
+        vector = within(c.dw[static_cast<size_t>(i)] * t + c.dp[static_cast<size_t>(i)]);
+      }
+      if (!vector) {
+        for (int q = 0; q < kLanePack; ++q) scalar_time_terms(p * kLanePack + q, t);
+        continue;
+      }
+      LanePack sin_x, cos_x;
+      internal::LaneVectorSinCos(reference_arg, &sin_x, &cos_x);
+      k.y_d = c.a * cos_x + c.offset;
+      internal::LaneVectorSinCos(weyl_arg, &sin_x, &cos_x);
+      k.dy_d = c.weyl_factor * cos_x;
+      for (int i = 0; i < n; ++i) {
+        const size_t j = static_cast<size_t>(i);
+        internal::LaneVectorSinCos(c.dw[j] * t + c.dp[j], &sin_x, &cos_x);
+        k.d[j] = c.da[j] * sin_x + c.doffset[j];
+      }
+      for (const int q : c.scalar_lanes) scalar_time_terms(p * kLanePack + q, t);
     }
     time_terms_t = t;
   };

@@ -15,13 +15,14 @@
 // stepper and the soe history (sim/fde) run on that vector as on any other: their arithmetic is
 // element by element. The right-hand side is loop_kernel.h's, instantiated on 8-lane vectors.
 //
-// Same bits (BatchOptions::vector_exp false): every operation a lane sees is the operation the
-// one-at-a-time path (model::Simulate with the same solver options) performs on that loop, in the
-// same order, so a lane's series, metrics and status are bitwise those of model::Simulate. With
-// vector_exp (the default) the fuzzy basis' exponentials differ from std::exp by a few ulp, and a
-// lane's metrics from model::Simulate's by rounding (bound measured in docs/performance.md).
-// Either way a lane's result is independent of K, of its position and of its neighbours, and
-// the same on every x86-64 machine (tests/tuning/batch_test.cc): lanes never interact.
+// Same bits (BatchOptions::vector_exp and vector_trig false): every operation a lane sees is the
+// operation the one-at-a-time path (model::Simulate with the same solver options) performs on that
+// loop, in the same order, so a lane's series, metrics and status are bitwise those of
+// model::Simulate. With the defaults (vector_exp, vector_trig: exponentials, sines and cosines
+// within 2 ulp of libm's) a lane's metrics differ from model::Simulate's by rounding (the bound
+// measured is in docs/performance.md). Either way a lane's result is independent of K, of its
+// position and of its neighbours, and the same on every x86-64 machine
+// (tests/tuning/batch_test.cc): lanes never interact.
 //
 // Divergence: a lane whose state leaves the divergence bound (or turns non-finite), or whose
 // right-hand side turns non-finite, is frozen at that step with its own status, failure time
@@ -53,6 +54,12 @@ struct BatchOptions {
   // from its one-at-a-time run by rounding (the measured bound is in docs/performance.md,
   // "Batched simulation"); false: every lane has the bits of its one-at-a-time run.
   bool vector_exp = true;
+  // The reference y_d = A cos(w t + p) + offset, its Weyl derivative and the sinusoidal
+  // disturbances (5 sines and cosines per step of the paper's loop) in vector arithmetic
+  // (loop_kernel.h, LaneVectorSinCos: within 2 ulp of std::sin and std::cos) instead of the
+  // scalar functions lane by lane. Lanes with a Caputo reference or an expression disturbance,
+  // and packs with an argument beyond 1e5 rad, use the scalar functions.
+  bool vector_trig = true;
 };
 
 class BatchSimulator {

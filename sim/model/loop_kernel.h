@@ -101,6 +101,41 @@ FOTUNE_LANE_INLINE LanePack LaneVectorExp(LanePack v) {
   return out;
 }
 
+// sin x and cos x lane by lane in vector arithmetic (BatchOptions::vector_trig), for |x| <=
+// kLaneTrigLimit: x = k pi/2 + r with k = round(2x/pi) and r by Cody-Waite reduction with
+// fdlibm's pi/2 in three parts (exact products for |k| < 2^20), fdlibm's kernel polynomials of
+// sin and cos on [-pi/4, pi/4], and the quadrant k mod 4. Within a few ulp of std::sin and
+// std::cos (absolutely within 1e-16 near their zeros). Plain multiplies and adds (no FMA): the
+// same bits in every ISA build. NaN stays NaN; the caller handles |x| > kLaneTrigLimit.
+inline constexpr double kLaneTrigLimit = 1e5;
+FOTUNE_LANE_INLINE void LaneVectorSinCos(LanePack x, LanePack* sin_x, LanePack* cos_x) {
+  typedef long long LaneInt __attribute__((vector_size(kLanePack * sizeof(long long))));
+  const double magic = 6755399441055744.0;  // 1.5 * 2^52: adding it rounds to an integer
+  const LanePack k = (x * 6.36619772367581382433e-01 + magic) - magic;
+  const LanePack r = ((x - k * 1.57079632673412561417e+00) - k * 6.07710050630396597660e-11) -
+                     k * 2.02226624879595063154e-21;
+  const LanePack z = r * r;
+  const LanePack s =
+      r + (r * z) *
+              (-1.66666666666666324348e-01 +
+               z * (8.33333333332248946124e-03 +
+                    z * (-1.98412698298579493134e-04 +
+                         z * (2.75573137070700676789e-06 + z * (-2.50507602534068634195e-08 +
+                                                                z * 1.58969099521155010221e-10)))));
+  const LanePack c =
+      (1.0 - 0.5 * z) +
+      (z * z) *
+          (4.16666666666666019037e-02 +
+           z * (-1.38888888888741095749e-03 +
+                z * (2.48015872894767294178e-05 +
+                     z * (-2.75573143513906633035e-07 +
+                          z * (2.08757232129817482790e-09 + z * -1.13596475577881948265e-11)))));
+  const LaneInt q = __builtin_convertvector(k, LaneInt) & 3;
+  const LanePack minus_s = -s, minus_c = -c;
+  *sin_x = q == 0 ? s : (q == 1 ? c : (q == 2 ? minus_s : minus_c));
+  *cos_x = q == 0 ? c : (q == 1 ? minus_s : (q == 2 ? minus_c : s));
+}
+
 // std::max(a, b) lane by lane: (a < b) ? b : a.
 FOTUNE_LANE_INLINE LanePack LaneMax(LanePack a, LanePack b) { return a < b ? b : a; }
 

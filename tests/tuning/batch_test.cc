@@ -74,6 +74,7 @@ Lanes MakeLanes(const std::vector<io::CaseSpec>& cases, const GainSet& gains) {
 BatchOptions Exact() {
   BatchOptions o;
   o.vector_exp = false;
+  o.vector_trig = false;
   return o;
 }
 
@@ -238,16 +239,17 @@ double MaxRelativeDifference(const SimulationResult& a, const SimulationResult& 
   return worst;
 }
 
-// The vector exponential (the default): lanes differ from one-at-a-time runs by rounding. Over
-// 256 of these scenarios with the paper's gains the largest relative difference on any metric
-// was 1.8e-14 (bench/batch_bench.cc, BM_BatchBound; the runs' own sensitivity to one ulp of
-// x1(0) is 3.1e-12); the bound asserted here, on the first 16, is 1e-12.
-TEST(Batch, VectorExpDiffersByRoundingOnlyOnThePaperGains) {
+// The default BatchOptions (vector exp, sin and cos): lanes differ from one-at-a-time runs by
+// rounding. Over 256 of these scenarios with the paper's gains the largest relative difference
+// on any metric was 3.5e-12 (bench/batch_bench.cc, BM_BatchBound; the runs' own sensitivity to
+// one ulp of x1(0) is 3.1e-12), 2.3e-12 on the first 16 that this test runs; the bound asserted
+// here is 1e-11.
+TEST(Batch, VectorFunctionsDifferByRoundingOnlyOnThePaperGains) {
   const io::CaseSpec base = PaperCase(20);
   const GainSet gains = io::LoadGainFile(Source("studies/gains/paper.json"));
   const std::vector<io::CaseSpec> cases = Scenarios(base, 16);
   const Lanes lanes = MakeLanes(cases, gains);
-  BatchSimulator batch;  // vector_exp
+  BatchSimulator batch;  // the defaults
   std::vector<SimulationResult> runs;
   for (size_t first = 0; first < cases.size(); first += 8) {
     const std::vector<const ClosedLoop*> group(lanes.pointers.begin() + first,
@@ -260,7 +262,7 @@ TEST(Batch, VectorExpDiffersByRoundingOnlyOnThePaperGains) {
   for (size_t k = 0; k < cases.size(); ++k) {
     const SimulationResult single = Simulate(lanes.loops[k], cases[k].x0, base.solver, NoTrace());
     EXPECT_TRUE(single.solve.ok());
-    EXPECT_LE(MaxRelativeDifference(runs[k], single), 1e-12) << "scenario " << k;
+    EXPECT_LE(MaxRelativeDifference(runs[k], single), 1e-11) << "scenario " << k;
   }
 }
 
@@ -356,10 +358,12 @@ TEST(RobustBatch, BatchedScenariosAgreeWithSingleRunsAndAcrossThreadCounts) {
   EXPECT_EQ(eb1.yield, es.yield);
   EXPECT_EQ(eb1.failed_scenarios, es.failed_scenarios);
   EXPECT_EQ(eb1.rhs_evals, es.rhs_evals);
-  EXPECT_LE(std::abs(eb1.objective - es.objective), 1e-12 * std::abs(es.objective));
+  // Means and weighted sums of non-negative metrics keep the per-scenario bound of
+  // Batch.VectorFunctionsDifferByRoundingOnlyOnThePaperGains.
+  EXPECT_LE(std::abs(eb1.objective - es.objective), 1e-11 * std::abs(es.objective));
   for (size_t k = 0; k < es.metrics.size(); ++k) {
     const double s = es.metrics[k].second, b = eb1.metrics[k].second;
-    EXPECT_LE(std::abs(b - s), 1e-12 * std::abs(s)) << es.metrics[k].first;
+    EXPECT_LE(std::abs(b - s), 1e-11 * std::abs(s)) << es.metrics[k].first;
   }
 }
 

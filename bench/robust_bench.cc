@@ -1,7 +1,11 @@
 // One robust evaluation (TuningProblem::Evaluate of studies/objectives/robust_ise.json with its
 // 32 drawn scenarios, include_nominal off) of the paper's case on a 5 s horizon, with oneTBB
-// limited to 1 and to 2 threads (tbb::global_control). The ratio of the two is the parallel
-// speed-up of the scenario loop; the results are bitwise the same (tests/tuning/robust_test.cc).
+// limited to 1 and to 2 threads (tbb::global_control; first argument). Second argument: 0 the
+// objective as shipped (its uncertainty draws alpha, so no two scenarios could share a batch),
+// 1 without the alpha draw, one scenario at a time, 2 without it and "simulation": "batch"
+// (every scenario batched: `batched` = 32). The ratio of 1 and 2 threads is the parallel
+// speed-up of the scenario loop, that of 1 and 2 the batch's; the results are bitwise the same
+// at any thread count (tests/tuning/robust_test.cc, batch_test.cc).
 //
 //   FOTUNE_SOURCE_DIR=. ./build/bench/robust_bench
 #include <benchmark/benchmark.h>
@@ -34,6 +38,8 @@ void BM_RobustEvaluate(benchmark::State& state) {
   nlohmann::json objective =
       io::ReadJsonFile(Source("studies/objectives/robust_ise.json"), "objective");
   objective["robust"]["include_nominal"] = false;  // exactly 32 scenarios
+  if (state.range(1) >= 1) objective["robust"]["uncertainty"].erase("alpha");
+  if (state.range(1) == 2) objective["robust"]["simulation"] = "batch";
   const tuning::TuningProblem problem(spec, space, tuning::Objective::FromJson(objective), {});
   tuning::TuningProblem::Workspace workspace;
   std::vector<double> x = space.Clamp(space.FromGains(base));
@@ -43,8 +49,17 @@ void BM_RobustEvaluate(benchmark::State& state) {
     benchmark::DoNotOptimize(problem.Evaluate(x, workspace).cost);
   }
   state.counters["scenarios"] = static_cast<double>(problem.scenarios().size());
+  state.counters["batched"] = problem.Evaluate(x, workspace).batched_scenarios;
 }
-BENCHMARK(BM_RobustEvaluate)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_RobustEvaluate)
+    ->Args({1, 0})
+    ->Args({2, 0})
+    ->Args({1, 1})
+    ->Args({1, 2})
+    ->Args({2, 1})
+    ->Args({2, 2})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 

@@ -76,6 +76,7 @@ FOTUNE_LANE_INLINE LanePack LaneVectorExp(LanePack v) {
   const LanePack low = zero - 708.0, high = zero + 709.0;
   LanePack x = v < low ? low : v;
   x = x > high ? high : x;
+  x = x == x ? x : zero;  // NaN: computed as 0 (no NaN reaches the integer conversion) ...
   const double magic = 6755399441055744.0;  // 1.5 * 2^52: adding it rounds to an integer
   const LanePack k = (x * 1.4426950408889634 + magic) - magic;
   const LanePack r = (x - k * 6.93147180369123816490e-01) - k * 1.90821492927058770002e-10;
@@ -98,6 +99,7 @@ FOTUNE_LANE_INLINE LanePack LaneVectorExp(LanePack v) {
   LanePack out = p * scale;
   out = v < low ? zero : out;
   out = v > high ? zero + INFINITY : out;
+  out = v == v ? out : v;  // ... and given back as NaN
   return out;
 }
 

@@ -425,7 +425,11 @@ TEST_F(CommandTest, TuneRefusesAWindowBeyondTAndUnknownLimits) {
            {R"({"window": {"end_s": 21}, "terms": [{"metric": "ise"}]})", "20",
             "objective.window.end_s: 21 must be <= T = 20 s"},
            {R"({"terms": [{"metric": "ise"}], "limits": [{"metric": "chatter", "max": 3}]})", "3",
-            "objective.limits[0].metric: unknown metric 'chatter' (valid: ise, iae"}}) {
+            "objective.limits[0].metric: unknown metric 'chatter' (valid: ise, iae"},
+           {R"({"terms": [{"metric": "ise"}], "robust": {"uncertainty": {"x0_abs": 0.1},
+                "simulation": "batched"}})",
+            "3",
+            "objective.robust.simulation: unknown simulation 'batched' (valid: single, batch)"}}) {
     std::ofstream(tmp_ / "objective.json") << objective;
     std::string err;
     EXPECT_EQ(Fotune("tune " + Case() + " " + Gains() + space + " --objective " +

@@ -136,13 +136,16 @@ TEST(Batch, ALaneDoesNotDependOnKOrItsPosition) {
   const std::vector<io::CaseSpec> three = {cases[0], cases[1], cases[3]};
   std::vector<io::CaseSpec> ten = cases;
   std::swap(ten[3], ten[9]);
-  BatchSimulator batch(Exact());
-  const Lanes a = MakeLanes(alone, gains), b = MakeLanes(three, gains), c = MakeLanes(ten, gains);
-  const SimulationResult r1 = batch.Simulate(a.pointers, a.x0, base.solver, NoTrace())[0];
-  const SimulationResult r3 = batch.Simulate(b.pointers, b.x0, base.solver, NoTrace())[2];
-  const SimulationResult r10 = batch.Simulate(c.pointers, c.x0, base.solver, NoTrace())[9];
-  ExpectSameRun(r1, r3, "K = 1 against K = 3");
-  ExpectSameRun(r1, r10, "K = 1 against K = 10");
+  for (const bool exact : {true, false}) {  // libm in the lanes, and the default options
+    SCOPED_TRACE(exact ? "libm" : "vector functions");
+    BatchSimulator batch(exact ? Exact() : BatchOptions{});
+    const Lanes a = MakeLanes(alone, gains), b = MakeLanes(three, gains), c = MakeLanes(ten, gains);
+    const SimulationResult r1 = batch.Simulate(a.pointers, a.x0, base.solver, NoTrace())[0];
+    const SimulationResult r3 = batch.Simulate(b.pointers, b.x0, base.solver, NoTrace())[2];
+    const SimulationResult r10 = batch.Simulate(c.pointers, c.x0, base.solver, NoTrace())[9];
+    ExpectSameRun(r1, r3, "K = 1 against K = 3");
+    ExpectSameRun(r1, r10, "K = 1 against K = 10");
+  }
 }
 
 TEST(Batch, ADivergingLaneDropsOutAlone) {

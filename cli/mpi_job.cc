@@ -16,6 +16,7 @@
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
+#include <fstream>
 #include <iostream>
 #include <mutex>
 #include <thread>
@@ -81,12 +82,39 @@ class Backoff {
 
 }  // namespace
 
+namespace {
+
+// Whether Open MPI's parameter files (the user's and the system's) choose the pml: a "pml = X"
+// line, or an exclusion list that names ob1. Debian's own "pml = ^ucx" chooses none.
+bool PmlConfigured() {
+  std::vector<std::string> files = {"/etc/openmpi/openmpi-mca-params.conf"};
+  if (const char* home = std::getenv("HOME"))
+    files.push_back(std::string(home) + "/.openmpi/mca-params.conf");
+  for (const std::string& file : files) {
+    std::ifstream in(file);
+    std::string line;
+    while (std::getline(in, line)) {
+      const size_t start = line.find_first_not_of(" \t");
+      if (start == std::string::npos || line.compare(start, 3, "pml") != 0) continue;
+      const size_t next = line.find_first_not_of(" \t", start + 3);
+      if (next == std::string::npos || line[next] != '=') continue;
+      const size_t value = line.find_first_not_of(" \t", next + 1);
+      if (value == std::string::npos || line[value] != '^') return true;
+      if (line.find("ob1", value) != std::string::npos) return true;
+    }
+  }
+  return false;
+}
+
+}  // namespace
+
 MpiJob::MpiJob() {
-  // Open MPI's default point-to-point layer on this machine is UCX, whose start-up takes half
-  // of MPI_Init + MPI_Finalize (380 ms against 175 ms with ob1, docs/scaling.md); fotune's
-  // messages are a few kB, which ob1 (shared memory, TCP) carries as well. A choice made by
-  // the user (mpirun --mca pml X, or OMPI_MCA_pml in the environment) is kept.
-  setenv("OMPI_MCA_pml", "ob1", /*overwrite=*/0);
+  // Letting Open MPI select its point-to-point layer takes half of MPI_Init + MPI_Finalize here
+  // (380 ms against 175 ms with ob1 named, docs/scaling.md); fotune's messages are a few kB,
+  // which ob1 (shared memory, TCP) carries as well as any. A choice made by
+  // the user or the site (mpirun --mca pml X, OMPI_MCA_pml, a pml line in an MCA parameter
+  // file) is kept.
+  if (!PmlConfigured()) setenv("OMPI_MCA_pml", "ob1", /*overwrite=*/0);
   int provided = 0;
   MPI_Init_thread(nullptr, nullptr, MPI_THREAD_FUNNELED, &provided);
   MPI_Comm_rank(MPI_COMM_WORLD, &rank_);
@@ -286,6 +314,7 @@ std::optional<int> RunTaskWorker(const studies::Study& study, int threads) {
   std::mutex mutex;
   std::condition_variable finished_cv;
   std::vector<std::string> finished;  // result lines, under mutex
+  std::string fatal;                  // a task's error that ends the job, under mutex
   std::vector<std::string> pending;   // collected, not yet sent
   int in_flight = 0, ran = 0;
   bool none_left = false, awaiting = false;
@@ -297,6 +326,11 @@ std::optional<int> RunTaskWorker(const studies::Study& study, int threads) {
       if (finished.empty() && (awaiting || in_flight > 0)) {
         finished_cv.wait_for(lock, std::chrono::microseconds(backoff.us()));
         backoff.Grow();
+      }
+      if (!fatal.empty()) {
+        const std::string message_of_task = fatal;
+        lock.unlock();
+        Abort(message_of_task);
       }
       for (std::string& line : finished) pending.push_back(std::move(line));
       in_flight -= static_cast<int>(finished.size());
@@ -349,7 +383,11 @@ std::optional<int> RunTaskWorker(const studies::Study& study, int threads) {
         try {
           result = studies::RunTaskLine(study, line);
         } catch (const std::exception& e) {
-          Abort(fmt::format("task {}: {}", line.substr(0, 40), e.what()));
+          // MPI is called from the loop's thread only (MPI_THREAD_FUNNELED): it aborts.
+          const std::lock_guard<std::mutex> lock(mutex);
+          if (fatal.empty()) fatal = fmt::format("task {}: {}", line.substr(0, 40), e.what());
+          finished_cv.notify_one();
+          return;
         }
         const std::lock_guard<std::mutex> lock(mutex);
         finished.push_back(std::move(result));
@@ -373,6 +411,7 @@ std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& st
   std::mutex mutex;
   std::condition_variable finished_cv;
   std::vector<std::string> finished;  // lines of finished trials, under mutex
+  std::string fatal;                  // a trial's error that ends the job, under mutex
   std::vector<std::string> pending;   // collected, not yet sent
   int in_flight = 0, ran = 0;
   bool none_left = false, awaiting = false;
@@ -394,6 +433,11 @@ std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& st
         // Nothing to send: wait for a trial, or (awaiting a reply) poll again soon.
         finished_cv.wait_for(lock, std::chrono::microseconds(backoff.us()));
         backoff.Grow();
+      }
+      if (!fatal.empty()) {
+        const std::string message_of_task = fatal;
+        lock.unlock();
+        Abort(message_of_task);
       }
       for (std::string& line : finished) pending.push_back(std::move(line));
       in_flight -= static_cast<int>(finished.size());
@@ -454,7 +498,11 @@ std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& st
             time_s = record.time_s;
             line = studies::FormatRecordLine(record, fingerprint);
           } catch (const std::exception& e) {
-            Abort(fmt::format("trial {}: {}", index, e.what()));
+            // MPI is called from the loop's thread only (MPI_THREAD_FUNNELED): it aborts.
+            const std::lock_guard<std::mutex> lock(mutex);
+            if (fatal.empty()) fatal = fmt::format("trial {}: {}", index, e.what());
+            finished_cv.notify_one();
+            return;
           }
           // Notified under the lock: once it is released, this task touches nothing of the
           // loop's, which may return as soon as it has the line.

@@ -63,8 +63,9 @@ struct Launch {
 std::optional<Launch> LaunchFromEnvironment();
 
 // MPI_Init_thread (MPI_THREAD_FUNNELED) on construction, MPI_Finalize on destruction; sets
-// OMPI_MCA_pml=ob1 first unless the environment already names a pml (Open MPI's UCX start-up
-// doubles the fixed cost of a job; docs/scaling.md). One per process; only in an MPI build (the
+// OMPI_MCA_pml=ob1 first unless the environment or an Open MPI parameter file (the user's, the
+// system's) already chooses a pml (Open MPI's own selection doubles the fixed cost of a job;
+// docs/scaling.md). One per process; only in an MPI build (the
 // constructor throws std::logic_error otherwise).
 class MpiJob {
  public:

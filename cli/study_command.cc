@@ -64,7 +64,7 @@ std::string RankCounts(const studies::EngineResult& r, const MpiWorkers& workers
   std::vector<long> counts;
   if (sequential) {
     counts = workers.tasks_by_rank();
-    counts[0] = r.tasks - r.tasks_remote;
+    counts[0] = r.tasks_local;
   } else {
     counts.assign(workers.records_by_rank().begin(), workers.records_by_rank().end());
     counts[0] = r.ran - r.ran_remote;

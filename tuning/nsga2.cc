@@ -9,6 +9,7 @@
 #include <limits>
 #include <random>
 #include <stdexcept>
+#include <type_traits>
 
 #include "tuning/internal/pagmo_module.h"
 #include "util/validation.h"
@@ -94,6 +95,18 @@ std::vector<std::pair<std::string, double>> NamedFrom(const json& j, const char*
 template <typename T>
 T Get(const json& j, const char* name) {
   const json& v = Field(j, name);
+  if constexpr (std::is_integral_v<T> && !std::is_same_v<T, bool>) {
+    // nlohmann's get<int> truncates 1.5 to 1: an integer field must hold an integer in range.
+    if (!v.is_number_integer() ||
+        (v.is_number_unsigned()
+             ? v.get<uint64_t>() > static_cast<uint64_t>(std::numeric_limits<T>::max())
+             : v.get<int64_t>() < std::numeric_limits<T>::min() ||
+                   v.get<int64_t>() > std::numeric_limits<T>::max())) {
+      throw std::invalid_argument(fmt::format("evaluation.{}: {} must be an integer in [{}, {}]",
+                                              name, v.dump(), std::numeric_limits<T>::min(),
+                                              std::numeric_limits<T>::max()));
+    }
+  }
   try {
     return v.get<T>();
   } catch (const json::exception&) {
@@ -121,7 +134,8 @@ json EvaluationToJson(const Evaluation& e) {
           {"rhs_evals", e.rhs_evals},
           {"scenarios", e.scenarios},
           {"yield", Real(e.yield)},
-          {"failed_scenarios", e.failed_scenarios}};
+          {"failed_scenarios", e.failed_scenarios},
+          {"batched_scenarios", e.batched_scenarios}};
 }
 
 Evaluation EvaluationFromJson(const json& j) {
@@ -140,6 +154,7 @@ Evaluation EvaluationFromJson(const json& j) {
   e.scenarios = Get<int>(j, "scenarios");
   e.yield = RealFrom(Field(j, "yield"), "evaluation.yield");
   e.failed_scenarios = Get<int>(j, "failed_scenarios");
+  e.batched_scenarios = Get<int>(j, "batched_scenarios");
   return e;
 }
 

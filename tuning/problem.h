@@ -44,6 +44,8 @@ struct ConstraintOptions {
   double penalty_weight = 1e3;  // penalty mode
 };
 
+// A new field must also go into EvaluationToJson / EvaluationFromJson (nsga2.h: how an MPI worker
+// rank returns an evaluation) and into the round-trip test (tests/tuning/tuning_test.cc).
 struct Evaluation {
   std::vector<double> x;
   double cost = 0.0;       // objective (+ penalties in penalty mode); always finite

@@ -99,6 +99,17 @@ class TaskBoard {
       out_.assign(n, 0);
       cursor_ = done_ = 0;
     }
+    // However Map ends (a task that throws out of RunTaskLine, such as std::bad_alloc, a broken
+    // board), its batch is retired: nothing more of it is handed out, and results of it that
+    // come back later are dropped (Deliver) instead of being taken for a bug.
+    struct Retire {
+      TaskBoard& board;
+      ~Retire() {
+        const std::lock_guard<std::mutex> lock(board.mutex_);
+        board.cursor_ = board.lines_.size();
+        board.retired_below_ = board.next_id_;
+      }
+    } retire{*this};
     oneapi::tbb::parallel_for(
         0, threads_,
         [&](int) {
@@ -107,6 +118,7 @@ class TaskBoard {
             const std::lock_guard<std::mutex> lock(mutex_);
             results_[*k] = std::move(result);
             ++done_;
+            ++local_;
           }
         },
         oneapi::tbb::simple_partitioner());
@@ -130,7 +142,7 @@ class TaskBoard {
   std::optional<std::string> Next(bool* finished) {
     const std::lock_guard<std::mutex> lock(mutex_);
     *finished = finished_;
-    if (cursor_ >= lines_.size()) return std::nullopt;
+    if (broken_ || cursor_ >= lines_.size()) return std::nullopt;
     out_[cursor_] = 1;
     return lines_[cursor_++];
   }
@@ -151,6 +163,11 @@ class TaskBoard {
     }
     const int64_t id = r[0].get<int64_t>();
     const std::lock_guard<std::mutex> lock(mutex_);
+    if (id >= 0 && id < retired_below_ && (id < base_ || cursor_ >= lines_.size())) {
+      // A task of a batch that Map has left (retired): nobody waits for it.
+      if (id >= base_ && id - base_ < static_cast<int64_t>(out_.size())) out_[id - base_] = 0;
+      return;
+    }
     if (id < base_ || id - base_ >= static_cast<int64_t>(lines_.size()) || !out_[id - base_]) {
       throw std::invalid_argument(
           fmt::format("{}: task {} was not handed out (a bug in fotune){}", where, id,
@@ -182,11 +199,12 @@ class TaskBoard {
   }
   long tasks() const { return tasks_; }
   long remote() const { return remote_; }
+  long local() const { return local_; }
 
  private:
   std::optional<size_t> TakeLocal() {
     const std::lock_guard<std::mutex> lock(mutex_);
-    if (cursor_ >= lines_.size()) return std::nullopt;
+    if (broken_ || cursor_ >= lines_.size()) return std::nullopt;
     return cursor_++;
   }
 
@@ -199,9 +217,10 @@ class TaskBoard {
   std::vector<char> out_;                // handed to a remote worker, not yet returned
   size_t cursor_ = 0, done_ = 0;
   int64_t base_ = 0, next_id_ = 0;  // id of the batch's task 0; of the next batch's
+  int64_t retired_below_ = 0;       // every id below belongs to a batch Map has left
   bool finished_ = false;
   std::exception_ptr broken_;
-  long tasks_ = 0, remote_ = 0;
+  long tasks_ = 0, remote_ = 0, local_ = 0;
 };
 
 // The trials of `todo` shared between this process's `threads` (on a thread of their own) and
@@ -505,6 +524,7 @@ EngineResult RunTrials(const Study& study, const EngineOptions& options) {
       }
       result.tasks = board.tasks();
       result.tasks_remote = board.remote();
+      result.tasks_local = board.local();
     } else {
       arena.execute([&] {
         oneapi::tbb::parallel_for(

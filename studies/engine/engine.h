@@ -179,6 +179,8 @@ struct EngineResult {
   int ran_remote = 0;     // of which run by options.remote's workers
   long tasks = 0;         // tasks mapped by the trials run now (TrialContext::map)
   long tasks_remote = 0;  // of which run by options.remote's workers
+  long tasks_local = 0;   // of which run by this process's threads (counted apart: with
+                          // tasks_remote it adds up to tasks when every batch completed)
   int skipped = 0;        // trials of this shard already in the journal
   int failed = 0;         // failed records among `trials`
   int missing = 0;        // trials of this shard without a record (0 unless the study was stopped)

@@ -170,6 +170,7 @@ class FakeRemote : public RemoteWorkers {
       if (const std::optional<std::string> line = next(&finished)) {
         ++tasks;
         std::string result = RunTaskLine(study_, *line);
+        if (result.find(",false,") != std::string::npos) ++failed_results;
         if (corrupt_seed && tasks == 3) result = "[123456" + result.substr(result.find(','));
         deliver(result);
       } else if (finished) {
@@ -181,7 +182,7 @@ class FakeRemote : public RemoteWorkers {
   }
   void Cancel() noexcept override { ++cancelled; }
 
-  int served = 0, cancelled = 0, handed_out = 0, tasks = 0;
+  int served = 0, cancelled = 0, handed_out = 0, tasks = 0, failed_results = 0;
   bool corrupt_seed = false;
 
  private:
@@ -245,7 +246,9 @@ TEST_F(EngineTest, RemoteWorkersAreCancelledWhenTheStudyCannotStart) {
 
 // A sequential study whose trials map batches of tasks: trial i maps 12 tasks derived from
 // trial i-1's result (a chain, as NSGA-II's generations); a task of value < 0 throws, which
-// fails the trial of trial_to_fail.
+// fails the trial of trial_to_fail: every one of its tasks throws (task k has the value -(k + 1),
+// after the same work as the others), so that whichever side takes a task of that batch
+// returns a failure, and the message the trial records tells which failure was kept.
 Study MakeMappingStudy(int trial_to_fail) {
   Study study;
   study.name = "mapping";
@@ -255,10 +258,10 @@ Study MakeMappingStudy(int trial_to_fail) {
   study.sequential = true;
   study.evaluate = [](const nlohmann::json& task) {
     const double x = task.get<double>();
-    if (x < 0) throw std::runtime_error("task " + task.dump() + " refused");
     double y = x;
     for (int k = 0; k < 20000; ++k) y = std::sin(y + 0.1 * k) * 1.0001 + x * 1e-3;
-    return nlohmann::json{{"y", y}, {"inf", HUGE_VAL}};
+    if (x < 0) throw std::runtime_error("task " + task.dump() + " refused");
+    return nlohmann::json{{"y", y}};
   };
   study.run = [trial_to_fail](const TrialContext& t) {
     double start = 0.5;
@@ -266,7 +269,9 @@ Study MakeMappingStudy(int trial_to_fail) {
     std::vector<nlohmann::json> tasks;
     for (int k = 0; k < 12; ++k)
       tasks.push_back(start + 0.01 * k + static_cast<double>(t.seed % 7));
-    if (t.index == trial_to_fail) tasks[5] = -1.0;
+    if (t.index == trial_to_fail) {
+      for (int k = 0; k < 12; ++k) tasks[k] = -static_cast<double>(k + 1);
+    }
     const std::vector<nlohmann::json> results = (*t.map)(tasks);
     double sum = 0;
     nlohmann::json ys = nlohmann::json::array();
@@ -306,6 +311,7 @@ TEST_F(EngineTest, AThrowingTaskFailsItsTrialLocallyOrRemotely) {
   const Study study = MakeMappingStudy(2);
   const EngineResult one = RunStudy(study, Options(Dir("one"), 2));
   ASSERT_TRUE(one.trials[2] && !one.trials[2]->ok);
+  // The lowest-indexed failure's message, whichever thread failed first.
   EXPECT_EQ(one.trials[2]->error, "task -1.0 refused");
   EXPECT_EQ(one.failed, 3);  // trial 2, and 3 and 4, which continue it
   FakeRemote remote(study, "");
@@ -313,6 +319,11 @@ TEST_F(EngineTest, AThrowingTaskFailsItsTrialLocallyOrRemotely) {
   options.remote = &remote;
   const EngineResult r = RunStudy(study, options);
   EXPECT_GT(r.tasks_remote, 0);
+  // Every task of trial 2 fails: the remote, which takes part of every batch (the tasks take a
+  // while), sent failures back, and the trial keeps task 0's message all the same.
+  EXPECT_GT(remote.failed_results, 0);
+  ASSERT_TRUE(r.trials[2] && !r.trials[2]->ok);
+  EXPECT_EQ(r.trials[2]->error, "task -1.0 refused");
   ExpectSameOutputs(Dir("one"), Dir("remote"));
 }
 

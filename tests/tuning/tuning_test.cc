@@ -445,6 +445,7 @@ void ExpectSameEvaluation(const Evaluation& a, const Evaluation& b) {
   EXPECT_EQ(a.scenarios, b.scenarios);
   EXPECT_TRUE(SameBits(a.yield, b.yield));
   EXPECT_EQ(a.failed_scenarios, b.failed_scenarios);
+  EXPECT_EQ(a.batched_scenarios, b.batched_scenarios);
 }
 
 // Through the JSON text, as a batch evaluated by another process (an MPI worker rank) returns it.
@@ -485,6 +486,7 @@ TEST(Problem, AnEvaluationSurvivesItsJsonTextExactly) {
   e.scenarios = 64;
   e.yield = 0.984375;
   e.failed_scenarios = 1;
+  e.batched_scenarios = 56;
   const nlohmann::json j = EvaluationToJson(e);
   EXPECT_EQ(j["cost"], "inf");
   EXPECT_EQ(j["metrics"][0][1], "nan");
@@ -509,6 +511,21 @@ TEST(Problem, AnEvaluationSurvivesItsJsonTextExactly) {
   bad = j;
   bad["feasible"] = 1;
   EXPECT_THROW(EvaluationFromJson(bad), std::invalid_argument);
+  // An integer field holds an integer in range: 1.5 is not read as 1.
+  for (const nlohmann::json& wrong : {nlohmann::json(1.5), nlohmann::json(1LL << 40)}) {
+    bad = j;
+    bad["scenarios"] = wrong;
+    try {
+      EvaluationFromJson(bad);
+      ADD_FAILURE() << "accepted " << wrong.dump();
+    } catch (const std::invalid_argument& error) {
+      EXPECT_NE(std::string(error.what())
+                    .find("evaluation.scenarios: " + wrong.dump() +
+                          " must be an integer in [-2147483648, 2147483647]"),
+                std::string::npos)
+          << error.what();
+    }
+  }
 }
 
 // The workspace keeps one closed loop (an expression plant parsed once) and gives it each

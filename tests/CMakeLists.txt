@@ -41,6 +41,7 @@ target_compile_definitions(simulate_tune_command_test PRIVATE FOTUNE_BINARY="$<T
 add_dependencies(simulate_tune_command_test fotune)
 fotune_add_test(optimizer_test SOURCES tuning/optimizer_test.cc LIBS fotune_tuning)
 fotune_add_test(batch_test SOURCES tuning/batch_test.cc LIBS fotune_tuning)
+fotune_add_test(point_batch_test SOURCES tuning/point_batch_test.cc LIBS fotune_tuning)
 # The include direction cli -> studies -> tuning -> sim -> util (nothing below includes above).
 add_test(NAME Layers.IncludesPointDown
          COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check-layers.sh ${PROJECT_SOURCE_DIR})

@@ -5,6 +5,7 @@
 #include <oneapi/tbb/enumerable_thread_specific.h>
 #include <oneapi/tbb/parallel_for.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
@@ -27,6 +28,38 @@ std::vector<Evaluation> EvaluateBatch(const TuningProblem& problem,
                                 out[k] = problem.Evaluate(points[k], ws);
                               }
                             });
+  return out;
+}
+
+std::vector<std::vector<std::vector<double>>> Packs(const std::vector<std::vector<double>>& points,
+                                                    int lanes) {
+  if (lanes < 1) throw std::invalid_argument(fmt::format("Packs: {} lanes must be >= 1", lanes));
+  std::vector<std::vector<std::vector<double>>> out;
+  for (size_t first = 0; first < points.size(); first += static_cast<size_t>(lanes)) {
+    const size_t last = std::min(points.size(), first + static_cast<size_t>(lanes));
+    out.emplace_back(points.begin() + static_cast<std::ptrdiff_t>(first),
+                     points.begin() + static_cast<std::ptrdiff_t>(last));
+  }
+  return out;
+}
+
+std::vector<Evaluation> EvaluatePacked(const TuningProblem& problem,
+                                       const std::vector<std::vector<double>>& points) {
+  const std::vector<std::vector<std::vector<double>>> packs = Packs(points, kPointBatchLanes);
+  std::vector<std::vector<Evaluation>> done(packs.size());
+  oneapi::tbb::enumerable_thread_specific<TuningProblem::Workspace> workspaces;
+  oneapi::tbb::parallel_for(oneapi::tbb::blocked_range<size_t>(0, packs.size(), 1),
+                            [&](const oneapi::tbb::blocked_range<size_t>& range) {
+                              TuningProblem::Workspace& ws = workspaces.local();
+                              for (size_t k = range.begin(); k != range.end(); ++k) {
+                                done[k] = problem.EvaluateMany(packs[k], ws);
+                              }
+                            });
+  std::vector<Evaluation> out;
+  out.reserve(points.size());
+  for (auto& pack : done) {
+    for (auto& e : pack) out.push_back(std::move(e));
+  }
   return out;
 }
 
@@ -135,7 +168,8 @@ json EvaluationToJson(const Evaluation& e) {
           {"scenarios", e.scenarios},
           {"yield", Real(e.yield)},
           {"failed_scenarios", e.failed_scenarios},
-          {"batched_scenarios", e.batched_scenarios}};
+          {"batched_scenarios", e.batched_scenarios},
+          {"batched", e.batched}};
 }
 
 Evaluation EvaluationFromJson(const json& j) {
@@ -155,6 +189,7 @@ Evaluation EvaluationFromJson(const json& j) {
   e.yield = RealFrom(Field(j, "yield"), "evaluation.yield");
   e.failed_scenarios = Get<int>(j, "failed_scenarios");
   e.batched_scenarios = Get<int>(j, "batched_scenarios");
+  e.batched = Get<bool>(j, "batched");
   return e;
 }
 

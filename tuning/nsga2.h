@@ -37,6 +37,18 @@ namespace fotune::tuning {
 std::vector<Evaluation> EvaluateBatch(const TuningProblem& problem,
                                       const std::vector<std::vector<double>>& points);
 
+// The points in packs of `lanes` (>= 1) consecutive points by index: pack j holds points
+// [j * lanes, (j + 1) * lanes), the last one fewer when the count is not a multiple.
+std::vector<std::vector<std::vector<double>>> Packs(const std::vector<std::vector<double>>& points,
+                                                    int lanes);
+
+// EvaluateBatch with the simulations batched: the points in Packs of kPointBatchLanes, each pack
+// evaluated by TuningProblem::EvaluateMany (one batched pass), the packs in parallel (one
+// workspace per thread); result k is points[k]'s, whatever the threads (a lane does not depend
+// on its pass's other points, nor a pack on its thread).
+std::vector<Evaluation> EvaluatePacked(const TuningProblem& problem,
+                                       const std::vector<std::vector<double>>& points);
+
 // Evaluates a batch of points (optimiser coordinates): result k is points[k]'s, whatever runs them
 // (another process, the worker ranks of an MPI job: studies/kinds/pareto.cc). Must return
 // exactly points.size() evaluations; throw to fail the batch. Empty: EvaluateBatch.

@@ -111,24 +111,48 @@ Evaluation TuningProblem::Evaluate(const std::vector<double>& x, Workspace& work
         "objective.robust: the least-squares residuals (Ceres) of a robust objective are not "
         "available; tune it with an NLopt algorithm");
   }
-  Evaluation e;
-  e.x = x;
   const model::GainSet gains = space_.ToGains(x);
-  e.margins = ConditionMargins(gains);
+  Evaluation e = BeginEvaluation(x, gains);
   model::SimulationResult run;
   if (objective_.robust()) {
     EvaluateRobust(gains, workspace, e);
   } else {
     run = Simulate(gains, workspace);
-    const ObjectiveValue v = objective_.Evaluate(run, spec_.solver.final_time_s);
-    e.objective = v.cost;
-    e.parts = v.parts;
-    e.metrics = v.metrics;
-    e.failed = v.failed;
-    e.failure = v.failure;
-    e.rhs_evals = run.solve.rhs_evaluations;
-    for (const auto& l : v.limit_margins) e.margins.push_back(l);
+    ScoreNominal(run, e);
   }
+  FinishEvaluation(e);
+  if (residuals != nullptr) {
+    const fde::FdeOptions& solver = spec_.solver;
+    *residuals_ok = objective_.Residuals(run, solver.step_s, residuals);
+    if (*residuals_ok) {
+      int at = objective_.ResidualCount(solver.NumSteps(), solver.step_s, spec_.order());
+      const double scale = std::sqrt(constraints_.penalty_weight);
+      for (const auto& [name, m] : e.margins) residuals[at++] = scale * std::min(0.0, m);
+    }
+  }
+  return e;
+}
+
+Evaluation TuningProblem::BeginEvaluation(const std::vector<double>& x,
+                                          const model::GainSet& gains) const {
+  Evaluation e;
+  e.x = x;
+  e.margins = ConditionMargins(gains);
+  return e;
+}
+
+void TuningProblem::ScoreNominal(const model::SimulationResult& run, Evaluation& e) const {
+  const ObjectiveValue v = objective_.Evaluate(run, spec_.solver.final_time_s);
+  e.objective = v.cost;
+  e.parts = v.parts;
+  e.metrics = v.metrics;
+  e.failed = v.failed;
+  e.failure = v.failure;
+  e.rhs_evals = run.solve.rhs_evaluations;
+  for (const auto& l : v.limit_margins) e.margins.push_back(l);
+}
+
+void TuningProblem::FinishEvaluation(Evaluation& e) const {
   e.feasible = !e.failed;
   double penalty = 0.0;
   for (const auto& [name, m] : e.margins) {
@@ -141,16 +165,45 @@ Evaluation TuningProblem::Evaluate(const std::vector<double>& x, Workspace& work
   } else {
     for (const auto& [name, m] : e.margins) e.constraints.push_back(-m);
   }
-  if (residuals != nullptr) {
-    const fde::FdeOptions& solver = spec_.solver;
-    *residuals_ok = objective_.Residuals(run, solver.step_s, residuals);
-    if (*residuals_ok) {
-      int at = objective_.ResidualCount(solver.NumSteps(), solver.step_s, spec_.order());
-      const double scale = std::sqrt(constraints_.penalty_weight);
-      for (const auto& [name, m] : e.margins) residuals[at++] = scale * std::min(0.0, m);
+}
+
+std::vector<Evaluation> TuningProblem::EvaluateMany(const std::vector<std::vector<double>>& points,
+                                                    Workspace& workspace) const {
+  std::vector<Evaluation> out;
+  out.reserve(points.size());
+  if (objective_.robust()) {
+    for (const auto& x : points) out.push_back(Evaluate(x, workspace));
+    return out;
+  }
+  const size_t lanes = kPointBatchLanes;
+  if (workspace.lanes.size() < lanes) workspace.lanes.resize(lanes);
+  for (size_t first = 0; first < points.size(); first += lanes) {
+    const size_t count = std::min(lanes, points.size() - first);
+    std::vector<model::GainSet> gains;
+    std::vector<const model::ClosedLoop*> loops;
+    for (size_t k = 0; k < count; ++k) {
+      gains.push_back(space_.ToGains(points[first + k]));
+      loops.push_back(&PrepareLoop(spec_, gains.back(), workspace.lanes[k]));
+    }
+    if (count < 2 || !model::BatchRefusal(loops, spec_.solver).empty()) {
+      for (size_t k = 0; k < count; ++k) out.push_back(Evaluate(points[first + k], workspace));
+      continue;
+    }
+    if (!workspace.lane_batch) workspace.lane_batch = std::make_unique<model::BatchSimulator>();
+    model::SimulationOptions options;
+    options.record_trace = false;
+    options.cancel = cancel_;
+    const std::vector<model::SimulationResult> runs = workspace.lane_batch->Simulate(
+        loops, std::vector<Eigen::VectorXd>(count, spec_.x0), spec_.solver, options);
+    for (size_t k = 0; k < count; ++k) {
+      Evaluation e = BeginEvaluation(points[first + k], gains[k]);
+      ScoreNominal(runs[k], e);
+      e.batched = true;
+      FinishEvaluation(e);
+      out.push_back(std::move(e));
     }
   }
-  return e;
+  return out;
 }
 
 int TuningProblem::ResidualCount() const {

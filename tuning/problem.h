@@ -69,7 +69,14 @@ struct Evaluation {
   // Of the S scenarios, how many ran in batches (robust "simulation": "batch"; robust.h); the
   // others ran one at a time. 0 with "single".
   int batched_scenarios = 0;
+  // A nominal objective's evaluation whose simulation ran as a lane of a batched pass
+  // (TuningProblem::EvaluateMany); false when it ran alone (Evaluate, or a refused batch).
+  bool batched = false;
 };
+
+// Points per batched pass of TuningProblem::EvaluateMany (docs/performance.md, "Batched
+// simulation", measures 8, 16 and 32 lanes: 8 is at or near the best).
+inline constexpr int kPointBatchLanes = 8;
 
 class TuningProblem {
  public:
@@ -85,6 +92,9 @@ class TuningProblem {
     const TuningProblem* scenarios_owner = nullptr;
     // Robust objectives with "simulation": "batch": one batch simulator per pass of scenarios.
     std::vector<std::unique_ptr<model::BatchSimulator>> batches;
+    // EvaluateMany: one closed loop per lane of a pass (index = lane) and the pass's simulator.
+    std::vector<Workspace> lanes;
+    std::unique_ptr<model::BatchSimulator> lane_batch;
   };
 
   // Throws std::invalid_argument naming the field when the pieces do not fit: the space's order
@@ -107,6 +117,18 @@ class TuningProblem {
   // reach T, and the residuals are then not filled.
   Evaluation Evaluate(const std::vector<double>& x, Workspace& workspace, double* residuals,
                       bool* residuals_ok) const;
+  // Evaluates every point of `points`, result k points[k]'s. A nominal objective: the points'
+  // simulations (different gains, the same case) run as the lanes of model::BatchSimulator
+  // passes, kPointBatchLanes consecutive points to a pass, when model::BatchRefusal allows them
+  // (the built-in plant, method pece, history soe; a pass of two or more), else one at a time;
+  // each result is then what Evaluate gives except for the batch's rounding (its vector exp, sin
+  // and cos: the bound measured is in docs/performance.md), with `batched` set. The objective,
+  // margins, constraints and failure handling are Evaluate's own code. A robust objective:
+  // Evaluate point by point (its scenarios batch by its own "simulation"). Runs on the calling
+  // thread (a robust objective's scenarios use TBB inside, as in Evaluate); a lane's result does
+  // not depend on the other points of its pass (batch_simulation.h).
+  std::vector<Evaluation> EvaluateMany(const std::vector<std::vector<double>>& points,
+                                       Workspace& workspace) const;
   // The simulation behind an evaluation (for exports, residuals and the step check): always of
   // the nominal case, also for a robust objective.
   model::SimulationResult Simulate(const model::GainSet& gains, Workspace& workspace,
@@ -135,6 +157,12 @@ class TuningProblem {
 
  private:
   std::vector<std::pair<std::string, double>> ConditionMargins(const model::GainSet& g) const;
+  // The three parts of Evaluate, shared with EvaluateMany: the point and its condition margins;
+  // a nominal run's objective, metrics, failure and limit margins; feasibility, cost and
+  // constraints from the margins.
+  Evaluation BeginEvaluation(const std::vector<double>& x, const model::GainSet& gains) const;
+  void ScoreNominal(const model::SimulationResult& run, Evaluation& e) const;
+  void FinishEvaluation(Evaluation& e) const;
   model::SimulationResult SimulateCase(const io::CaseSpec& spec, const model::GainSet& gains,
                                        Workspace& workspace, bool record_trace) const;
   // workspace.loop for `spec` with `gains` (built on first use, else given the gains).

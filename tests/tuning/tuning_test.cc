@@ -446,6 +446,7 @@ void ExpectSameEvaluation(const Evaluation& a, const Evaluation& b) {
   EXPECT_TRUE(SameBits(a.yield, b.yield));
   EXPECT_EQ(a.failed_scenarios, b.failed_scenarios);
   EXPECT_EQ(a.batched_scenarios, b.batched_scenarios);
+  EXPECT_EQ(a.batched, b.batched);
 }
 
 // Through the JSON text, as a batch evaluated by another process (an MPI worker rank) returns it.
@@ -487,6 +488,7 @@ TEST(Problem, AnEvaluationSurvivesItsJsonTextExactly) {
   e.yield = 0.984375;
   e.failed_scenarios = 1;
   e.batched_scenarios = 56;
+  e.batched = true;
   const nlohmann::json j = EvaluationToJson(e);
   EXPECT_EQ(j["cost"], "inf");
   EXPECT_EQ(j["metrics"][0][1], "nan");

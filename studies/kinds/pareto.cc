@@ -208,35 +208,80 @@ void LoadNsga2(const StudyInputs& c, const io::JsonReader& p, const ParetoSetup&
   const std::vector<double> base_x = c.space->FromGains(c.gains);
   s.study.trial_count = o.generations + 1;
   s.study.sequential = true;
-  // A task is one point (optimiser coordinates), its result the point's Evaluation: what the
-  // trials' batches (the offspring) are mapped as, here and on the worker ranks of an MPI job.
+  // "single": a task is one point (optimiser coordinates), its result the point's Evaluation.
+  // "batch": a task is a pack of up to kPointBatchLanes points (tuning::Packs, by index), its
+  // result their Evaluations, simulated in one batched pass (TuningProblem::EvaluateMany). What
+  // the trials' batches (the offspring) are mapped as, here and on the worker ranks of an MPI job.
   using Workspaces = oneapi::tbb::enumerable_thread_specific<tuning::TuningProblem::Workspace>;
   const auto workspaces = std::make_shared<Workspaces>();
   const int dimension = problem->dimension();
-  s.study.evaluate = [problem, workspaces, dimension](const json& task) {
+  const bool batch = setup.simulation == "batch";
+  const auto point_of = [dimension](const json& task, const char* what) {
     if (!task.is_array() || static_cast<int>(task.size()) != dimension ||
         !std::all_of(task.begin(), task.end(), [](const json& v) { return v.is_number(); })) {
       throw std::invalid_argument(
-          fmt::format("an nsga2 task must be a point of {} numbers, not {}", dimension,
+          fmt::format("an nsga2 task must be {} of {} numbers, not {}", what, dimension,
                       task.dump(-1, ' ', false, json::error_handler_t::replace).substr(0, 200)));
     }
-    return tuning::EvaluationToJson(
-        problem->Evaluate(task.get<std::vector<double>>(), workspaces->local()));
+    return task.get<std::vector<double>>();
   };
-  s.study.run = [problem, axes, o, base_x](const TrialContext& t) {
-    tuning::BatchEvaluator batch;
-    if (t.map) {
-      batch = [&t](const std::vector<std::vector<double>>& points) {
+  if (batch) {
+    s.study.evaluate = [problem, workspaces, point_of](const json& task) {
+      if (!task.is_array() || task.empty() ||
+          task.size() > static_cast<size_t>(tuning::kPointBatchLanes)) {
+        throw std::invalid_argument(fmt::format(
+            "an nsga2 task must be a pack of 1 to {} points, not {}", tuning::kPointBatchLanes,
+            task.dump(-1, ' ', false, json::error_handler_t::replace).substr(0, 200)));
+      }
+      std::vector<std::vector<double>> points;
+      for (const json& p : task) points.push_back(point_of(p, "a pack of points"));
+      json out = json::array();
+      for (const tuning::Evaluation& e : problem->EvaluateMany(points, workspaces->local())) {
+        out.push_back(tuning::EvaluationToJson(e));
+      }
+      return out;
+    };
+  } else {
+    s.study.evaluate = [problem, workspaces, point_of](const json& task) {
+      return tuning::EvaluationToJson(
+          problem->Evaluate(point_of(task, "a point"), workspaces->local()));
+    };
+  }
+  s.study.run = [problem, axes, o, base_x, batch](const TrialContext& t) {
+    tuning::BatchEvaluator evaluator;
+    if (t.map && !batch) {
+      evaluator = [&t](const std::vector<std::vector<double>>& points) {
         const std::vector<json> results = (*t.map)(std::vector<json>(points.begin(), points.end()));
         std::vector<tuning::Evaluation> out;
         for (const json& r : results) out.push_back(tuning::EvaluationFromJson(r));
         return out;
       };
+    } else if (t.map) {
+      evaluator = [&t](const std::vector<std::vector<double>>& points) {
+        std::vector<json> tasks;
+        for (const auto& pack : tuning::Packs(points, tuning::kPointBatchLanes)) {
+          tasks.emplace_back(pack);
+        }
+        const std::vector<json> results = (*t.map)(tasks);
+        std::vector<tuning::Evaluation> out;
+        for (size_t k = 0; k < results.size(); ++k) {
+          if (!results[k].is_array() || results[k].size() != tasks[k].size()) {
+            throw std::runtime_error(fmt::format("nsga2: pack {} returned {} evaluations for {}", k,
+                                                 results[k].size(), tasks[k].size()));
+          }
+          for (const json& r : results[k]) out.push_back(tuning::EvaluationFromJson(r));
+        }
+        return out;
+      };
+    } else if (batch) {
+      evaluator = [&problem](const std::vector<std::vector<double>>& points) {
+        return tuning::EvaluatePacked(*problem, points);
+      };
     }
     std::vector<tuning::Evaluation> seen;
     tuning::Nsga2Population pop;
     if (t.index == 0) {
-      pop = tuning::Nsga2Initial(*problem, axes, o, base_x, t.seed, &seen, batch);
+      pop = tuning::Nsga2Initial(*problem, axes, o, base_x, t.seed, &seen, evaluator);
     } else {
       const auto& before = (*t.earlier)[static_cast<size_t>(t.index - 1)];
       if (!before || !before->ok) {
@@ -247,11 +292,16 @@ void LoadNsga2(const StudyInputs& c, const io::JsonReader& p, const ParetoSetup&
       pop.x = parents["x"].get<std::vector<std::vector<double>>>();
       pop.fitness = parents["fitness"].get<std::vector<std::vector<double>>>();
       pop = tuning::Nsga2Generation(*problem, axes, o, pop, static_cast<unsigned>(t.seed), &seen,
-                                    batch);
+                                    evaluator);
     }
     json out = ArchiveJson(axes, seen);
     out["generation"] = t.index;
     out["population"] = {{"x", pop.x}, {"fitness", pop.fitness}};
+    if (batch) {  // only then: the records of "single" studies keep their bytes
+      out["simulation"] = "batch";
+      out["batched_evaluations"] = std::count_if(
+          seen.begin(), seen.end(), [](const tuning::Evaluation& e) { return e.batched; });
+    }
     return out;
   };
 }
@@ -285,6 +335,13 @@ LoadedStudy LoadPareto(const StudyInputs& c, const io::JsonReader& in) {
   setup->case_file = c.case_file;
   setup->base_gains = c.gains;
   setup->settings = in.Raw("pareto");
+  setup->simulation = p.Choice("simulation", {"single", "batch"}, "single");
+  if (setup->simulation == "batch" && method != "nsga2") {
+    throw std::invalid_argument(fmt::format(
+        "{}: \"batch\" only with \"method\": \"nsga2\" (the epsilon method's optimisers "
+        "evaluate one point at a time; valid here: single)",
+        p.PathOf("simulation")));
+  }
   LoadedStudy s;
   if (method == "epsilon") {
     if (!p.Has("epsilon")) throw std::invalid_argument(p.PathOf("epsilon") + ": is required");

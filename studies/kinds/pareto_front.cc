@@ -62,10 +62,11 @@ std::vector<double> BaseValues(const ParetoSetup& s) {
 }
 
 json Summarize(const ParetoSetup& s, const TrialRecords& trials) {
-  long evaluations = 0, points_seen = 0, infeasible = 0, failed = 0;
+  long evaluations = 0, points_seen = 0, infeasible = 0, failed = 0, batched = 0;
   for (const auto& t : trials) {
     if (!t || !t->ok) continue;
     evaluations += t->result.value("evaluations", 0L);
+    batched += t->result.value("batched_evaluations", 0L);
     points_seen += t->result.value("points_seen", 0L);
     infeasible += t->result.value("infeasible", 0L);
     failed += t->result.value("failed", 0L);
@@ -79,6 +80,10 @@ json Summarize(const ParetoSetup& s, const TrialRecords& trials) {
               {"infeasible_evaluations", infeasible},
               {"failed_evaluations", failed},
               {"front_size", front.size()}};
+  if (s.simulation == "batch") {  // only then: "single" summaries keep their bytes
+    out["simulation"] = s.simulation;
+    out["batched_evaluations"] = batched;
+  }
   std::vector<std::vector<double>> f;
   for (const FrontPoint& p : front) f.push_back(p.f);
   std::optional<std::vector<double>> reference = s.reference;

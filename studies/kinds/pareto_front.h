@@ -31,6 +31,8 @@ struct ParetoSetup {
   std::string case_file;
   model::GainSet base_gains;  // marked in front.png
   nlohmann::json settings;    // the study file's pareto section, for provenance
+  // "single" | "batch" (the section's "simulation"): how nsga2 evaluates its populations.
+  std::string simulation = "single";
 };
 
 // {"evaluations", "points_seen", "infeasible", "failed", "archive": [{"objectives": [...],

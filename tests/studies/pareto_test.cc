@@ -6,7 +6,9 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -207,6 +209,14 @@ TEST_F(ParetoStudy, BadInputIsRefusedWithItsJsonPath) {
   j = Study("nsga2");
   j["pareto"]["reference"] = {1.0};
   ExpectRefused(j, "study.pareto.reference");
+  j = Study("nsga2");
+  j["pareto"]["simulation"] = "fast";
+  ExpectRefused(j, "study.pareto.simulation: unknown value 'fast' (valid: single, batch)");
+  j["pareto"]["simulation"] = 8;
+  ExpectRefused(j, "study.pareto.simulation");
+  j = Study("epsilon");
+  j["pareto"]["simulation"] = "batch";
+  ExpectRefused(j, "study.pareto.simulation: \"batch\" only with \"method\": \"nsga2\"");
 }
 
 // Everything but the wall times: the summary and every trial's result.
@@ -241,6 +251,46 @@ TEST_F(ParetoStudy, Nsga2FrontIsIdenticalAtOneAndTwoThreadsAndAfterResume) {
   EXPECT_EQ(resumed.skipped, 2);
   EXPECT_EQ(resumed.ran, 2);
   ExpectSameRun(one, resumed);
+}
+
+TEST_F(ParetoStudy, Nsga2BatchIsIdenticalAtOneAndTwoThreadsAndAgreesWithSingle) {
+  json j = Study("nsga2");
+  const EngineResult single = Run(j, 2, "single");
+  j["pareto"]["simulation"] = "batch";
+  const EngineResult one = Run(j, 1, "one");
+  const EngineResult two = Run(j, 2, "two");
+  ASSERT_EQ(one.failed, 0) << one.summary.dump();
+  ExpectSameRun(one, two);
+  EXPECT_NE(one.header.fingerprint, single.header.fingerprint);  // part of the definition
+  // The path is recorded: in every generation and in the result; "single" records nothing.
+  const json& r = one.summary["result"];
+  EXPECT_EQ(r["simulation"], "batch");
+  EXPECT_EQ(r["batched_evaluations"], 16 * 4);  // two packs of 8 per population, all batched
+  EXPECT_FALSE(single.summary["result"].contains("simulation"));
+  for (size_t g = 0; g < one.trials.size(); ++g) {
+    EXPECT_EQ(one.trials[g]->result["simulation"], "batch");
+    EXPECT_EQ(one.trials[g]->result["batched_evaluations"], 16) << g;
+    EXPECT_FALSE(single.trials[g]->result.contains("simulation"));
+  }
+  // Batch against single: the same populations (rounding did not change a selection here) and
+  // fronts within the bound of PointBatch.EvaluateManyAgreesWithEvaluateWithinTheMeasuredBound.
+  const json& s = single.summary["result"];
+  double largest = 0.0;
+  for (size_t g = 0; g < one.trials.size(); ++g) {
+    EXPECT_EQ(one.trials[g]->result["population"]["x"], single.trials[g]->result["population"]["x"])
+        << g;
+  }
+  ASSERT_EQ(r["front"].size(), s["front"].size());
+  for (size_t k = 0; k < s["front"].size(); ++k) {
+    EXPECT_EQ(r["front"][k]["trial"], s["front"][k]["trial"]);
+    for (const auto& [name, value] : s["front"][k]["objectives"].items()) {
+      const double b = r["front"][k]["objectives"][name].get<double>(), v = value.get<double>();
+      largest = std::max(largest, std::abs(b - v) / std::abs(v));
+    }
+  }
+  std::printf("front: %zu points, largest relative difference batch - single %.3g\n",
+              s["front"].size(), largest);
+  EXPECT_LE(largest, 1e-4);
 }
 
 TEST_F(ParetoStudy, EpsilonFrontIsIdenticalAtOneAndTwoThreadsAndAfterResume) {

@@ -50,8 +50,9 @@ class MpiStudyTest : public testing_cli::FotuneTest {
   }
   // studies/paper_pareto.json reduced (the paper's case with T = horizon_s, paper_core, ISE
   // against max|u| with ab and bb): NSGA-II with `population` members over `generations`
-  // generations, in tmp_/pareto.json.
-  std::string WritePareto(double horizon_s, int population, int generations) const {
+  // generations, in tmp_/pareto.json; `simulation` the pareto section's (empty: not given).
+  std::string WritePareto(double horizon_s, int population, int generations,
+                          const std::string& simulation = "") const {
     std::ifstream in(source_ / "studies/paper_pareto.json");
     json study = json::parse(in);
     for (const char* file : {"case", "gains", "space"}) {
@@ -60,6 +61,7 @@ class MpiStudyTest : public testing_cli::FotuneTest {
     study["seed"] = 5;
     study["horizon_s"] = horizon_s;
     study["pareto"]["nsga2"] = {{"population", population}, {"generations", generations}};
+    if (!simulation.empty()) study["pareto"]["simulation"] = simulation;
     std::ofstream(tmp_ / "pareto.json") << study.dump(2);
     return Quote(tmp_ / "pareto.json");
   }
@@ -258,6 +260,24 @@ TEST_F(MpiStudyTest, AParetoStudySpreadsItsGenerationsOverTheRanksWithTheBytesOf
     ExpectSameOutputs(tmp_ / "one_1", tmp_ / dir);
     EXPECT_EQ(JournalRecords(tmp_ / dir / "trials.jsonl"), kGenerations + 1);
   }
+}
+
+// "simulation": "batch": a task is a pack of up to 8 points, the packs are spread over the
+// ranks, and the outputs have the bytes of one process.
+TEST_F(MpiStudyTest, AParetoStudyInBatchesSpreadsItsPacksOverTheRanksWithTheBytesOfOneProcess) {
+  constexpr int kPopulation = 48, kGenerations = 2;  // 6 packs of 8 a generation
+  const std::string file = WritePareto(1.0, kPopulation, kGenerations, "batch");
+  const Outcome one = Fotune("study " + file + " --quiet --no-plot --threads 2 --out one");
+  ASSERT_EQ(one.code, 0) << one.out << one.err;
+  const Outcome r = MpiFotune(2, "study " + file + " --quiet --no-plot --out mpi");
+  ASSERT_EQ(r.code, 0) << r.out << r.err;
+  const std::vector<int> tasks = TasksByRank(r.out);
+  ASSERT_EQ(tasks.size(), 2u) << r.out;
+  EXPECT_EQ(tasks[0] + tasks[1], kPopulation / 8 * (kGenerations + 1)) << r.out;
+  EXPECT_GT(tasks[1], 0) << r.out;
+  ExpectSameOutputs(tmp_ / "one", tmp_ / "mpi");
+  const json summary = json::parse(std::ifstream(tmp_ / "mpi" / "summary.json"));
+  EXPECT_EQ(summary["result"]["batched_evaluations"], kPopulation * (kGenerations + 1));
 }
 
 TEST_F(MpiStudyTest, KillingAWorkerMidParetoEndsTheJobAndResumeKeepsTheGenerations) {

@@ -62,6 +62,15 @@ TEST_F(ParetoCommand, BadInputExitsTwoAndWritesNothing) {
   EXPECT_NE(r.err.find("study.pareto.limits[0]: a limit on 'max_abs_u'"), std::string::npos)
       << r.err;
   EXPECT_FALSE(fs::exists(tmp_ / "out"));
+  j = Study();
+  j["pareto"]["simulation"] = "batched";
+  Write(j);
+  r = Fotune("study study.json --out out");
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("study.pareto.simulation: unknown value 'batched' (valid: single, batch)"),
+            std::string::npos)
+      << r.err;
+  EXPECT_FALSE(fs::exists(tmp_ / "out"));
 }
 
 TEST_F(ParetoCommand, ResimulatingAnExportedPointReproducesItsRow) {

@@ -1,7 +1,8 @@
 // A population of 32 evaluations of the paper's case (T = 2 s, paper_core, ISE and max|u|) as
 // one batch (tuning::EvaluateBatch, what NSGA-II's offspring go through), in a oneTBB arena of 1
 // and 2 threads. The ratio of the two is the batch's parallel speed-up (the issue asks >= 1.8x
-// on two idle cores; a benchmark, not a timed test).
+// on two idle cores; a benchmark, not a timed test). Each also as tuning::EvaluatePacked (the
+// simulations batched 8 to a pass, docs/performance.md "Batched simulation").
 //
 //   FOTUNE_SOURCE_DIR=. ./build/bench/pareto_bench
 #include <benchmark/benchmark.h>
@@ -26,8 +27,11 @@ std::string Source(const std::string& relative) {
   return std::string(root ? root : ".") + "/" + relative;
 }
 
+// Arg 0: threads; arg 1: 0 EvaluateBatch (one simulation per point), 1 EvaluatePacked (packs of
+// 8 points, one batched pass each: pareto's "simulation": "batch").
 void BM_Population32(benchmark::State& state) {
   const int threads = static_cast<int>(state.range(0));
+  const bool packed = state.range(1) != 0;
   io::CaseSpec spec = io::LoadCaseFile(Source("studies/cases/paper_chua.json"));
   spec.solver.final_time_s = 2.0;
   const model::GainSet base = io::LoadGainFile(Source("studies/gains/paper.json"));
@@ -46,13 +50,22 @@ void BM_Population32(benchmark::State& state) {
                                     static_cast<size_t>(threads));
   oneapi::tbb::task_arena arena(threads);
   for (auto _ : state) {
-    arena.execute([&] { benchmark::DoNotOptimize(tuning::EvaluateBatch(problem, population)); });
+    arena.execute([&] {
+      benchmark::DoNotOptimize(packed ? tuning::EvaluatePacked(problem, population)
+                                      : tuning::EvaluateBatch(problem, population));
+    });
   }
   state.counters["evaluations/s"] = benchmark::Counter(
       static_cast<double>(state.iterations() * population.size()), benchmark::Counter::kIsRate);
 }
 
-BENCHMARK(BM_Population32)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Population32)
+    ->Args({1, 0})
+    ->Args({1, 1})
+    ->Args({2, 0})
+    ->Args({2, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 

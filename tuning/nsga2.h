@@ -11,7 +11,8 @@
 // violating ahead of the more violating, failed runs last. A generation's offspring are one batch
 // (a pagmo user-defined batch fitness evaluator) evaluated by EvaluateBatch: in parallel with
 // oneTBB in the calling arena, each evaluation written to its own slot by index, so results do
-// not depend on the number of threads (or by a caller's BatchEvaluator, which must keep that). Each
+// not depend on the number of threads (or by EvaluatePacked, the simulations batched 8 points to a
+// pass, or by a caller's BatchEvaluator, which must keep that). Each
 // generation's randomness comes from its own seed (a fresh nsga2(1 generation, ..., seed)), so
 // generation g is a function of generation g-1 and seed g alone: what resuming from a journal
 // needs.

@@ -7,7 +7,9 @@
 //   nsga2    pagmo2's NSGA-II (tuning/nsga2.h): trial 0 the first population, trial g generation
 //            g, a sequential study (engine.h): one trial at a time, each evaluating its
 //            offspring in parallel (mapped as one task per point: over the threads, and over the
-//            ranks of an MPI job), journalled per generation, resumable, not shardable.
+//            ranks of an MPI job), journalled per generation, resumable, not shardable. With
+//            "simulation": "batch" a task is a pack of up to 8 points (tuning::Packs), simulated
+//            in one batched pass (TuningProblem::EvaluateMany).
 // Every trial returns the nondominated points of what it evaluated; the front is the
 // nondominated set of all of them (pareto_front.h).
 #include <fmt/format.h>

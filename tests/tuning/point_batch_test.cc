@@ -114,8 +114,8 @@ TEST(PointBatch, EvaluateManyAgreesWithEvaluateWithinTheMeasuredBound) {
               points.size(), largest, cost);
   EXPECT_GT(finished, 0);
   // Measured on these 24 points (the same bits on every x86-64 machine: batch_simulation.h): the
-  // cost (ISE) 1.7e-10; any metric or margin 4.1e-5 (tv_u of point 10, whose control chatters:
-  // a sensitive run), 2.3e-13 and less on 19 of the 24 points.
+  // cost (ISE) 1.7e-10; any metric or margin 4.1e-5 (tv_u of point 10, a sensitive run), 2.3e-13
+  // and less on 19 of the 24 points.
   EXPECT_LE(cost, 1e-9);
   EXPECT_LE(largest, 1e-4);
 }

@@ -11,7 +11,8 @@
 // violating ahead of the more violating, failed runs last. A generation's offspring are one batch
 // (a pagmo user-defined batch fitness evaluator) evaluated by EvaluateBatch: in parallel with
 // oneTBB in the calling arena, each evaluation written to its own slot by index, so results do
-// not depend on the number of threads (or by a caller's BatchEvaluator, which must keep that). Each
+// not depend on the number of threads (or by EvaluatePacked, the simulations batched 8 points to a
+// pass, or by a caller's BatchEvaluator, which must keep that). Each
 // generation's randomness comes from its own seed (a fresh nsga2(1 generation, ..., seed)), so
 // generation g is a function of generation g-1 and seed g alone: what resuming from a journal
 // needs.
@@ -36,6 +37,18 @@ namespace fotune::tuning {
 // current arena, one workspace per thread); result k is points[k]'s, whatever the threads.
 std::vector<Evaluation> EvaluateBatch(const TuningProblem& problem,
                                       const std::vector<std::vector<double>>& points);
+
+// The points in packs of `lanes` (>= 1) consecutive points by index: pack j holds points
+// [j * lanes, (j + 1) * lanes), the last one fewer when the count is not a multiple.
+std::vector<std::vector<std::vector<double>>> Packs(const std::vector<std::vector<double>>& points,
+                                                    int lanes);
+
+// EvaluateBatch with the simulations batched: the points in Packs of kPointBatchLanes, each pack
+// evaluated by TuningProblem::EvaluateMany (one batched pass), the packs in parallel (one
+// workspace per thread); result k is points[k]'s, whatever the threads (a lane does not depend
+// on its pass's other points, nor a pack on its thread).
+std::vector<Evaluation> EvaluatePacked(const TuningProblem& problem,
+                                       const std::vector<std::vector<double>>& points);
 
 // Evaluates a batch of points (optimiser coordinates): result k is points[k]'s, whatever runs them
 // (another process, the worker ranks of an MPI job: studies/kinds/pareto.cc). Must return

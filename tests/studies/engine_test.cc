@@ -145,6 +145,12 @@ TEST_F(EngineTest, ResultsAreBitwiseEqualAtOneAndTwoThreads) {
   EXPECT_NE(other.trials[0]->result.dump(), one.trials[0]->result.dump());
 }
 
+// Set by a test that needs the remote to take part of a failing batch: a local thread that takes
+// a failing task of MakeMappingStudy then waits (up to 20 s) until the remote has taken one
+// too, so that a failure comes back from the remote whatever the scheduling.
+std::atomic<bool> g_wait_for_remote_failure{false};
+std::atomic<int> g_remote_failing_tasks{0};
+
 // Remote workers in this process (what an MPI worker rank does, without MPI): Serve takes
 // indices from `next` and delivers each record's journal line, on the calling thread.
 class FakeRemote : public RemoteWorkers {
@@ -169,6 +175,7 @@ class FakeRemote : public RemoteWorkers {
     while (true) {
       if (const std::optional<std::string> line = next(&finished)) {
         ++tasks;
+        if (line->find(",-") != std::string::npos) ++g_remote_failing_tasks;  // [id,-x]
         std::string result = RunTaskLine(study_, *line);
         if (result.find(",false,") != std::string::npos) ++failed_results;
         if (corrupt_seed && tasks == 3) result = "[123456" + result.substr(result.find(','));
@@ -260,6 +267,12 @@ Study MakeMappingStudy(int trial_to_fail) {
     const double x = task.get<double>();
     double y = x;
     for (int k = 0; k < 20000; ++k) y = std::sin(y + 0.1 * k) * 1.0001 + x * 1e-3;
+    if (x < 0 && g_wait_for_remote_failure) {
+      const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+      while (g_remote_failing_tasks == 0 && std::chrono::steady_clock::now() < until) {
+        std::this_thread::sleep_for(std::chrono::microseconds(100));
+      }
+    }
     if (x < 0) throw std::runtime_error("task " + task.dump() + " refused");
     return nlohmann::json{{"y", y}};
   };
@@ -317,10 +330,13 @@ TEST_F(EngineTest, AThrowingTaskFailsItsTrialLocallyOrRemotely) {
   FakeRemote remote(study, "");
   EngineOptions options = Options(Dir("remote"), 1);
   options.remote = &remote;
+  g_remote_failing_tasks = 0;
+  g_wait_for_remote_failure = true;
   const EngineResult r = RunStudy(study, options);
+  g_wait_for_remote_failure = false;
   EXPECT_GT(r.tasks_remote, 0);
-  // Every task of trial 2 fails: the remote, which takes part of every batch (the tasks take a
-  // while), sent failures back, and the trial keeps task 0's message all the same.
+  // Every task of trial 2 fails: the remote took some (the local thread waited for it to), sent
+  // failures back, and the trial keeps task 0's message all the same.
   EXPECT_GT(remote.failed_results, 0);
   ASSERT_TRUE(r.trials[2] && !r.trials[2]->ok);
   EXPECT_EQ(r.trials[2]->error, "task -1.0 refused");

@@ -6,6 +6,7 @@ add_library(fotune_sim
   fde/direct_history.cc
   fde/fast_history.cc
   fde/soe_history.cc
+  fde/lane_pece.cc
   fde/steppers.cc
   fde/solver.cc
   fde/mittag_leffler.cc

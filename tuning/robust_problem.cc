@@ -44,8 +44,9 @@ void TuningProblem::EvaluateRobust(const model::GainSet& gains, Workspace& works
     out.pass_margin = out.value.failed ? -INFINITY : PassMargin(robust.pass, out.value.metrics);
   };
   // The work: batches of scenarios (robust "simulation": "batch") and single scenarios. Batches
-  // are formed in scenario order among scenarios with equal solver options, kRobustBatchLanes at
-  // most; a lane's result does not depend on its batch, so neither do the sums below.
+  // are formed in scenario order among scenarios whose solver options are equal but for alpha
+  // (lanes of their own alpha share a pass), kRobustBatchLanes at most; a lane's result does not
+  // depend on its batch, so neither do the sums below.
   std::vector<std::vector<size_t>> batches;
   std::vector<size_t> singles;
   if (robust.simulation == RobustSimulation::kBatch) {
@@ -55,7 +56,9 @@ void TuningProblem::EvaluateRobust(const model::GainSet& gains, Workspace& works
       std::vector<size_t> group;
       std::vector<const model::ClosedLoop*> loops;
       for (size_t o = s; o < count; ++o) {
-        if (grouped[o] || !(scenarios_[o].solver == scenarios_[s].solver)) continue;
+        fde::FdeOptions options = scenarios_[o].solver;
+        options.alpha = scenarios_[s].solver.alpha;
+        if (grouped[o] || !(options == scenarios_[s].solver)) continue;
         grouped[o] = 1;
         group.push_back(o);
         loops.push_back(&PrepareLoop(scenarios_[o], gains, workspace.scenarios[o]));

@@ -155,6 +155,33 @@ void NearSum(int stride, int n, int near, const double* w, const double* __restr
 
 }  // namespace
 
+SoeModes MakeSoeModes(const KernelOrigin& origin, int num_steps) {
+  SoeModes out;
+  out.weights.assign(origin.bases.size(), {});
+  if (num_steps < kSoeNearLags) return out;  // every lag is near
+  // Lag m uses g on [m - 1, m + 1]; m runs from kSoeNearLags to num_steps.
+  const ExponentialSum sum =
+      CaputoKernelExponentialSum(origin.alpha, kSoeNearLags - 1.0, num_steps + 1.0);
+  out.rates = sum.rates;
+  for (int i = 0; i < sum.size(); ++i) {
+    const double x = sum.rates[static_cast<size_t>(i)];
+    const double c = sum.weights[static_cast<size_t>(i)];
+    out.decay.push_back(std::exp(-x));
+    out.inflow.push_back(std::exp(-x * kSoeNearLags));
+    for (size_t k = 0; k < origin.bases.size(); ++k) {
+      double phi = 1.0;
+      if (origin.bases[k] == KernelBasis::kBox) {
+        phi = x > 0.0 ? std::expm1(x) / x : 1.0;
+      } else {
+        const double sinhc = x > 0.0 ? std::sinh(0.5 * x) / (0.5 * x) : 1.0;
+        phi = sinhc * sinhc;
+      }
+      out.weights[k].push_back(c * phi);
+    }
+  }
+  return out;
+}
+
 // Far weight of lag m >= kSoeNearLags: int phi(s - m) sum_i c_i e^(-lambda_i s) ds
 // = sum_i c_i Phi(lambda_i) e^(-lambda_i m) with Phi(x) = int phi(u) e^(-x u) du:
 // (e^x - 1) / x for the box on [-1, 0], (sinh(x/2) / (x/2))^2 for the hat on [-1, 1].
@@ -174,25 +201,11 @@ SoeHistory::SoeHistory(std::vector<std::vector<double>> kernels, int num_steps, 
   far_.assign(w.size() * components, 0.0);
   mode_weights_.assign(w.size(), {});
   if (num_steps < kSoeNearLags) return;  // every lag is near
-  // Lag m uses g on [m - 1, m + 1]; m runs from kSoeNearLags to num_steps.
-  const ExponentialSum sum =
-      CaputoKernelExponentialSum(origin.alpha, kSoeNearLags - 1.0, num_steps + 1.0);
-  for (int i = 0; i < sum.size(); ++i) {
-    const double x = sum.rates[static_cast<size_t>(i)];
-    const double c = sum.weights[static_cast<size_t>(i)];
-    mode_decay_.push_back(std::exp(-x));
-    mode_inflow_.push_back(std::exp(-x * kSoeNearLags));
-    for (size_t k = 0; k < w.size(); ++k) {
-      double phi = 1.0;
-      if (origin.bases[k] == KernelBasis::kBox) {
-        phi = x > 0.0 ? std::expm1(x) / x : 1.0;
-      } else {
-        const double sinhc = x > 0.0 ? std::sinh(0.5 * x) / (0.5 * x) : 1.0;
-        phi = sinhc * sinhc;
-      }
-      mode_weights_[k].push_back(c * phi);
-    }
-  }
+  SoeModes modes = MakeSoeModes(origin, num_steps);
+  mode_decay_ = std::move(modes.decay);
+  mode_inflow_ = std::move(modes.inflow);
+  mode_weights_ = std::move(modes.weights);
+  const std::vector<double>& rates = modes.rates;
   modes_.assign(mode_decay_.size() * components, 0.0);
   // The near weights are the caller's, the far ones are rebuilt from `origin`: they must describe
   // the same kernel. Compare at the first and the last far lag.
@@ -200,7 +213,7 @@ SoeHistory::SoeHistory(std::vector<std::vector<double>> kernels, int num_steps, 
     for (const int m : {kSoeNearLags, num_steps}) {
       double rebuilt = 0.0;
       for (size_t i = 0; i < mode_decay_.size(); ++i) {
-        rebuilt += mode_weights_[k][i] * std::exp(-sum.rates[i] * m);
+        rebuilt += mode_weights_[k][i] * std::exp(-rates[i] * m);
       }
       const double given = w[k][static_cast<size_t>(m)];
       if (!(std::abs(rebuilt - given) <= 1e-9 * std::abs(given))) {

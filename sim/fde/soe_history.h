@@ -23,6 +23,16 @@ namespace fotune::fde {
 // Lags below this are summed directly by SoeHistory.
 inline constexpr int kSoeNearLags = 16;
 
+// The exponential modes of SoeHistory for kernels of `origin` (one basis per kernel) over lags
+// kSoeNearLags .. num_steps: per mode its rate lambda_i, e^-lambda_i and e^(-lambda_i
+// kSoeNearLags), and per kernel k the mode weights gamma^k_i. Empty when num_steps <
+// kSoeNearLags. SoeHistory and the per-lane batch history (lane_pece.h) use these values.
+struct SoeModes {
+  std::vector<double> rates, decay, inflow;
+  std::vector<std::vector<double>> weights;  // [kernel][mode]
+};
+SoeModes MakeSoeModes(const KernelOrigin& origin, int num_steps);
+
 class SoeHistory : public History {
  public:
   // Arguments as History's constructor; `origin` must hold one basis per kernel and describe

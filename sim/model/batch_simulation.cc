@@ -10,6 +10,7 @@
 #include <numbers>
 #include <stdexcept>
 
+#include "sim/fde/lane_pece.h"
 #include "sim/fde/steppers.h"
 #include "sim/model/loop_kernel.h"
 #include "util/cancel.h"
@@ -31,6 +32,12 @@ std::string BatchRefusal(const std::vector<const ClosedLoop*>& loops,
                        fde::HistoryAlgorithmName(solver_options.history));
   }
   const ClosedLoop& first = *loops.front();
+  if (first.alpha() != solver_options.alpha) {
+    return fmt::format(
+        "batch lane 0: alpha {} differs from the solver's {} (the solver options are lane 0's; "
+        "every lane runs at its own loop's alpha)",
+        first.alpha(), solver_options.alpha);
+  }
   for (size_t k = 0; k < loops.size(); ++k) {
     const ClosedLoop& loop = *loops[k];
     if (!loop.plant().is_builtin()) {
@@ -38,12 +45,6 @@ std::string BatchRefusal(const std::vector<const ClosedLoop*>& loops,
           "batch lane {}: an expression plant is not batched (only the built-in "
           "Chua-Hartley plant)",
           k);
-    }
-    if (loop.alpha() != first.alpha() || loop.alpha() != solver_options.alpha) {
-      return fmt::format(
-          "batch lane {}: alpha {} differs from lane 0's {} or the solver's {} "
-          "(a batch shares alpha)",
-          k, loop.alpha(), first.alpha(), solver_options.alpha);
     }
     if (loop.order() != first.order() || loop.layout().rules != first.layout().rules) {
       return fmt::format("batch lane {}: order {} with {} rules differs from lane 0's {} with {}",
@@ -62,6 +63,8 @@ struct BatchSimulator::Workspace {
   int dim = 0;  // of the whole batch vector
   std::unique_ptr<fde::History> history;
   std::unique_ptr<fde::Stepper> stepper;
+  // Lanes of more than one alpha: the per-lane pece and history (lane_pece.h) instead.
+  std::unique_ptr<fde::LanePece> lanes;
 };
 
 BatchSimulator::BatchSimulator(BatchOptions options) : options_(options) {}
@@ -153,20 +156,33 @@ std::vector<SimulationResult> BatchSimulator::Simulate(const std::vector<const C
   // Lane k >= K is a copy of its pack's first lane.
   auto source = [&](int lane) { return lane < K ? lane : lane / kLanePack * kLanePack; };
 
-  if (!workspace_ || workspace_->dim != total || !(workspace_->options == solver_options)) {
+  // One alpha: the pece stepper and soe history of FdeSolver on the whole vector; several: the
+  // per-lane variant, with each lane's alpha (the padding lanes' their source's).
+  std::vector<double> alphas(static_cast<size_t>(lanes));
+  bool one_alpha = true;
+  for (int lane = 0; lane < lanes; ++lane) {
+    alphas[static_cast<size_t>(lane)] = loops[static_cast<size_t>(source(lane))]->alpha();
+    one_alpha = one_alpha && alphas[static_cast<size_t>(lane)] == first.alpha();
+  }
+  if (!workspace_ || workspace_->dim != total || !(workspace_->options == solver_options) ||
+      (one_alpha ? workspace_->history == nullptr
+                 : workspace_->lanes == nullptr || workspace_->lanes->alphas() != alphas)) {
     auto w = std::make_unique<Workspace>();
     w->options = solver_options;
     w->dim = total;
     const int N = solver_options.NumSteps();
-    fde::MethodKernels kernels =
-        fde::MakeMethodKernels(solver_options.method, solver_options.alpha, N);
-    w->stepper = fde::MakeStepper(solver_options.method, solver_options, kernels, total);
-    w->history = fde::MakeHistory(solver_options.history, std::move(kernels.kernels), N, total,
-                                  &kernels.origin);
+    if (one_alpha) {
+      fde::MethodKernels kernels =
+          fde::MakeMethodKernels(solver_options.method, solver_options.alpha, N);
+      w->stepper = fde::MakeStepper(solver_options.method, solver_options, kernels, total);
+      w->history = fde::MakeHistory(solver_options.history, std::move(kernels.kernels), N, total,
+                                    &kernels.origin);
+    } else {
+      w->lanes = std::make_unique<fde::LanePece>(solver_options, alphas, D);
+    }
     workspace_ = std::move(w);
   }
-  fde::History& history = *workspace_->history;
-  fde::Stepper& stepper = *workspace_->stepper;
+  fde::LanePece* lane_pece = one_alpha ? nullptr : workspace_->lanes.get();
 
   // Initial states (each lane's loop, as model::Simulate) and the packs' coefficients.
   Eigen::VectorXd X0(total);
@@ -390,10 +406,21 @@ std::vector<SimulationResult> BatchSimulator::Simulate(const std::vector<const C
     s.rhs_evaluations = rhs_evaluations;
   };
 
-  history.Reset();
-  stepper.Begin();
+  auto push = [&](const Eigen::VectorXd& v) {
+    if (lane_pece) {
+      lane_pece->Push(v.data());
+    } else {
+      workspace_->history->Push(v.data());
+    }
+  };
+  if (lane_pece) {
+    lane_pece->Reset();
+  } else {
+    workspace_->history->Reset();
+    workspace_->stepper->Begin();
+  }
   system.rhs(0.0, X0, f0);
-  history.Push(f0.data());
+  push(f0);
   observe(0, 0.0, X0);
   x = X0;
   const fde::RunInputs run{system, X0, f0, ha};
@@ -401,7 +428,11 @@ std::vector<SimulationResult> BatchSimulator::Simulate(const std::vector<const C
   const double bound = solver_options.divergence_bound;
   for (int step = 1; step <= N && remaining > 0; ++step) {
     const double t = step * h;
-    stepper.Step(run, step, t, history, x, unused);  // pece: never fails
+    if (lane_pece) {
+      lane_pece->Step(run, step, t, x, unused);
+    } else {
+      workspace_->stepper->Step(run, step, t, *workspace_->history, x, unused);  // never fails
+    }
     // The checks of fde::FdeSolver::Solve per lane, after one scan of the whole vector.
     if (AnyOutside(x.data(), total, std::min(bound, std::numeric_limits<double>::max()))) {
       for (int lane = 0; lane < lanes; ++lane) {
@@ -439,7 +470,7 @@ std::vector<SimulationResult> BatchSimulator::Simulate(const std::vector<const C
         for (int c = 0; c < D; ++c) f[static_cast<Eigen::Index>(at(lane, c))] = 0.0;
       }
     }
-    history.Push(f.data());
+    push(f);
     observe(step, t, x);
   }
   for (int lane = 0; lane < K; ++lane) {

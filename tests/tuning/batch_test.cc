@@ -38,11 +38,12 @@ io::CaseSpec PaperCase(double T) {
   return spec;
 }
 
-// studies/robustness_mc.json's uncertainty without its alpha draw (a batch shares alpha).
-std::vector<io::CaseSpec> Scenarios(const io::CaseSpec& base, int count) {
+// studies/robustness_mc.json's uncertainty, without its alpha draw unless `alpha` (then every
+// scenario has its own alpha in [0.95, 1], and its solver options carry it).
+std::vector<io::CaseSpec> Scenarios(const io::CaseSpec& base, int count, bool alpha = false) {
   json study = io::ReadJsonFile(Source("studies/robustness_mc.json"), "study");
   json& u = study["montecarlo"]["uncertainty"];
-  u.erase("alpha");
+  if (!alpha) u.erase("alpha");
   const io::JsonReader reader(study["montecarlo"], "study.montecarlo");
   const tuning::Uncertainty uncertainty = tuning::ReadUncertainty(reader);
   std::vector<io::CaseSpec> out;
@@ -127,6 +128,85 @@ TEST(Batch, EveryLaneHasTheBitsOfItsOneAtATimeRun) {
   }
 }
 
+// Lanes of different alpha share one pass (the per-lane pece and history, lane_pece.h), each
+// with the bits of its own one-at-a-time run. Scenario 5 runs at alpha = 1 (one exponential
+// mode against the others' 30-odd: the padded zero modes) and scenario 9 at lane 0's alpha.
+TEST(Batch, LanesOfTheirOwnAlphaHaveTheBitsOfTheirOneAtATimeRuns) {
+  const io::CaseSpec base = PaperCase(3);
+  const GainSet gains = io::LoadGainFile(Source("studies/gains/paper.json"));
+  std::vector<io::CaseSpec> cases = Scenarios(base, 16, true);
+  cases[5].alpha = cases[5].solver.alpha = 1.0;
+  cases[9].alpha = cases[9].solver.alpha = cases[0].alpha;
+  for (size_t k = 1; k < cases.size(); ++k) {
+    if (k != 5 && k != 9) EXPECT_NE(cases[k].alpha, cases[0].alpha) << k;
+    EXPECT_GE(cases[k].alpha, 0.95);
+  }
+  const Lanes lanes = MakeLanes(cases, gains);
+  BatchSimulator batch(Exact());
+  const std::vector<SimulationResult> runs =
+      batch.Simulate(lanes.pointers, lanes.x0, cases[0].solver, NoTrace());
+  ASSERT_EQ(runs.size(), cases.size());
+  for (size_t k = 0; k < cases.size(); ++k) {
+    const SimulationResult single =
+        Simulate(lanes.loops[k], cases[k].x0, cases[k].solver, NoTrace());
+    EXPECT_TRUE(single.solve.ok());
+    ExpectSameRun(runs[k], single, "lane " + std::to_string(k));
+  }
+  // The batch's solver options are lane 0's: another alpha is refused.
+  EXPECT_NE(BatchRefusal(lanes.pointers, cases[1].solver).find("batch lane 0: alpha"),
+            std::string::npos);
+}
+
+// With their own alpha too, a lane does not depend on K, on its position or on its neighbours'
+// alphas (one alpha: the whole-vector path; several: the per-lane one), with either options.
+TEST(Batch, ALaneOfItsOwnAlphaDoesNotDependOnKOrItsPosition) {
+  const io::CaseSpec base = PaperCase(2);
+  const GainSet gains = io::LoadGainFile(Source("studies/gains/paper.json"));
+  std::vector<io::CaseSpec> cases = Scenarios(base, 10, true);
+  cases[7].alpha = cases[7].solver.alpha = 1.0;
+  const std::vector<io::CaseSpec> alone = {cases[3]};
+  const std::vector<io::CaseSpec> three = {cases[3], cases[1], cases[7]};
+  std::vector<io::CaseSpec> ten = cases;
+  std::swap(ten[3], ten[9]);
+  for (const bool exact : {true, false}) {
+    SCOPED_TRACE(exact ? "libm" : "vector functions");
+    BatchSimulator batch(exact ? Exact() : BatchOptions{});
+    const Lanes a = MakeLanes(alone, gains), b = MakeLanes(three, gains), c = MakeLanes(ten, gains);
+    const SimulationResult r1 = batch.Simulate(a.pointers, a.x0, alone[0].solver, NoTrace())[0];
+    const std::vector<SimulationResult> r3 =
+        batch.Simulate(b.pointers, b.x0, three[0].solver, NoTrace());
+    const SimulationResult r10 = batch.Simulate(c.pointers, c.x0, ten[0].solver, NoTrace())[9];
+    ExpectSameRun(r1, r3[0], "K = 1 against K = 3");
+    ExpectSameRun(r1, r10, "K = 1 against K = 10");
+    // The alpha = 1 lane against it alone.
+    const Lanes d = MakeLanes({cases[7]}, gains);
+    ExpectSameRun(batch.Simulate(d.pointers, d.x0, cases[7].solver, NoTrace())[0], r3[2],
+                  "alpha = 1 alone against K = 3");
+  }
+}
+
+// A diverging lane among lanes of their own alpha stops alone; its zeros in the history do not
+// reach the others.
+TEST(Batch, ADivergingLaneOfItsOwnAlphaDropsOutAlone) {
+  const io::CaseSpec base = PaperCase(2);
+  const GainSet gains = io::LoadGainFile(Source("studies/gains/paper.json"));
+  std::vector<io::CaseSpec> cases = Scenarios(base, 5, true);
+  cases[2].plant.mutable_disturbances()[0].amplitude = 5e4;
+  cases[4].alpha = cases[4].solver.alpha = 1.0;
+  const Lanes lanes = MakeLanes(cases, gains);
+  BatchSimulator batch(Exact());
+  const std::vector<SimulationResult> runs =
+      batch.Simulate(lanes.pointers, lanes.x0, cases[0].solver, NoTrace());
+  for (size_t k = 0; k < cases.size(); ++k) {
+    const SimulationResult single =
+        Simulate(lanes.loops[k], cases[k].x0, cases[k].solver, NoTrace());
+    EXPECT_EQ(single.solve.ok(), k != 2) << k;
+    ExpectSameRun(runs[k], single, "lane " + std::to_string(k));
+  }
+  EXPECT_EQ(runs[2].solve.status, fde::SolveStatus::kDiverged);
+  EXPECT_LT(runs[2].solve.failure_time_s, 1.9);
+}
+
 TEST(Batch, ALaneDoesNotDependOnKOrItsPosition) {
   const io::CaseSpec base = PaperCase(2);
   const GainSet gains = io::LoadGainFile(Source("studies/gains/paper.json"));
@@ -189,10 +269,15 @@ TEST(Batch, RefusesWhatItCannotBatch) {
   SimulationOptions trace;
   EXPECT_THROW(batch.Simulate(lanes.pointers, lanes.x0, base.solver, trace), std::invalid_argument);
 
+  // Lanes may differ in alpha; the solver options are lane 0's.
   cases[1].alpha = 0.97;
   cases[1].solver.alpha = 0.97;
   lanes = MakeLanes(cases, gains);
-  EXPECT_NE(refusal(base.solver).find("batch lane 1: alpha 0.97 differs"), std::string::npos);
+  EXPECT_EQ(refusal(base.solver), "");
+  EXPECT_NE(
+      refusal(cases[1].solver).find("batch lane 0: alpha 0.98 differs from the solver's 0.97"),
+      std::string::npos)
+      << refusal(cases[1].solver);
 
   cases[1] = base;
   cases[1].plant = Plant::FromExpressions({"-x1", "-x2", "-x3"}, base.plant.disturbances());
@@ -339,9 +424,14 @@ void ExpectSameEvaluation(const Evaluation& a, const Evaluation& b) {
   EXPECT_EQ(a.failed_scenarios, b.failed_scenarios);
 }
 
-TEST(RobustBatch, BatchedScenariosAgreeWithSingleRunsAndAcrossThreadCounts) {
-  const TuningProblem single = RobustProblem("single", false);
-  const TuningProblem batch = RobustProblem("batch", false);
+// The robust evaluation with "batch" against "single" and at 1 and 2 threads, with
+// robustness_mc's uncertainty without its alpha draw (lanes of one alpha) or with it (every
+// scenario its own alpha: the per-lane pece). The nominal case and 11 draws: one pass of 8, one
+// of 4.
+void ExpectBatchedAgreesWithSingle(bool alpha) {
+  SCOPED_TRACE(alpha ? "alpha drawn" : "one alpha");
+  const TuningProblem single = RobustProblem("single", alpha);
+  const TuningProblem batch = RobustProblem("batch", alpha);
   const std::vector<double> x = PaperPoint(single);
   TuningProblem::Workspace ws, wb1, wb2;
   const Evaluation es = single.Evaluate(x, ws);
@@ -355,7 +445,8 @@ TEST(RobustBatch, BatchedScenariosAgreeWithSingleRunsAndAcrossThreadCounts) {
     eb2 = batch.Evaluate(x, wb2);
   }
   EXPECT_EQ(es.batched_scenarios, 0);
-  EXPECT_EQ(eb1.batched_scenarios, 12);  // the nominal case and 11 draws: one pass of 8, one of 4
+  EXPECT_EQ(eb1.batched_scenarios, 12);
+  EXPECT_EQ(eb2.batched_scenarios, 12);
   ExpectSameEvaluation(eb1, eb2);
   EXPECT_EQ(eb1.scenarios, es.scenarios);
   EXPECT_EQ(eb1.yield, es.yield);
@@ -370,18 +461,11 @@ TEST(RobustBatch, BatchedScenariosAgreeWithSingleRunsAndAcrossThreadCounts) {
   }
 }
 
-TEST(RobustBatch, ScenariosOfTheirOwnAlphaRunOneAtATime) {
-  // robustness_mc draws alpha: no two scenarios share the solver options, nothing is batched and
-  // the evaluation is the single path's, bit for bit.
-  const TuningProblem single = RobustProblem("single", true, 5);
-  const TuningProblem batch = RobustProblem("batch", true, 5);
-  const std::vector<double> x = PaperPoint(single);
-  TuningProblem::Workspace ws, wb;
-  const Evaluation es = single.Evaluate(x, ws);
-  const Evaluation eb = batch.Evaluate(x, wb);
-  EXPECT_EQ(eb.batched_scenarios, 0);
-  ExpectSameEvaluation(eb, es);
+TEST(RobustBatch, BatchedScenariosAgreeWithSingleRunsAndAcrossThreadCounts) {
+  ExpectBatchedAgreesWithSingle(false);
 }
+
+TEST(RobustBatch, ScenariosOfTheirOwnAlphaAreBatchedToo) { ExpectBatchedAgreesWithSingle(true); }
 
 }  // namespace
 }  // namespace fotune::tuning

@@ -1,15 +1,22 @@
 // One robust evaluation (TuningProblem::Evaluate of studies/objectives/robust_ise.json with its
 // 32 drawn scenarios, include_nominal off) of the paper's case on a 5 s horizon, with oneTBB
 // limited to 1 and to 2 threads (tbb::global_control; first argument). Second argument: 0 the
-// objective as shipped (its uncertainty draws alpha, so no two scenarios could share a batch),
+// objective as shipped (its uncertainty draws alpha), one scenario at a time,
 // 1 without the alpha draw, one scenario at a time, 2 without it and "simulation": "batch"
-// (every scenario batched: `batched` = 32). The ratio of 1 and 2 threads is the parallel
-// speed-up of the scenario loop, that of 1 and 2 the batch's; the results are bitwise the same
-// at any thread count (tests/tuning/robust_test.cc, batch_test.cc).
+// (every scenario batched: `batched` = 32), 3 as shipped with "simulation": "batch" (every
+// scenario batched, each lane its own alpha). The ratio of 1 and 2 threads is the parallel
+// speed-up of the scenario loop, that of 1 and 2 (or 0 and 3) the batch's; the results are bitwise
+// the same at any thread count (tests/tuning/robust_test.cc, batch_test.cc).
+//
+// BM_RobustPaired: the objective as shipped (its 33 scenarios, alpha drawn), "single" against
+// "batch" (every scenario batched since lanes may differ in alpha: `batched` = 33), evaluated
+// alternately in each iteration on one thread and timed by the thread's CPU clock (paired in one
+// process): single_ms, batch_ms per evaluation and speedup.
 //
 //   FOTUNE_SOURCE_DIR=. ./build/bench/robust_bench
 #include <benchmark/benchmark.h>
 #include <oneapi/tbb/global_control.h>
+#include <time.h>
 
 #include <cstdlib>
 #include <string>
@@ -38,8 +45,10 @@ void BM_RobustEvaluate(benchmark::State& state) {
   nlohmann::json objective =
       io::ReadJsonFile(Source("studies/objectives/robust_ise.json"), "objective");
   objective["robust"]["include_nominal"] = false;  // exactly 32 scenarios
-  if (state.range(1) >= 1) objective["robust"]["uncertainty"].erase("alpha");
-  if (state.range(1) == 2) objective["robust"]["simulation"] = "batch";
+  if (state.range(1) == 1 || state.range(1) == 2) {
+    objective["robust"]["uncertainty"].erase("alpha");
+  }
+  if (state.range(1) >= 2) objective["robust"]["simulation"] = "batch";
   const tuning::TuningProblem problem(spec, space, tuning::Objective::FromJson(objective), {});
   tuning::TuningProblem::Workspace workspace;
   std::vector<double> x = space.Clamp(space.FromGains(base));
@@ -58,8 +67,51 @@ BENCHMARK(BM_RobustEvaluate)
     ->Args({1, 2})
     ->Args({2, 1})
     ->Args({2, 2})
+    ->Args({1, 3})
+    ->Args({2, 3})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
+
+double ThreadCpuSeconds() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+void BM_RobustPaired(benchmark::State& state) {
+  const tbb::global_control threads(tbb::global_control::max_allowed_parallelism, 1);
+  io::CaseSpec spec = io::LoadCaseFile(Source("studies/cases/paper_chua.json"));
+  spec.solver.final_time_s = 5;
+  const model::GainSet base = io::LoadGainFile(Source("studies/gains/paper.json"));
+  const tuning::Space space = tuning::Space::Load(Source("studies/spaces/paper_core.json"), base);
+  nlohmann::json objective =
+      io::ReadJsonFile(Source("studies/objectives/robust_ise.json"), "objective");
+  const tuning::TuningProblem single(spec, space, tuning::Objective::FromJson(objective), {});
+  objective["robust"]["simulation"] = "batch";
+  const tuning::TuningProblem batch(spec, space, tuning::Objective::FromJson(objective), {});
+  tuning::TuningProblem::Workspace ws, wb;
+  std::vector<double> x = space.Clamp(space.FromGains(base));
+  single.Evaluate(x, ws);  // warm-up: the scenario workspaces
+  batch.Evaluate(x, wb);
+  double single_s = 0, batch_s = 0;
+  for (auto _ : state) {
+    x[0] += 1e-9;
+    const double t0 = ThreadCpuSeconds();
+    benchmark::DoNotOptimize(single.Evaluate(x, ws).cost);
+    const double t1 = ThreadCpuSeconds();
+    benchmark::DoNotOptimize(batch.Evaluate(x, wb).cost);
+    const double t2 = ThreadCpuSeconds();
+    single_s += t1 - t0;
+    batch_s += t2 - t1;
+  }
+  const double n = static_cast<double>(state.iterations());
+  state.counters["single_ms"] = 1e3 * single_s / n;
+  state.counters["batch_ms"] = 1e3 * batch_s / n;
+  state.counters["speedup"] = single_s / batch_s;
+  state.counters["scenarios"] = static_cast<double>(batch.scenarios().size());
+  state.counters["batched"] = batch.Evaluate(x, wb).batched_scenarios;
+}
+BENCHMARK(BM_RobustPaired)->Unit(benchmark::kMillisecond)->Iterations(5);
 
 }  // namespace
 

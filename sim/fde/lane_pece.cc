@@ -28,70 +28,64 @@ typedef double Block __attribute__((vector_size(kLaneGroup * sizeof(double))));
 #define FOTUNE_LOAD(block, pointer) std::memcpy(&(block), (pointer), sizeof(Block))
 #define FOTUNE_STORE(pointer, block) std::memcpy((pointer), &(block), sizeof(Block))
 
-// SoeHistory's UpdateModesTwoKernels with per-group coefficients: group g's blocks use
-// decay[g * modes + i] (kLaneGroup values each), and so on. Two blocks at a time where there
-// are two.
+// `NB` consecutive blocks of one group from c0: E_i = d_i E_i + w_i inflow, far^k += gamma^k_i E_i,
+// the coefficient blocks (kLaneGroup values: the group's lanes) loaded once for the NB blocks.
+template <int NB>
+inline __attribute__((always_inline)) void LaneModesOf(size_t c0, size_t stride, int modes,
+                                                       const double* coefficients,
+                                                       const double* __restrict inflow,
+                                                       double* __restrict e,
+                                                       double* __restrict far0,
+                                                       double* __restrict far1) {
+  Block in[NB], a0[NB], a1[NB];
+  for (int j = 0; j < NB; ++j) {
+    FOTUNE_LOAD(in[j], inflow + c0 + j * kLaneGroup);
+    a0[j] = Block{};
+    a1[j] = Block{};
+  }
+  double* ec = e + c0;
+  const double* k = coefficients;
+  for (int i = 0; i < modes; ++i, ec += stride, k += 4 * kLaneGroup) {
+    Block d, w, q0, q1;
+    FOTUNE_LOAD(d, k);
+    FOTUNE_LOAD(w, k + kLaneGroup);
+    FOTUNE_LOAD(q0, k + 2 * kLaneGroup);
+    FOTUNE_LOAD(q1, k + 3 * kLaneGroup);
+    for (int j = 0; j < NB; ++j) {
+      Block v;
+      FOTUNE_LOAD(v, ec + j * kLaneGroup);
+      v = d * v + w * in[j];
+      FOTUNE_STORE(ec + j * kLaneGroup, v);
+      a0[j] += q0 * v;
+      a1[j] += q1 * v;
+    }
+  }
+  for (int j = 0; j < NB; ++j) {
+    FOTUNE_STORE(far0 + c0 + j * kLaneGroup, a0[j]);
+    FOTUNE_STORE(far1 + c0 + j * kLaneGroup, a1[j]);
+  }
+}
+
+// SoeHistory's UpdateModesTwoKernels with per-group coefficients: group g's blocks use the
+// coefficient blocks at coefficients + (g * modes + i) * 4 * kLaneGroup: e^-lambda_i,
+// e^(-16 lambda_i), gamma^0_i, gamma^1_i (kLaneGroup values each). Four blocks at a time where
+// there are four.
 FOTUNE_LANE_CLONES
-void LaneUpdateModes(int groups, int blocks, int modes, const double* decay,
-                     const double* inflow_weight, const double* gamma0, const double* gamma1,
+void LaneUpdateModes(int groups, int blocks, int modes, const double* coefficients,
                      const double* __restrict inflow, double* __restrict e, double* __restrict far0,
                      double* __restrict far1) {
   const size_t stride = static_cast<size_t>(groups) * blocks * kLaneGroup;
   for (int g = 0; g < groups; ++g) {
-    const size_t coefficients = static_cast<size_t>(g) * modes * kLaneGroup;
-    const double* dg = decay + coefficients;
-    const double* ig = inflow_weight + coefficients;
-    const double* g0 = gamma0 + coefficients;
-    const double* g1 = gamma1 + coefficients;
+    const double* kg = coefficients + static_cast<size_t>(g) * modes * 4 * kLaneGroup;
     const size_t first = static_cast<size_t>(g) * blocks * kLaneGroup;
     int b = 0;
-    for (; b + 2 <= blocks; b += 2) {
-      const size_t c0 = first + static_cast<size_t>(b) * kLaneGroup;
-      Block in, jn, a0 = {}, a1 = {}, b0 = {}, b1 = {};
-      FOTUNE_LOAD(in, inflow + c0);
-      FOTUNE_LOAD(jn, inflow + c0 + kLaneGroup);
-      double* ec = e + c0;
-      for (int i = 0; i < modes; ++i, ec += stride) {
-        Block d, w, q0, q1, v, u;
-        FOTUNE_LOAD(d, dg + i * kLaneGroup);
-        FOTUNE_LOAD(w, ig + i * kLaneGroup);
-        FOTUNE_LOAD(q0, g0 + i * kLaneGroup);
-        FOTUNE_LOAD(q1, g1 + i * kLaneGroup);
-        FOTUNE_LOAD(v, ec);
-        FOTUNE_LOAD(u, ec + kLaneGroup);
-        v = d * v + w * in;
-        u = d * u + w * jn;
-        FOTUNE_STORE(ec, v);
-        FOTUNE_STORE(ec + kLaneGroup, u);
-        a0 += q0 * v;
-        a1 += q1 * v;
-        b0 += q0 * u;
-        b1 += q1 * u;
-      }
-      FOTUNE_STORE(far0 + c0, a0);
-      FOTUNE_STORE(far1 + c0, a1);
-      FOTUNE_STORE(far0 + c0 + kLaneGroup, b0);
-      FOTUNE_STORE(far1 + c0 + kLaneGroup, b1);
+    for (; b + 4 <= blocks; b += 4) {
+      LaneModesOf<4>(first + static_cast<size_t>(b) * kLaneGroup, stride, modes, kg, inflow, e,
+                     far0, far1);
     }
     for (; b < blocks; ++b) {
-      const size_t c0 = first + static_cast<size_t>(b) * kLaneGroup;
-      Block in, a0 = {}, a1 = {};
-      FOTUNE_LOAD(in, inflow + c0);
-      double* ec = e + c0;
-      for (int i = 0; i < modes; ++i, ec += stride) {
-        Block d, w, q0, q1, v;
-        FOTUNE_LOAD(d, dg + i * kLaneGroup);
-        FOTUNE_LOAD(w, ig + i * kLaneGroup);
-        FOTUNE_LOAD(q0, g0 + i * kLaneGroup);
-        FOTUNE_LOAD(q1, g1 + i * kLaneGroup);
-        FOTUNE_LOAD(v, ec);
-        v = d * v + w * in;
-        FOTUNE_STORE(ec, v);
-        a0 += q0 * v;
-        a1 += q1 * v;
-      }
-      FOTUNE_STORE(far0 + c0, a0);
-      FOTUNE_STORE(far1 + c0, a1);
+      LaneModesOf<1>(first + static_cast<size_t>(b) * kLaneGroup, stride, modes, kg, inflow, e,
+                     far0, far1);
     }
   }
 }
@@ -223,9 +217,7 @@ LanePece::LanePece(const FdeOptions& options, std::vector<double> alphas, int bl
   ha_.assign(G * Q, 0.0);
   hab_.assign(G * Q, 0.0);
   for (auto& v : near_) v.assign(G * kNear * Q, 0.0);
-  decay_.assign(G * M * Q, 0.0);
-  inflow_.assign(G * M * Q, 0.0);
-  for (auto& v : gamma_) v.assign(G * M * Q, 0.0);
+  mode_coefficients_.assign(G * M * 4 * Q, 0.0);
   start_of_lane_.resize(alphas_.size());
   for (size_t l = 0; l < alphas_.size(); ++l) {
     const OfAlpha& o = of_alpha.at(alphas_[l]);
@@ -239,11 +231,13 @@ LanePece::LanePece(const FdeOptions& options, std::vector<double> alphas, int bl
         near_[k][(g * kNear + static_cast<size_t>(m)) * Q + q] = w[static_cast<size_t>(m)];
       }
       const std::vector<double>& gamma = o.modes.weights[static_cast<size_t>(kernel_of[k])];
-      for (size_t i = 0; i < gamma.size(); ++i) gamma_[k][(g * M + i) * Q + q] = gamma[i];
+      for (size_t i = 0; i < gamma.size(); ++i) {
+        mode_coefficients_[((g * M + i) * 4 + 2 + static_cast<size_t>(k)) * Q + q] = gamma[i];
+      }
     }
     for (size_t i = 0; i < o.modes.decay.size(); ++i) {
-      decay_[(g * M + i) * Q + q] = o.modes.decay[i];
-      inflow_[(g * M + i) * Q + q] = o.modes.inflow[i];
+      mode_coefficients_[((g * M + i) * 4 + 0) * Q + q] = o.modes.decay[i];
+      mode_coefficients_[((g * M + i) * 4 + 1) * Q + q] = o.modes.inflow[i];
     }
     start_of_lane_[l] = o.start;
   }
@@ -278,8 +272,8 @@ void LanePece::Push(const double* f) {
 void LanePece::UpdateModes(int n) {
   const double* inflow = recent_.data() + static_cast<size_t>(n % kNear) * dim_;
   // Kernel 0 is the rectangle's, 1 the trapezoid's (MakeMethodKernels' order for pece).
-  LaneUpdateModes(groups_, blocks_, modes_, decay_.data(), inflow_.data(), gamma_[0].data(),
-                  gamma_[1].data(), inflow, modes_values_.data(), far_.data(), far_.data() + dim_);
+  LaneUpdateModes(groups_, blocks_, modes_, mode_coefficients_.data(), inflow, modes_values_.data(),
+                  far_.data(), far_.data() + dim_);
 }
 
 void LanePece::Sum(int k, double* out) const {

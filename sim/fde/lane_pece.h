@@ -28,6 +28,7 @@
 
 #include <Eigen/Dense>
 #include <memory>
+#include <new>
 #include <vector>
 
 #include "sim/fde/solver.h"
@@ -66,15 +67,33 @@ class LanePece {
   int dim_ = 0, groups_ = 0, blocks_ = 0, num_steps_ = 0, passes_ = 0, modes_ = 0;
   int pushed_ = 0;
   std::vector<double> alphas_;
+  // 64-byte aligned storage (whole kLaneGroup blocks never straddle a cache line).
+  template <class T>
+  struct Aligned {
+    using value_type = T;
+    Aligned() = default;
+    template <class U>
+    Aligned(const Aligned<U>&) {}
+    T* allocate(size_t n) {
+      return static_cast<T*>(::operator new(n * sizeof(T), std::align_val_t(64)));
+    }
+    void deallocate(T* p, size_t) { ::operator delete(p, std::align_val_t(64)); }
+    template <class U>
+    bool operator==(const Aligned<U>&) const {
+      return true;
+    }
+  };
+  using Values = std::vector<double, Aligned<double>>;
   // Per group, kLaneGroup values each: ha_, hab_ (h^a a_0); near_[k] 16 per group (lags 0..15);
-  // decay_, inflow_, gamma_[k] modes_ per group.
-  std::vector<double> ha_, hab_, near_[2], decay_, inflow_, gamma_[2];
+  // mode_coefficients_ per group and mode four blocks: e^-lambda, e^(-16 lambda), gamma^0,
+  // gamma^1 (zero for a lane's padded modes).
+  Values ha_, hab_, near_[2], mode_coefficients_;
   // Per lane, the index into start_ of its alpha's at_m - a_m (m = 0..N).
   std::vector<int> start_of_lane_;
   std::vector<std::vector<double>> start_;
-  std::vector<double> recent_, modes_values_, far_;
+  Values recent_, modes_values_, far_;
   Eigen::VectorXd base_, hist_, f_;
-  std::vector<double> start_block_;  // per group, at_n - a_n at the current step
+  Values start_block_;  // per group, at_n - a_n at the current step
 };
 
 }  // namespace fotune::fde

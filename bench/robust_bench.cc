@@ -15,6 +15,7 @@
 //
 //   FOTUNE_SOURCE_DIR=. ./build/bench/robust_bench
 #include <benchmark/benchmark.h>
+#include <malloc.h>
 #include <oneapi/tbb/global_control.h>
 #include <time.h>
 
@@ -115,4 +116,13 @@ BENCHMARK(BM_RobustPaired)->Unit(benchmark::kMillisecond)->Iterations(5);
 
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  // As the fotune CLI does (and batch_bench): keep large freed blocks in the heap, so that the
+  // runs' series are not fresh page-faulting mappings at every evaluation.
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  benchmark::Initialize(&argc, argv);
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -37,13 +37,15 @@
 // fraction failing (it moves while every scenario passes or fails, so local optimisers can move);
 // the tie-break ranks gain sets of equal yield by their mean cost.
 // Simulation: "single" runs every scenario as its own simulation (model::Simulate); "batch"
-// runs scenarios that share the solver options (alpha, T, h, ...) together, kRobustBatchLanes
-// to a pass (model::BatchSimulator, sim/model/batch_simulation.h), and the scenarios it cannot
-// batch (an expression plant, a method other than pece, a history other than soe, an alpha of
-// its own: an uncertainty with an "alpha" draw) one at a time. Both give the same bits: a batch
-// lane performs the operations of its one-at-a-time run (tests/tuning/batch_test.cc); "batch"
-// is faster per core (docs/performance.md, "Batched simulation"). Evaluation::batched_scenarios
-// counts the scenarios that ran in batches.
+// runs scenarios whose solver options are equal but for alpha (T, h, method, history, ...)
+// together, kRobustBatchLanes to a pass (model::BatchSimulator, sim/model/batch_simulation.h; each
+// lane at its own alpha, so an uncertainty with an "alpha" draw is batched too), and the
+// scenarios it cannot batch (an expression plant, a method other than pece, a history other than
+// soe) one at a time. A batch lane differs from its one-at-a-time run by rounding only (the
+// batch's vector exp, sin and cos; with libm in the lanes it has the same bits,
+// tests/tuning/batch_test.cc); its result does not depend on its batch or the thread count;
+// "batch" is faster per core (docs/performance.md, "Batched simulation").
+// Evaluation::batched_scenarios counts the scenarios that ran in batches.
 //
 // The evaluation also records the yield (fraction of scenarios that passed: not failed and
 // every pass bound met; without pass bounds, not failed) and the number of failed scenarios.

@@ -3,33 +3,40 @@
 //
 // What the lanes share, and what may differ:
 //   shared     plant order and kind (the built-in Chua-Hartley plant), number of fuzzy rules,
-//              alpha, filter kind, the solver options (method "pece", history "soe", T, h)
-//   per lane   plant parameters, disturbance terms, reference, gains (any values), x(0)
+//              filter kind, the solver options but alpha (method "pece", history "soe", T, h)
+//   per lane   alpha, plant parameters, disturbance terms, reference, gains (any values), x(0)
 // BatchRefusal() says why a set of loops cannot be batched (an expression plant, another method
-// or history, loops that differ in alpha, order, rules or filter); Simulate() then throws with
-// that reason, and callers run those loops one at a time (model::Simulate).
+// or history, loops that differ in order, rules or filter, a solver alpha other than lane 0's);
+// Simulate() then throws with that reason, and callers run those loops one at a time
+// (model::Simulate).
 //
 // Layout: the lanes are rounded up to whole packs of kLanePack (8) loops, the missing ones
 // filled with copies of the pack's first lane (whose results are dropped); state component c of
-// lane p*8 + q is entry p*8*dim + c*8 + q of one vector of dimension 8 * packs * dim. The pece
-// stepper and the soe history (sim/fde) run on that vector as on any other: their arithmetic is
-// element by element. The right-hand side is loop_kernel.h's, instantiated on 8-lane vectors.
+// lane p*8 + q is entry p*8*dim + c*8 + q of one vector of dimension 8 * packs * dim. When every
+// lane has the same alpha, the pece stepper and the soe history (sim/fde) run on that vector as
+// on any other: their arithmetic is element by element. When lanes differ in alpha, the per-lane
+// variant of both (sim/fde/lane_pece.h) runs on it instead: each lane's own h^a, weights and
+// exponential modes, one 8-lane vector of them per pack (lanes with fewer modes padded with zero
+// modes, which change no bit). The right-hand side is loop_kernel.h's, instantiated on 8-lane
+// vectors (alpha enters it only through each lane's reference derivative).
 //
 // Same bits (BatchOptions::vector_exp and vector_trig false): every operation a lane sees is the
-// operation the one-at-a-time path (model::Simulate with the same solver options) performs on that
-// loop, in the same order, so a lane's series, metrics and status are bitwise those of
-// model::Simulate. With the defaults (vector_exp, vector_trig: exponentials, sines and cosines
-// within 2 ulp of libm's) a lane's metrics differ from model::Simulate's by rounding (the bound
-// measured is in docs/performance.md). Either way a lane's result is independent of K, of its
-// position and of its neighbours, and the same on every x86-64 machine
-// (tests/tuning/batch_test.cc): lanes never interact.
+// operation the one-at-a-time path (model::Simulate with the same solver options and the lane's
+// alpha) performs on that loop, in the same order, so a lane's series, metrics and status are
+// bitwise those of model::Simulate, with one alpha or several. With the defaults (vector_exp,
+// vector_trig: exponentials, sines and cosines within 2 ulp of libm's) a lane's metrics differ
+// from model::Simulate's by rounding (the bound measured is in docs/performance.md). Either way
+// a lane's result is independent of K, of its position and of its neighbours (their alphas
+// included), and the same on every x86-64 machine (tests/tuning/batch_test.cc): lanes never
+// interact.
 //
 // Divergence: a lane whose state leaves the divergence bound (or turns non-finite), or whose
 // right-hand side turns non-finite, is frozen at that step with its own status, failure time
 // and message (those model::Simulate reports); its later values are pushed to the history as
 // zeros and ignored, and the other lanes go on. The pass ends when every lane is done.
 //
-// Thread safety: a BatchSimulator holds the solver workspace; one thread at a time.
+// Thread safety: a BatchSimulator holds the solver workspace (rebuilt when the solver options,
+// the lane count or, with several alphas, the lanes' alphas change); one thread at a time.
 #pragma once
 
 #include <memory>
@@ -68,7 +75,8 @@ class BatchSimulator {
   ~BatchSimulator();
 
   // Runs loops[k] from plant state x0[k], every lane in one pass; result k is lane k's, as
-  // model::Simulate would give it without a trace (options.record_trace must be false;
+  // model::Simulate would give it with solver_options at loops[k]->alpha() and without a trace
+  // (solver_options.alpha must be loops[0]->alpha(); options.record_trace must be false;
   // options.cancel is polled as Simulate polls it). SolveSummary::wall_time_s of each lane is the
   // pass's wall time divided by the lane count. Throws std::invalid_argument with BatchRefusal's
   // reason, on a size mismatch, on a bad x0 (as ClosedLoop::InitialState) or with a trace.

@@ -138,7 +138,9 @@ TEST(Batch, LanesOfTheirOwnAlphaHaveTheBitsOfTheirOneAtATimeRuns) {
   cases[5].alpha = cases[5].solver.alpha = 1.0;
   cases[9].alpha = cases[9].solver.alpha = cases[0].alpha;
   for (size_t k = 1; k < cases.size(); ++k) {
-    if (k != 5 && k != 9) EXPECT_NE(cases[k].alpha, cases[0].alpha) << k;
+    if (k != 5 && k != 9) {
+      EXPECT_NE(cases[k].alpha, cases[0].alpha) << k;
+    }
     EXPECT_GE(cases[k].alpha, 0.95);
   }
   const Lanes lanes = MakeLanes(cases, gains);

@@ -9,9 +9,10 @@
 // the same at any thread count (tests/tuning/robust_test.cc, batch_test.cc).
 //
 // BM_RobustPaired: the objective as shipped (its 33 scenarios, alpha drawn), "single" against
-// "batch" (every scenario batched since lanes may differ in alpha: `batched` = 33), evaluated
-// alternately in each iteration on one thread and timed by the thread's CPU clock (paired in one
-// process): single_ms, batch_ms per evaluation and speedup.
+// "batch" (lanes may differ in alpha: `batched` = 32, the 33rd alone one at a time,
+// tuning::kRobustBatchMinLanes), evaluated alternately in each iteration on one thread and timed
+// by the thread's CPU clock (paired in one process): single_ms, batch_ms per evaluation and
+// speedup.
 //
 //   FOTUNE_SOURCE_DIR=. ./build/bench/robust_bench
 #include <benchmark/benchmark.h>

@@ -38,11 +38,11 @@
 // the tie-break ranks gain sets of equal yield by their mean cost.
 // Simulation: "single" runs every scenario as its own simulation (model::Simulate); "batch"
 // runs scenarios whose solver options are equal but for alpha (T, h, method, history, ...)
-// together, kRobustBatchLanes to a pass (model::BatchSimulator, sim/model/batch_simulation.h; each
-// lane at its own alpha, so an uncertainty with an "alpha" draw is batched too), and the
-// scenarios it cannot batch (an expression plant, a method other than pece, a history other than
-// soe) one at a time. A batch lane differs from its one-at-a-time run by rounding only (the
-// batch's vector exp, sin and cos; with libm in the lanes it has the same bits,
+// together, kRobustBatchLanes to a pass and at least kRobustBatchMinLanes (model::BatchSimulator,
+// sim/model/batch_simulation.h; each lane at its own alpha, so an uncertainty with an "alpha" draw
+// is batched too), and the scenarios it cannot batch (an expression plant, a method other than
+// pece, a history other than soe) one at a time. A batch lane differs from its one-at-a-time run by
+// rounding only (the batch's vector exp, sin and cos; with libm in the lanes it has the same bits,
 // tests/tuning/batch_test.cc); its result does not depend on its batch or the thread count;
 // "batch" is faster per core (docs/performance.md, "Batched simulation").
 // Evaluation::batched_scenarios counts the scenarios that ran in batches.
@@ -70,6 +70,10 @@ const char* RobustSimulationName(RobustSimulation simulation);
 // Scenarios per batched pass with "simulation": "batch" (docs/performance.md measures 8, 16 and
 // 32).
 inline constexpr int kRobustBatchLanes = 8;
+// Fewer scenarios than this (a group, or the last chunk of a group) run one at a time: a pass
+// costs the same for 1 and 8 lanes (its pack is padded), about 3.8 one-at-a-time runs
+// (docs/performance.md), so a pass of fewer than 4 lanes would be slower.
+inline constexpr int kRobustBatchMinLanes = 4;
 
 struct Aggregate {
   AggregateKind kind = AggregateKind::kMean;

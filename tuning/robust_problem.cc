@@ -45,7 +45,8 @@ void TuningProblem::EvaluateRobust(const model::GainSet& gains, Workspace& works
   };
   // The work: batches of scenarios (robust "simulation": "batch") and single scenarios. Batches
   // are formed in scenario order among scenarios whose solver options are equal but for alpha
-  // (lanes of their own alpha share a pass), kRobustBatchLanes at most; a lane's result does not
+  // (lanes of their own alpha share a pass), kRobustBatchLanes at most and kRobustBatchMinLanes at
+  // least (fewer run one at a time); a lane's result does not
   // depend on its batch, so neither do the sums below.
   std::vector<std::vector<size_t>> batches;
   std::vector<size_t> singles;
@@ -63,12 +64,19 @@ void TuningProblem::EvaluateRobust(const model::GainSet& gains, Workspace& works
         group.push_back(o);
         loops.push_back(&PrepareLoop(scenarios_[o], gains, workspace.scenarios[o]));
       }
-      if (group.size() < 2 || !model::BatchRefusal(loops, scenarios_[s].solver).empty()) {
+      if (group.size() < static_cast<size_t>(kRobustBatchMinLanes) ||
+          !model::BatchRefusal(loops, scenarios_[s].solver).empty()) {
         singles.insert(singles.end(), group.begin(), group.end());
         continue;
       }
+      // A last chunk of fewer than kRobustBatchMinLanes would cost a whole pass: one at a time.
       for (size_t first = 0; first < group.size(); first += kRobustBatchLanes) {
         const size_t last = std::min(group.size(), first + kRobustBatchLanes);
+        if (last - first < static_cast<size_t>(kRobustBatchMinLanes)) {
+          singles.insert(singles.end(), group.begin() + static_cast<std::ptrdiff_t>(first),
+                         group.end());
+          break;
+        }
         batches.emplace_back(group.begin() + static_cast<std::ptrdiff_t>(first),
                              group.begin() + static_cast<std::ptrdiff_t>(last));
       }

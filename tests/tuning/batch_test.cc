@@ -428,12 +428,14 @@ void ExpectSameEvaluation(const Evaluation& a, const Evaluation& b) {
 
 // The robust evaluation with "batch" against "single" and at 1 and 2 threads, with
 // robustness_mc's uncertainty without its alpha draw (lanes of one alpha) or with it (every
-// scenario its own alpha: the per-lane pece). The nominal case and 11 draws: one pass of 8, one
-// of 4.
-void ExpectBatchedAgreesWithSingle(bool alpha) {
+// scenario its own alpha: the per-lane pece). `samples` draws and the nominal case; `batched` of
+// them run in batches (11 draws: one pass of 8, one of 4; 8 draws: one pass of 8, and the ninth
+// scenario, fewer than kRobustBatchMinLanes, alone).
+void ExpectBatchedAgreesWithSingle(bool alpha, int samples = 11, int batched = 12) {
   SCOPED_TRACE(alpha ? "alpha drawn" : "one alpha");
-  const TuningProblem single = RobustProblem("single", alpha);
-  const TuningProblem batch = RobustProblem("batch", alpha);
+  SCOPED_TRACE(samples);
+  const TuningProblem single = RobustProblem("single", alpha, samples);
+  const TuningProblem batch = RobustProblem("batch", alpha, samples);
   const std::vector<double> x = PaperPoint(single);
   TuningProblem::Workspace ws, wb1, wb2;
   const Evaluation es = single.Evaluate(x, ws);
@@ -447,8 +449,8 @@ void ExpectBatchedAgreesWithSingle(bool alpha) {
     eb2 = batch.Evaluate(x, wb2);
   }
   EXPECT_EQ(es.batched_scenarios, 0);
-  EXPECT_EQ(eb1.batched_scenarios, 12);
-  EXPECT_EQ(eb2.batched_scenarios, 12);
+  EXPECT_EQ(eb1.batched_scenarios, batched);
+  EXPECT_EQ(eb2.batched_scenarios, batched);
   ExpectSameEvaluation(eb1, eb2);
   EXPECT_EQ(eb1.scenarios, es.scenarios);
   EXPECT_EQ(eb1.yield, es.yield);
@@ -468,6 +470,11 @@ TEST(RobustBatch, BatchedScenariosAgreeWithSingleRunsAndAcrossThreadCounts) {
 }
 
 TEST(RobustBatch, ScenariosOfTheirOwnAlphaAreBatchedToo) { ExpectBatchedAgreesWithSingle(true); }
+
+TEST(RobustBatch, ALastChunkOfFewerThanFourRunsOneAtATime) {
+  ExpectBatchedAgreesWithSingle(true, 8, 8);
+  ExpectBatchedAgreesWithSingle(true, 2, 0);  // three scenarios: none batched
+}
 
 }  // namespace
 }  // namespace fotune::tuning

@@ -44,8 +44,10 @@ void TuningProblem::EvaluateRobust(const model::GainSet& gains, Workspace& works
     out.pass_margin = out.value.failed ? -INFINITY : PassMargin(robust.pass, out.value.metrics);
   };
   // The work: batches of scenarios (robust "simulation": "batch") and single scenarios. Batches
-  // are formed in scenario order among scenarios with equal solver options, kRobustBatchLanes at
-  // most; a lane's result does not depend on its batch, so neither do the sums below.
+  // are formed in scenario order among scenarios whose solver options are equal but for alpha
+  // (lanes of their own alpha share a pass), kRobustBatchLanes at most and kRobustBatchMinLanes at
+  // least (fewer run one at a time); a lane's result does not
+  // depend on its batch, so neither do the sums below.
   std::vector<std::vector<size_t>> batches;
   std::vector<size_t> singles;
   if (robust.simulation == RobustSimulation::kBatch) {
@@ -55,17 +57,26 @@ void TuningProblem::EvaluateRobust(const model::GainSet& gains, Workspace& works
       std::vector<size_t> group;
       std::vector<const model::ClosedLoop*> loops;
       for (size_t o = s; o < count; ++o) {
-        if (grouped[o] || !(scenarios_[o].solver == scenarios_[s].solver)) continue;
+        fde::FdeOptions options = scenarios_[o].solver;
+        options.alpha = scenarios_[s].solver.alpha;
+        if (grouped[o] || !(options == scenarios_[s].solver)) continue;
         grouped[o] = 1;
         group.push_back(o);
         loops.push_back(&PrepareLoop(scenarios_[o], gains, workspace.scenarios[o]));
       }
-      if (group.size() < 2 || !model::BatchRefusal(loops, scenarios_[s].solver).empty()) {
+      if (group.size() < static_cast<size_t>(kRobustBatchMinLanes) ||
+          !model::BatchRefusal(loops, scenarios_[s].solver).empty()) {
         singles.insert(singles.end(), group.begin(), group.end());
         continue;
       }
+      // A last chunk of fewer than kRobustBatchMinLanes would cost a whole pass: one at a time.
       for (size_t first = 0; first < group.size(); first += kRobustBatchLanes) {
         const size_t last = std::min(group.size(), first + kRobustBatchLanes);
+        if (last - first < static_cast<size_t>(kRobustBatchMinLanes)) {
+          singles.insert(singles.end(), group.begin() + static_cast<std::ptrdiff_t>(first),
+                         group.end());
+          break;
+        }
         batches.emplace_back(group.begin() + static_cast<std::ptrdiff_t>(first),
                              group.begin() + static_cast<std::ptrdiff_t>(last));
       }

@@ -11,7 +11,6 @@
 //
 //   FOTUNE_SOURCE_DIR=. ./build/bench/batch_bench --benchmark_repetitions=5
 #include <benchmark/benchmark.h>
-#include <malloc.h>
 #include <time.h>
 
 #include <algorithm>
@@ -26,6 +25,7 @@
 #include "sim/model/batch_simulation.h"
 #include "sim/model/simulation.h"
 #include "tuning/uncertainty.h"
+#include "util/heap.h"
 #include "util/seed.h"
 
 namespace {
@@ -248,9 +248,7 @@ BENCHMARK_CAPTURE(BM_BatchBound, ceres_tuned_900131d, "tests/data/ceres_tuned_90
 }  // namespace
 
 int main(int argc, char** argv) {
-  // As the fotune CLI does: keep large freed blocks in the heap (no page faults per run).
-  mallopt(M_MMAP_THRESHOLD, 32 << 20);
-  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  fotune::util::KeepLargeFreedBlocksInHeap();  // as the fotune CLI does
   benchmark::Initialize(&argc, argv);
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();

@@ -5,11 +5,11 @@
 //
 //   ./build/bench/closed_loop_bench
 #include <benchmark/benchmark.h>
-#include <malloc.h>
 #include <time.h>
 
 #include "sim/model/closed_loop.h"
 #include "sim/model/simulation.h"
+#include "util/heap.h"
 
 namespace {
 
@@ -78,9 +78,7 @@ BENCHMARK_CAPTURE(BM_PaperCase, direct, "direct")->Unit(benchmark::kMillisecond)
 }  // namespace
 
 int main(int argc, char** argv) {
-  // As the fotune CLI does: keep large freed blocks in the heap (no page faults per run).
-  mallopt(M_MMAP_THRESHOLD, 32 << 20);
-  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  fotune::util::KeepLargeFreedBlocksInHeap();  // as the fotune CLI does
   benchmark::Initialize(&argc, argv);
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();

@@ -16,7 +16,6 @@
 //
 //   FOTUNE_SOURCE_DIR=. ./build/bench/robust_bench
 #include <benchmark/benchmark.h>
-#include <malloc.h>
 #include <oneapi/tbb/global_control.h>
 #include <time.h>
 
@@ -27,6 +26,7 @@
 #include "sim/io/gain_file.h"
 #include "sim/io/json_reader.h"
 #include "tuning/problem.h"
+#include "util/heap.h"
 
 namespace {
 
@@ -118,10 +118,7 @@ BENCHMARK(BM_RobustPaired)->Unit(benchmark::kMillisecond)->Iterations(5);
 }  // namespace
 
 int main(int argc, char** argv) {
-  // As the fotune CLI does (and batch_bench): keep large freed blocks in the heap, so that the
-  // runs' series are not fresh page-faulting mappings at every evaluation.
-  mallopt(M_MMAP_THRESHOLD, 32 << 20);
-  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  fotune::util::KeepLargeFreedBlocksInHeap();  // as the fotune CLI does
   benchmark::Initialize(&argc, argv);
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();

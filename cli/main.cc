@@ -1,7 +1,5 @@
 // fotune: tuning the gains of fractional-order adaptive controllers. The command-line front end:
 // it parses, loads and validates files, calls the libraries and writes outputs; no numerics.
-#include <malloc.h>
-
 #include <CLI/CLI.hpp>
 #include <exception>
 #include <functional>
@@ -16,14 +14,11 @@
 #include "cli/study_command.h"
 #include "cli/tune_command.h"
 #include "cli/verify_command.h"
+#include "util/heap.h"
 
 int main(int argc, char** argv) {
   using namespace fotune::cli;
-  // A simulation allocates tens of MB of history buffers; glibc would hand such blocks back to
-  // the kernel on free and fault them in again for the next run. Keep them in the heap instead
-  // (measured on robustness_mc: docs/performance.md).
-  mallopt(M_MMAP_THRESHOLD, 32 << 20);
-  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  fotune::util::KeepLargeFreedBlocksInHeap();
   CLI::App app{
       "fotune: simulate, check and tune fractional-order adaptive fuzzy controllers.\n"
       "Exit codes: 0 done (check: all conditions hold), 1 a run diverged or failed (check: a\n"

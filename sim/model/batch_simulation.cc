@@ -359,15 +359,7 @@ std::vector<SimulationResult> BatchSimulator::Simulate(const std::vector<const C
   const long passes = solver_options.corrector_passes;
   std::vector<SimulationResult> results(static_cast<size_t>(K));
   std::vector<char> active(static_cast<size_t>(lanes), 1);
-  const size_t expected = static_cast<size_t>(N) + 1;
-  for (SimulationResult& r : results) {
-    r.series.t.reserve(expected);
-    r.series.s1.reserve(expected);
-    r.series.u.reserve(expected);
-    r.series.y_d.reserve(expected);
-    r.series.observer_error.assign(static_cast<size_t>(n), {});
-    for (auto& v : r.series.observer_error) v.reserve(expected);
-  }
+  for (SimulationResult& r : results) r.series.Reserve(n, static_cast<size_t>(N) + 1);
   auto at = [&](int lane, int c) {
     return static_cast<size_t>(lane / kLanePack * kLanePack * D + c * kLanePack + lane % kLanePack);
   };

@@ -10,6 +10,15 @@
 
 namespace fotune::model {
 
+void GridSeries::Reserve(int blocks, size_t points) {
+  for (std::vector<double>* v : {&t, &s1, &u, &y_d}) {
+    v->clear();
+    v->reserve(points);
+  }
+  observer_error.assign(static_cast<size_t>(blocks), {});
+  for (auto& v : observer_error) v.reserve(points);
+}
+
 const std::vector<MetricInfo>& MetricTable() {
   static const std::vector<MetricInfo> table = {
       {"ise", "ISE of S1 over [0, T]", "y^2 s", &Metrics::ise, true, false},

@@ -25,6 +25,10 @@ struct GridSeries {
   // The reference y_d(t_n), so that y = s1 + y_d (overshoot). Empty is read as y_d = 0.
   std::vector<double> y_d;
   std::vector<std::vector<double>> observer_error;  // per block i: x_i - xh_i
+
+  // Empties the series and reserves `points` grid points in each, with `blocks` observer-error
+  // series (the plant's order).
+  void Reserve(int blocks, size_t points);
 };
 
 // What the settling metrics measure against. Plain value type; defaults are the ones of

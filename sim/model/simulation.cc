@@ -81,13 +81,7 @@ SimulationResult Simulate(const ClosedLoop& loop, const Eigen::VectorXd& x0,
   const int n = loop.order();
   const Layout& L = loop.layout();
   SimulationResult r;
-  const size_t expected = static_cast<size_t>(solver_options.NumSteps()) + 1;
-  r.series.t.reserve(expected);
-  r.series.s1.reserve(expected);
-  r.series.u.reserve(expected);
-  r.series.y_d.reserve(expected);
-  r.series.observer_error.assign(static_cast<size_t>(n), {});
-  for (auto& v : r.series.observer_error) v.reserve(expected);
+  r.series.Reserve(n, static_cast<size_t>(solver_options.NumSteps()) + 1);
   if (options.record_trace) r.trace_columns = TraceColumns(n);
 
   Signals s;

@@ -12,14 +12,12 @@
 #include "sim/io/case_file.h"
 #include "sim/io/gain_file.h"
 #include "sim/io/json_reader.h"
+#include "tests/source_path.h"
 
 namespace fotune::io {
 namespace {
 
-std::string Source(const std::string& relative) {
-  const char* root = std::getenv("FOTUNE_SOURCE_DIR");
-  return std::string(root ? root : ".") + "/" + relative;
-}
+using fotune::test_support::Source;
 
 nlohmann::json PaperCaseJson() {
   return ReadJsonFile(Source("studies/cases/paper_chua.json"), "case");

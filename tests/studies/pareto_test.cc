@@ -18,6 +18,7 @@
 #include "studies/engine/engine.h"
 #include "studies/kinds/pareto_front.h"
 #include "studies/kinds/study_file.h"
+#include "tests/source_path.h"
 
 namespace fotune::studies {
 namespace {
@@ -25,10 +26,7 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-std::string Source(const std::string& relative) {
-  const char* root = std::getenv("FOTUNE_SOURCE_DIR");
-  return std::string(root ? root : ".") + "/" + relative;
-}
+using fotune::test_support::Source;
 
 TEST(ParetoFront, NondominatedFilterOnAKnownSet) {
   const std::vector<std::vector<double>> points = {{1, 5}, {2, 3}, {3, 4},   {2, 3},

@@ -14,6 +14,7 @@
 #include "studies/kinds/gnuplot_script.h"
 #include "studies/kinds/stats.h"
 #include "studies/kinds/study_file.h"
+#include "tests/source_path.h"
 #include "tuning/problem.h"
 #include "tuning/robust.h"
 
@@ -22,10 +23,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string Source(const std::string& relative) {
-  const char* root = std::getenv("FOTUNE_SOURCE_DIR");
-  return std::string(root ? root : ".") + "/" + relative;
-}
+using fotune::test_support::Source;
 
 nlohmann::json ReadJsonFileForTest(const std::string& file) {
   return nlohmann::json::parse(std::ifstream(file));

@@ -17,6 +17,7 @@
 #include "sim/io/gain_file.h"
 #include "sim/io/json_reader.h"
 #include "sim/model/batch_simulation.h"
+#include "tests/source_path.h"
 #include "tuning/problem.h"
 #include "tuning/robust.h"
 #include "tuning/uncertainty.h"
@@ -27,10 +28,7 @@ namespace {
 
 using nlohmann::json;
 
-std::string Source(const std::string& relative) {
-  const char* root = std::getenv("FOTUNE_SOURCE_DIR");
-  return std::string(root ? root : ".") + "/" + relative;
-}
+using fotune::test_support::Source;
 
 io::CaseSpec PaperCase(double T) {
   io::CaseSpec spec = io::LoadCaseFile(Source("studies/cases/paper_chua.json"));

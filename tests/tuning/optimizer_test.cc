@@ -8,16 +8,14 @@
 
 #include "sim/io/case_file.h"
 #include "sim/io/gain_file.h"
+#include "tests/source_path.h"
 #include "tuning/feasibility.h"
 #include "tuning/nlopt_backend.h"
 
 namespace fotune::tuning {
 namespace {
 
-std::string Source(const std::string& relative) {
-  const char* root = std::getenv("FOTUNE_SOURCE_DIR");
-  return std::string(root ? root : ".") + "/" + relative;
-}
+using fotune::test_support::Source;
 
 // The paper's case on a short horizon, tuning r_1 alone (r_1 < 0 makes A non-Hurwitz: the loop
 // diverges), with the given conditions.

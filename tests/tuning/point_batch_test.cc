@@ -17,6 +17,7 @@
 #include "sim/io/case_file.h"
 #include "sim/io/gain_file.h"
 #include "sim/io/json_reader.h"
+#include "tests/source_path.h"
 #include "tuning/conditions.h"
 #include "tuning/feasibility.h"
 #include "tuning/nsga2.h"
@@ -27,10 +28,7 @@ namespace {
 
 using nlohmann::json;
 
-std::string Source(const std::string& relative) {
-  const char* root = std::getenv("FOTUNE_SOURCE_DIR");
-  return std::string(root ? root : ".") + "/" + relative;
-}
+using fotune::test_support::Source;
 
 // paper_pareto's problem on a short horizon: the paper's case, paper_core, ISE with ab and bb
 // as hard constraints and a limit on tv_u (a limit margin from the run).

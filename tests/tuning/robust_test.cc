@@ -12,6 +12,7 @@
 
 #include "sim/io/case_file.h"
 #include "sim/io/gain_file.h"
+#include "tests/source_path.h"
 #include "tuning/optimizer.h"
 #include "tuning/problem.h"
 #include "tuning/step_check.h"
@@ -21,10 +22,7 @@ namespace {
 
 using nlohmann::json;
 
-std::string Source(const std::string& relative) {
-  const char* root = std::getenv("FOTUNE_SOURCE_DIR");
-  return std::string(root ? root : ".") + "/" + relative;
-}
+using fotune::test_support::Source;
 
 io::CaseSpec ShortCase(const std::string& file = "studies/cases/paper_chua.json", double T = 2) {
   io::CaseSpec spec = io::LoadCaseFile(Source(file));

@@ -10,15 +10,13 @@
 #include "sim/io/case_file.h"
 #include "sim/io/gain_file.h"
 #include "sim/model/simulation.h"
+#include "tests/source_path.h"
 #include "tuning/export.h"
 
 namespace fotune::tuning {
 namespace {
 
-std::string Source(const std::string& relative) {
-  const char* root = std::getenv("FOTUNE_SOURCE_DIR");
-  return std::string(root ? root : ".") + "/" + relative;
-}
+using fotune::test_support::Source;
 
 // The paper's case over T with step h, the paper's gains, an objective of ISE and control
 // energy over [0, T].

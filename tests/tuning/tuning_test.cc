@@ -12,6 +12,7 @@
 #include "sim/io/case_file.h"
 #include "sim/io/gain_file.h"
 #include "sim/io/json_reader.h"
+#include "tests/source_path.h"
 #include "tuning/export.h"
 #include "tuning/feasibility.h"
 #include "tuning/nlopt_backend.h"
@@ -24,10 +25,7 @@
 namespace fotune::tuning {
 namespace {
 
-std::string Source(const std::string& relative) {
-  const char* root = std::getenv("FOTUNE_SOURCE_DIR");
-  return std::string(root ? root : ".") + "/" + relative;
-}
+using fotune::test_support::Source;
 
 io::CaseSpec ShortPaperCase(double T = 2.0) {
   io::CaseSpec spec = io::LoadCaseFile(Source("studies/cases/paper_chua.json"));

@@ -80,6 +80,66 @@ class Backoff {
   std::abort();
 }
 
+// What a worker rank's arena threads finish, handed to the loop's thread, the only one that
+// calls MPI (MPI_THREAD_FUNNELED): journal or result lines, or an error that ends the job.
+class FinishedLines {
+ public:
+  // An arena thread: `under_lock` (statistics the loop reads under mutex()) runs first, under
+  // the same lock. Notified under the lock: once it is released, the task touches nothing of the
+  // loop's, which may return as soon as it has the line.
+  void Push(std::string line, const std::function<void()>& under_lock = {}) {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    if (under_lock) under_lock();
+    lines_.push_back(std::move(line));
+    cv_.notify_one();
+  }
+  // An arena thread: the loop aborts the job with the first such message.
+  void Fail(std::string message) {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    if (fatal_.empty()) fatal_ = std::move(message);
+    cv_.notify_one();
+  }
+  // The loop's thread: with `wait` and nothing finished, waits up to the backoff (and grows it);
+  // aborts on a failure; moves the finished lines to `pending` (resetting the backoff when
+  // there were any) and returns how many.
+  int Collect(bool wait, Backoff& backoff, std::vector<std::string>& pending) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    if (lines_.empty() && wait) {
+      cv_.wait_for(lock, std::chrono::microseconds(backoff.us()));
+      backoff.Grow();
+    }
+    if (!fatal_.empty()) {
+      const std::string message = fatal_;
+      lock.unlock();
+      Abort(message);
+    }
+    const int count = static_cast<int>(lines_.size());
+    for (std::string& line : lines_) pending.push_back(std::move(line));
+    lines_.clear();
+    if (count > 0) backoff.Reset();
+    return count;
+  }
+  std::mutex& mutex() { return mutex_; }
+
+ private:
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  std::vector<std::string> lines_;
+  std::string fatal_;
+};
+
+// "WANT FINAL\n" and the pending lines, each ending in '\n' (the request of mpi_job.h); clears
+// `pending`.
+std::string RequestMessage(int want, bool final, std::vector<std::string>& pending) {
+  std::string message = fmt::format("{} {}\n", want, final ? 1 : 0);
+  for (const std::string& line : pending) {
+    message += line;
+    message += '\n';
+  }
+  pending.clear();
+  return message;
+}
+
 }  // namespace
 
 namespace {
@@ -311,43 +371,21 @@ std::optional<int> RunTaskWorker(const studies::Study& study, int threads) {
   oneapi::tbb::global_control allow(oneapi::tbb::global_control::max_allowed_parallelism,
                                     threads + 1);
   oneapi::tbb::task_arena arena(threads, 0);
-  std::mutex mutex;
-  std::condition_variable finished_cv;
-  std::vector<std::string> finished;  // result lines, under mutex
-  std::string fatal;                  // a task's error that ends the job, under mutex
-  std::vector<std::string> pending;   // collected, not yet sent
+  FinishedLines finished;            // result lines
+  std::vector<std::string> pending;  // collected, not yet sent
   int in_flight = 0, ran = 0;
   bool none_left = false, awaiting = false;
   std::string message, buffer;
   Backoff backoff;
   while (true) {
-    {
-      std::unique_lock<std::mutex> lock(mutex);
-      if (finished.empty() && (awaiting || in_flight > 0)) {
-        finished_cv.wait_for(lock, std::chrono::microseconds(backoff.us()));
-        backoff.Grow();
-      }
-      if (!fatal.empty()) {
-        const std::string message_of_task = fatal;
-        lock.unlock();
-        Abort(message_of_task);
-      }
-      for (std::string& line : finished) pending.push_back(std::move(line));
-      in_flight -= static_cast<int>(finished.size());
-      ran += static_cast<int>(finished.size());
-      if (!finished.empty()) backoff.Reset();
-      finished.clear();
-    }
+    const int done = finished.Collect(awaiting || in_flight > 0, backoff, pending);
+    in_flight -= done;
+    ran += done;
     // Send when there are results, or when holding nothing (to ask for tasks, or to end).
     if (!awaiting && (!pending.empty() || in_flight == 0)) {
       const bool final = none_left && in_flight == 0;
       const int want = none_left ? 0 : std::max(0, 2 * threads - in_flight);
-      message = fmt::format("{} {}\n", want, final ? 1 : 0);
-      for (const std::string& line : pending) {
-        message += line;
-        message += '\n';
-      }
-      pending.clear();
+      message = RequestMessage(want, final, pending);
       MPI_Send(message.data(), static_cast<int>(message.size()), MPI_CHAR, 0, kTagRequest,
                MPI_COMM_WORLD);
       if (final) return ran;
@@ -379,19 +417,11 @@ std::optional<int> RunTaskWorker(const studies::Study& study, int threads) {
       if (eol == std::string_view::npos) Abort("rank 0 sent a torn task line");
       ++in_flight;
       arena.enqueue([&, line = std::string(text.substr(begin, eol - begin))] {
-        std::string result;
         try {
-          result = studies::RunTaskLine(study, line);
+          finished.Push(studies::RunTaskLine(study, line));
         } catch (const std::exception& e) {
-          // MPI is called from the loop's thread only (MPI_THREAD_FUNNELED): it aborts.
-          const std::lock_guard<std::mutex> lock(mutex);
-          if (fatal.empty()) fatal = fmt::format("task {}: {}", line.substr(0, 40), e.what());
-          finished_cv.notify_one();
-          return;
+          finished.Fail(fmt::format("task {}: {}", line.substr(0, 40), e.what()));
         }
-        const std::lock_guard<std::mutex> lock(mutex);
-        finished.push_back(std::move(result));
-        finished_cv.notify_one();
       });
     }
   }
@@ -408,11 +438,8 @@ std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& st
   oneapi::tbb::global_control allow(oneapi::tbb::global_control::max_allowed_parallelism,
                                     threads + 1);
   oneapi::tbb::task_arena arena(threads, 0);
-  std::mutex mutex;
-  std::condition_variable finished_cv;
-  std::vector<std::string> finished;  // lines of finished trials, under mutex
-  std::string fatal;                  // a trial's error that ends the job, under mutex
-  std::vector<std::string> pending;   // collected, not yet sent
+  FinishedLines finished;            // journal lines of finished trials
+  std::vector<std::string> pending;  // collected, not yet sent
   int in_flight = 0, ran = 0;
   bool none_left = false, awaiting = false;
   // Indices held per thread: 1 until a trial has been timed and while a round trip to rank 0 is
@@ -427,34 +454,15 @@ std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& st
   std::vector<int> reply;
   Backoff backoff;
   while (true) {
-    {
-      std::unique_lock<std::mutex> lock(mutex);
-      if (finished.empty() && (awaiting || in_flight > 0)) {
-        // Nothing to send: wait for a trial, or (awaiting a reply) poll again soon.
-        finished_cv.wait_for(lock, std::chrono::microseconds(backoff.us()));
-        backoff.Grow();
-      }
-      if (!fatal.empty()) {
-        const std::string message_of_task = fatal;
-        lock.unlock();
-        Abort(message_of_task);
-      }
-      for (std::string& line : finished) pending.push_back(std::move(line));
-      in_flight -= static_cast<int>(finished.size());
-      ran += static_cast<int>(finished.size());
-      if (!finished.empty()) backoff.Reset();
-      finished.clear();
-    }
+    // Nothing to send: wait for a trial, or (awaiting a reply) poll again soon.
+    const int done = finished.Collect(awaiting || in_flight > 0, backoff, pending);
+    in_flight -= done;
+    ran += done;
     if (!awaiting) {
       const int want = none_left ? 0 : per_thread * threads - in_flight;
       const bool final = none_left && in_flight == 0;
       if (final || want > 0 || !pending.empty()) {
-        message = fmt::format("{} {}\n", want, final ? 1 : 0);
-        for (const std::string& line : pending) {
-          message += line;
-          message += '\n';
-        }
-        pending.clear();
+        message = RequestMessage(want, final, pending);
         MPI_Send(message.data(), static_cast<int>(message.size()), MPI_CHAR, 0, kTagRequest,
                  MPI_COMM_WORLD);
         if (final) return ran;
@@ -477,7 +485,7 @@ std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& st
           std::chrono::duration<double>(std::chrono::steady_clock::now() - sent).count();
       round_trip_s += (trip - round_trip_s) / ++trips;
       {
-        const std::lock_guard<std::mutex> lock(mutex);
+        const std::lock_guard<std::mutex> lock(finished.mutex());
         if (trials_timed > 0) {
           const double ratio = 2.0 * round_trip_s / std::max(trial_s, 1e-7);
           per_thread =
@@ -498,18 +506,10 @@ std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& st
             time_s = record.time_s;
             line = studies::FormatRecordLine(record, fingerprint);
           } catch (const std::exception& e) {
-            // MPI is called from the loop's thread only (MPI_THREAD_FUNNELED): it aborts.
-            const std::lock_guard<std::mutex> lock(mutex);
-            if (fatal.empty()) fatal = fmt::format("trial {}: {}", index, e.what());
-            finished_cv.notify_one();
+            finished.Fail(fmt::format("trial {}: {}", index, e.what()));
             return;
           }
-          // Notified under the lock: once it is released, this task touches nothing of the
-          // loop's, which may return as soon as it has the line.
-          const std::lock_guard<std::mutex> lock(mutex);
-          trial_s += (time_s - trial_s) / ++trials_timed;
-          finished.push_back(std::move(line));
-          finished_cv.notify_one();
+          finished.Push(std::move(line), [&] { trial_s += (time_s - trial_s) / ++trials_timed; });
         });
       }
     }

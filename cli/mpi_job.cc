@@ -59,20 +59,26 @@ namespace {
 constexpr int kTagRequest = 1, kTagReply = 2, kTagTasks = 3;
 constexpr int kNoneLeft = 1, kCancelled = 2;
 
-// Sleeps between polls: 20 us after activity, doubling up to 500 us while idle.
+// Sleeps between looks while an answer is due at once: 20 us after activity, doubling up to
+// 500 us.
 class Backoff {
  public:
   void Reset() { us_ = 20; }
-  void Wait() {
-    std::this_thread::sleep_for(std::chrono::microseconds(us_));
-    Grow();
+  void Wait() { std::this_thread::sleep_for(Take()); }
+  // The next sleep, growing the one after.
+  std::chrono::microseconds Take() {
+    const int us = us_;
+    us_ = std::min(us_ * 2, 500);
+    return std::chrono::microseconds(us);
   }
-  void Grow() { us_ = std::min(us_ * 2, 500); }
-  int us() const { return us_; }
 
  private:
   int us_ = 20;
 };
+
+// Rank 0's look at the requests when no thread of its own has finished a trial meanwhile
+// (mpi_job.h): the longest a request waits for its answer.
+constexpr std::chrono::milliseconds kServeLook(5);
 
 [[noreturn]] void Abort(const std::string& message) {
   std::cerr << "fotune: internal error: " << message << "\n" << std::flush;
@@ -99,14 +105,16 @@ class FinishedLines {
     if (fatal_.empty()) fatal_ = std::move(message);
     cv_.notify_one();
   }
-  // The loop's thread: with `wait` and nothing finished, waits up to the backoff (and grows it);
-  // aborts on a failure; moves the finished lines to `pending` (resetting the backoff when
-  // there were any) and returns how many.
-  int Collect(bool wait, Backoff& backoff, std::vector<std::string>& pending) {
+  // The loop's thread: with nothing finished, waits up to `timeout` for a line (kForever: until
+  // one comes); aborts on a failure; moves the finished lines to `pending` and returns how many.
+  static constexpr std::chrono::microseconds kForever = std::chrono::microseconds::max();
+  int Collect(std::chrono::microseconds timeout, std::vector<std::string>& pending) {
     std::unique_lock<std::mutex> lock(mutex_);
-    if (lines_.empty() && wait) {
-      cv_.wait_for(lock, std::chrono::microseconds(backoff.us()));
-      backoff.Grow();
+    const auto ready = [&] { return !lines_.empty() || !fatal_.empty(); };
+    if (timeout == kForever) {
+      cv_.wait(lock, ready);
+    } else if (timeout.count() > 0) {
+      cv_.wait_for(lock, timeout, ready);
     }
     if (!fatal_.empty()) {
       const std::string message = fatal_;
@@ -116,7 +124,6 @@ class FinishedLines {
     const int count = static_cast<int>(lines_.size());
     for (std::string& line : lines_) pending.push_back(std::move(line));
     lines_.clear();
-    if (count > 0) backoff.Reset();
     return count;
   }
   std::mutex& mutex() { return mutex_; }
@@ -139,6 +146,38 @@ std::string RequestMessage(int want, bool final, std::vector<std::string>& pendi
   pending.clear();
   return message;
 }
+
+// A worker's request to rank 0, in flight (MPI_Isend): a message beyond the transport's eager
+// limit (Open MPI's shared memory: 4 kB; a robustness_mc record is 9.4 kB) completes only once
+// rank 0 receives it, and MPI_Send would spin this rank's core until then.
+class RequestSender {
+ public:
+  RequestSender() = default;
+  RequestSender(const RequestSender&) = delete;
+  RequestSender& operator=(const RequestSender&) = delete;
+  ~RequestSender() { Complete(); }
+
+  void Send(std::string message) {
+    Complete();
+    message_ = std::move(message);
+    MPI_Isend(message_.data(), static_cast<int>(message_.size()), MPI_CHAR, 0, kTagRequest,
+              MPI_COMM_WORLD, &request_);
+  }
+  // Once rank 0 answered the request (so it has it): completes the send.
+  void Complete() {
+    if (request_ != MPI_REQUEST_NULL) MPI_Wait(&request_, MPI_STATUS_IGNORE);
+  }
+  // The last message (no answer comes): waits for rank 0 to take it without spinning.
+  void Finish() {
+    Backoff backoff;
+    int done = 0;
+    while (MPI_Test(&request_, &done, MPI_STATUS_IGNORE), !done) backoff.Wait();
+  }
+
+ private:
+  std::string message_;
+  MPI_Request request_ = MPI_REQUEST_NULL;
+};
 
 }  // namespace
 
@@ -208,17 +247,17 @@ void MpiWorkers::Serve(const std::function<std::optional<int>()>& next,
   int active = size_ - 1;
   std::string buffer;
   std::vector<int> reply;
-  Backoff backoff;
   bool none_left = false;
   while (active > 0) {
     int flag = 0;
     MPI_Status status;
     MPI_Iprobe(MPI_ANY_SOURCE, kTagRequest, MPI_COMM_WORLD, &flag, &status);
     if (!flag) {
-      backoff.Wait();
+      std::unique_lock<std::mutex> lock(nudge_mutex_);
+      nudge_cv_.wait_for(lock, kServeLook, [&] { return nudged_; });
+      nudged_ = false;
       continue;
     }
-    backoff.Reset();
     int bytes = 0;
     MPI_Get_count(&status, MPI_CHAR, &bytes);
     const int source = status.MPI_SOURCE;
@@ -346,6 +385,14 @@ void MpiWorkers::ServeTasks(const std::function<std::optional<std::string>(bool*
   }
 }
 
+void MpiWorkers::Nudge() noexcept {
+  {
+    const std::lock_guard<std::mutex> lock(nudge_mutex_);
+    nudged_ = true;
+  }
+  nudge_cv_.notify_one();
+}
+
 void MpiWorkers::Cancel() noexcept {
   if (done_) return;
   done_ = true;
@@ -375,20 +422,27 @@ std::optional<int> RunTaskWorker(const studies::Study& study, int threads) {
   std::vector<std::string> pending;  // collected, not yet sent
   int in_flight = 0, ran = 0;
   bool none_left = false, awaiting = false;
-  std::string message, buffer;
+  std::string buffer;
+  RequestSender sender;
   Backoff backoff;
   while (true) {
-    const int done = finished.Collect(awaiting || in_flight > 0, backoff, pending);
+    // Holding tasks and nothing to send: wait for a result. Awaiting an answer: look again soon.
+    const int done = finished.Collect(awaiting        ? backoff.Take()
+                                      : in_flight > 0 ? FinishedLines::kForever
+                                                      : std::chrono::microseconds(0),
+                                      pending);
+    if (done > 0) backoff.Reset();
     in_flight -= done;
     ran += done;
     // Send when there are results, or when holding nothing (to ask for tasks, or to end).
     if (!awaiting && (!pending.empty() || in_flight == 0)) {
       const bool final = none_left && in_flight == 0;
       const int want = none_left ? 0 : std::max(0, 2 * threads - in_flight);
-      message = RequestMessage(want, final, pending);
-      MPI_Send(message.data(), static_cast<int>(message.size()), MPI_CHAR, 0, kTagRequest,
-               MPI_COMM_WORLD);
-      if (final) return ran;
+      sender.Send(RequestMessage(want, final, pending));
+      if (final) {
+        sender.Finish();
+        return ran;
+      }
       awaiting = true;
     }
     if (!awaiting) continue;
@@ -396,6 +450,7 @@ std::optional<int> RunTaskWorker(const studies::Study& study, int threads) {
     MPI_Status status;
     MPI_Iprobe(0, MPI_ANY_TAG, MPI_COMM_WORLD, &flag, &status);
     if (!flag) continue;
+    sender.Complete();
     if (status.MPI_TAG == kTagReply) {  // Cancel's [flags] before any work
       int flags = 0;
       MPI_Recv(&flags, 1, MPI_INT, 0, kTagReply, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
@@ -445,28 +500,39 @@ std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& st
   // Indices held per thread: 1 until a trial has been timed and while a round trip to rank 0 is
   // negligible against a trial (long trials: holding a second index would keep it from an idle
   // rank, e.g. both starts of a two-start study on one rank), else 1 + 2 x round trip / trial
-  // rounded up, 2 to 64, so that the threads of short trials never wait for work.
+  // rounded up, 2 to 64, so that the threads of short trials never wait for work. Round trips
+  // are timed only while a thread waits for work, when this loop looks for the answer often.
   int per_thread = 1;
   double trial_s = 0, round_trip_s = 0;  // running means
   int trials_timed = 0, trips = 0;
+  // Awaiting an answer with every thread busy: how long between looks (a quarter trial).
+  std::chrono::microseconds busy_look(0);
   std::chrono::steady_clock::time_point sent;
-  std::string message;
+  bool timing_trip = false;
+  RequestSender sender;
   std::vector<int> reply;
   Backoff backoff;
   while (true) {
-    // Nothing to send: wait for a trial, or (awaiting a reply) poll again soon.
-    const int done = finished.Collect(awaiting || in_flight > 0, backoff, pending);
+    std::chrono::microseconds timeout(0);
+    if (awaiting) {
+      timeout = in_flight >= threads && busy_look.count() > 0 ? busy_look : backoff.Take();
+    } else if (in_flight > 0 && (none_left || per_thread * threads <= in_flight)) {
+      timeout = FinishedLines::kForever;  // nothing to send until a trial finishes
+    }
+    const int done = finished.Collect(timeout, pending);
     in_flight -= done;
     ran += done;
     if (!awaiting) {
       const int want = none_left ? 0 : per_thread * threads - in_flight;
       const bool final = none_left && in_flight == 0;
       if (final || want > 0 || !pending.empty()) {
-        message = RequestMessage(want, final, pending);
-        MPI_Send(message.data(), static_cast<int>(message.size()), MPI_CHAR, 0, kTagRequest,
-                 MPI_COMM_WORLD);
-        if (final) return ran;
+        sender.Send(RequestMessage(want, final, pending));
+        if (final) {
+          sender.Finish();
+          return ran;
+        }
         awaiting = true;
+        timing_trip = in_flight < threads;
         sent = std::chrono::steady_clock::now();
       }
     }
@@ -479,17 +545,22 @@ std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& st
       MPI_Get_count(&status, MPI_INT, &count);
       reply.resize(count);
       MPI_Recv(reply.data(), count, MPI_INT, 0, kTagReply, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+      sender.Complete();
       awaiting = false;
       backoff.Reset();
-      const double trip =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - sent).count();
-      round_trip_s += (trip - round_trip_s) / ++trips;
+      if (timing_trip) {
+        const double trip =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - sent).count();
+        round_trip_s += (trip - round_trip_s) / ++trips;
+      }
       {
         const std::lock_guard<std::mutex> lock(finished.mutex());
         if (trials_timed > 0) {
           const double ratio = 2.0 * round_trip_s / std::max(trial_s, 1e-7);
           per_thread =
               ratio < 0.01 ? 1 : static_cast<int>(std::clamp(std::ceil(1.0 + ratio), 2.0, 64.0));
+          busy_look = std::chrono::microseconds(
+              static_cast<int64_t>(std::clamp(trial_s / 4, 500e-6, 20e-3) * 1e6));
         }
       }
       if (count < 1) Abort("rank 0 sent an empty reply");

@@ -10,7 +10,7 @@
 //       in '\n' (studies::FormatRecordLine of the trials finished since the last message). WANT:
 //       how many more indices the worker can take (its threads x 1 while a round trip to rank 0
 //       is under 1/200 of a trial, else x 2 up to x 64 as round trips grow against trials, less
-//       those it holds);
+//       those it holds; round trips timed while a thread of it waits for work);
 //       FINAL = 1: the worker has nothing left and ends (no reply).
 //   0 -> worker, tag 2 (MPI_INT): [flags, index...]: up to WANT indices; flags bit 0: no trials
 //       are left (send the last records, then FINAL), bit 1: cancelled (rank 0 failed before the
@@ -33,14 +33,22 @@
 //   Cancel's reply is the same [flags] on tag 2 as above.
 // A task that throws on a worker is a result line with its message: the batch then fails as it
 // would in one process (the trial's record says why), nothing crashes.
-// Waiting is polling (MPI_Iprobe) with a sleep that grows from 20 us to 500 us when idle, so
-// that waiting ranks do not take a core from the trials (Open MPI's blocking calls spin).
+// Waiting is polling (MPI_Iprobe) between sleeps, since Open MPI's blocking calls spin. Each
+// sleep that ends is a context switch taken from the trials on that core (about 20 us on a
+// virtual machine: sleeps of 500 us on both ranks cost them 4-6%, docs/scaling.md), so the
+// loops look only as often as an answer can be due: rank 0 (Serve) when one of its own threads
+// finishes a trial (Nudge) and otherwise every 5 ms; a worker not at all while it has nothing to
+// send and no answer due (it waits for its trials), once per quarter trial while it awaits an
+// answer with every thread busy, and with a sleep growing from 20 us to 500 us while a thread
+// of it is idle. ServeTasks and a waiting task worker look with the growing sleep.
 //
 // When a rank dies (kill -9), Open MPI ends the whole job (MPI_ERRORS_ARE_FATAL); the journal
 // keeps every record rank 0 appended, and `--resume` with any number of ranks finishes the rest.
 #pragma once
 
+#include <condition_variable>
 #include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
@@ -94,6 +102,8 @@ class MpiWorkers : public studies::RemoteWorkers {
   void ServeTasks(const std::function<std::optional<std::string>(bool* finished)>& next,
                   const std::function<void(std::string_view line)>& deliver) override;
   void Cancel() noexcept override;
+  // Makes Serve look at the requests now rather than at its next timed look (every 5 ms).
+  void Nudge() noexcept override;
 
   // Records (task results, for a sequential study) received from each rank (index 0 unused),
   // and the largest message received and sent, in bytes.
@@ -108,6 +118,9 @@ class MpiWorkers : public studies::RemoteWorkers {
   std::vector<int> records_by_rank_;
   std::vector<long> tasks_by_rank_;
   size_t largest_request_ = 0, largest_reply_ = 0;
+  std::mutex nudge_mutex_;
+  std::condition_variable nudge_cv_;
+  bool nudged_ = false;
 };
 
 // A worker rank (rank > 0): runs the trials rank 0 hands out (a sequential study: the tasks),

@@ -256,6 +256,7 @@ int RunWithRemote(const Study& study, const EngineOptions& options, const Journa
                 const TrialRecord record = RunTrial(study, *index);
                 trials[*index] = writer.Append(record, header.fingerprint);
                 progress.Tick(!trials[*index]->ok);
+                options.remote->Nudge();
               }
             },
             oneapi::tbb::simple_partitioner());

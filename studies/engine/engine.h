@@ -116,6 +116,11 @@ class RemoteWorkers {
   // Releases the workers without work when RunTrials fails before Serve (bad options, a locked
   // or foreign journal). Must not throw.
   virtual void Cancel() noexcept = 0;
+  // Called by RunTrials's own threads, on any of them, each time one of them has finished a
+  // trial during Serve: a moment to look at the workers' requests, since this core is switching
+  // anyway, so that Serve's own timed looks can be rare (each costs a context switch taken from
+  // the trials). Thread-safe, cheap; the default does nothing.
+  virtual void Nudge() noexcept {}
 };
 
 // The line a task travels as: [id, task] (compact JSON, no newline).

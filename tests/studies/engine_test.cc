@@ -188,8 +188,10 @@ class FakeRemote : public RemoteWorkers {
     }
   }
   void Cancel() noexcept override { ++cancelled; }
+  void Nudge() noexcept override { ++nudges; }
 
   int served = 0, cancelled = 0, handed_out = 0, tasks = 0, failed_results = 0;
+  std::atomic<int> nudges{0};
   bool corrupt_seed = false;
 
  private:
@@ -211,6 +213,8 @@ TEST_F(EngineTest, RemoteWorkersShareTheTrialsAndTheBytesAreThoseOfOneProcess) {
   // Both sides ran trials: the remote asks at once, and each trial takes a while.
   EXPECT_GT(r.ran_remote, 0);
   EXPECT_LT(r.ran_remote, 48);
+  // Each trial the engine's own threads finished woke the serving loop once.
+  EXPECT_EQ(remote.nudges, r.ran - r.ran_remote);
   ExpectSameOutputs(Dir("one"), Dir("remote"));
   EXPECT_EQ(Lines(fs::path(Dir("remote")) / "trials.jsonl").size(), 49u);
 }

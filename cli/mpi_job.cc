@@ -76,6 +76,13 @@ class Backoff {
   int us_ = 20;
 };
 
+// How long a worker waits between looks for an answer while every thread of it is busy with
+// work of `mean_s` seconds: a quarter of it, 0.5 to 20 ms.
+std::chrono::microseconds QuarterOf(double mean_s) {
+  return std::chrono::microseconds(
+      static_cast<int64_t>(std::clamp(mean_s / 4, 500e-6, 20e-3) * 1e6));
+}
+
 // Rank 0's look at the requests when no thread of its own has finished a trial meanwhile
 // (mpi_job.h): the longest a request waits for its answer.
 constexpr std::chrono::milliseconds kServeLook(5);
@@ -253,9 +260,7 @@ void MpiWorkers::Serve(const std::function<std::optional<int>()>& next,
     MPI_Status status;
     MPI_Iprobe(MPI_ANY_SOURCE, kTagRequest, MPI_COMM_WORLD, &flag, &status);
     if (!flag) {
-      std::unique_lock<std::mutex> lock(nudge_mutex_);
-      nudge_cv_.wait_for(lock, kServeLook, [&] { return nudged_; });
-      nudged_ = false;
+      WaitForNudge();
       continue;
     }
     int bytes = 0;
@@ -316,8 +321,12 @@ void MpiWorkers::ServeTasks(const std::function<std::optional<std::string>(bool*
   // Per rank: tasks it holds (sent, result not yet received), and the WANT of its request that
   // waits for tasks (0: none waits).
   std::vector<int> holds(size_, 0), waiting(size_, 0);
-  std::string buffer, reply;
-  Backoff backoff;
+  // Per rank: the answer in flight (MPI_Isend: one of several tasks is beyond the eager limit,
+  // and MPI_Send would wait here until that rank looks). A rank asks again only once it has the
+  // last answer, so each is complete before the next to the same rank.
+  std::vector<std::string> replies(size_);
+  std::vector<MPI_Request> sends(size_, MPI_REQUEST_NULL);
+  std::string buffer;
   while (active > 0) {
     bool busy = false;
     int flag = 0;
@@ -358,6 +367,8 @@ void MpiWorkers::ServeTasks(const std::function<std::optional<std::string>(bool*
       if (waiting[rank] == 0) continue;
       bool finished = false;
       int got = 0;
+      MPI_Wait(&sends[rank], MPI_STATUS_IGNORE);
+      std::string& reply = replies[rank];
       reply = "0\n";
       while (got < waiting[rank]) {
         const std::optional<std::string> line = next(&finished);
@@ -370,19 +381,22 @@ void MpiWorkers::ServeTasks(const std::function<std::optional<std::string>(bool*
         if (!finished) continue;
         reply[0] = static_cast<char>('0' + kNoneLeft);
       }
-      MPI_Send(reply.data(), static_cast<int>(reply.size()), MPI_CHAR, rank, kTagTasks,
-               MPI_COMM_WORLD);
+      MPI_Isend(reply.data(), static_cast<int>(reply.size()), MPI_CHAR, rank, kTagTasks,
+                MPI_COMM_WORLD, &sends[rank]);
       largest_reply_ = std::max(largest_reply_, reply.size());
       holds[rank] += got;
       waiting[rank] = 0;
       busy = true;
     }
-    if (busy) {
-      backoff.Reset();
-    } else {
-      backoff.Wait();
-    }
+    if (!busy) WaitForNudge();
   }
+  MPI_Waitall(size_, sends.data(), MPI_STATUSES_IGNORE);
+}
+
+void MpiWorkers::WaitForNudge() {
+  std::unique_lock<std::mutex> lock(nudge_mutex_);
+  nudge_cv_.wait_for(lock, kServeLook, [&] { return nudged_; });
+  nudged_ = false;
 }
 
 void MpiWorkers::Nudge() noexcept {
@@ -425,12 +439,21 @@ std::optional<int> RunTaskWorker(const studies::Study& study, int threads) {
   std::string buffer;
   RequestSender sender;
   Backoff backoff;
+  double task_s = 0;  // running mean, under finished.mutex()
+  int tasks_timed = 0;
   while (true) {
-    // Holding tasks and nothing to send: wait for a result. Awaiting an answer: look again soon.
-    const int done = finished.Collect(awaiting        ? backoff.Take()
-                                      : in_flight > 0 ? FinishedLines::kForever
-                                                      : std::chrono::microseconds(0),
-                                      pending);
+    // Holding tasks and nothing to send: wait for a result. Awaiting an answer: look again once
+    // per quarter task while every thread is busy, else soon.
+    std::chrono::microseconds timeout(0);
+    if (awaiting && in_flight >= threads) {
+      const std::lock_guard<std::mutex> lock(finished.mutex());
+      timeout = tasks_timed > 0 ? QuarterOf(task_s) : backoff.Take();
+    } else if (awaiting) {
+      timeout = backoff.Take();
+    } else if (in_flight > 0) {
+      timeout = FinishedLines::kForever;
+    }
+    const int done = finished.Collect(timeout, pending);
     if (done > 0) backoff.Reset();
     in_flight -= done;
     ran += done;
@@ -473,7 +496,11 @@ std::optional<int> RunTaskWorker(const studies::Study& study, int threads) {
       ++in_flight;
       arena.enqueue([&, line = std::string(text.substr(begin, eol - begin))] {
         try {
-          finished.Push(studies::RunTaskLine(study, line));
+          const auto start = std::chrono::steady_clock::now();
+          std::string result = studies::RunTaskLine(study, line);
+          const double time_s =
+              std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+          finished.Push(std::move(result), [&] { task_s += (time_s - task_s) / ++tasks_timed; });
         } catch (const std::exception& e) {
           finished.Fail(fmt::format("task {}: {}", line.substr(0, 40), e.what()));
         }
@@ -559,8 +586,7 @@ std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& st
           const double ratio = 2.0 * round_trip_s / std::max(trial_s, 1e-7);
           per_thread =
               ratio < 0.01 ? 1 : static_cast<int>(std::clamp(std::ceil(1.0 + ratio), 2.0, 64.0));
-          busy_look = std::chrono::microseconds(
-              static_cast<int64_t>(std::clamp(trial_s / 4, 500e-6, 20e-3) * 1e6));
+          busy_look = QuarterOf(trial_s);
         }
       }
       if (count < 1) Abort("rank 0 sent an empty reply");

@@ -102,7 +102,8 @@ class MpiWorkers : public studies::RemoteWorkers {
   void ServeTasks(const std::function<std::optional<std::string>(bool* finished)>& next,
                   const std::function<void(std::string_view line)>& deliver) override;
   void Cancel() noexcept override;
-  // Makes Serve look at the requests now rather than at its next timed look (every 5 ms).
+  // Makes Serve (ServeTasks) look at the requests now rather than at its next timed look (every
+  // 5 ms).
   void Nudge() noexcept override;
 
   // Records (task results, for a sequential study) received from each rank (index 0 unused),
@@ -118,6 +119,8 @@ class MpiWorkers : public studies::RemoteWorkers {
   std::vector<int> records_by_rank_;
   std::vector<long> tasks_by_rank_;
   size_t largest_request_ = 0, largest_reply_ = 0;
+  // Until nudged, or 5 ms.
+  void WaitForNudge();
   std::mutex nudge_mutex_;
   std::condition_variable nudge_cv_;
   bool nudged_ = false;

@@ -81,7 +81,10 @@ bool SameRecord(const TrialRecord& a, const TrialRecord& b) {
 // base + k, ids growing across batches, so that a result is matched to its task exactly.
 class TaskBoard {
  public:
-  TaskBoard(const Study& study, int threads) : study_(study), threads_(threads) {}
+  // `remote`: the workers served the board's tasks (nudged as RemoteWorkers::Nudge says), or
+  // null.
+  TaskBoard(const Study& study, int threads, RemoteWorkers* remote)
+      : study_(study), threads_(threads), remote_workers_(remote) {}
 
   // The trial's thread, inside the arena.
   std::vector<nlohmann::json> Map(const std::vector<nlohmann::json>& tasks) {
@@ -99,6 +102,7 @@ class TaskBoard {
       out_.assign(n, 0);
       cursor_ = done_ = 0;
     }
+    Nudge();  // workers waiting for this batch get their tasks now
     // However Map ends (a task that throws out of RunTaskLine, such as std::bad_alloc, a broken
     // board), its batch is retired: nothing more of it is handed out, and results of it that
     // come back later are dropped (Deliver) instead of being taken for a bug.
@@ -115,15 +119,26 @@ class TaskBoard {
         [&](int) {
           while (const std::optional<size_t> k = TakeLocal()) {
             nlohmann::json result = nlohmann::json::parse(RunTaskLine(study_, lines_[*k]));
-            const std::lock_guard<std::mutex> lock(mutex_);
-            results_[*k] = std::move(result);
-            ++done_;
-            ++local_;
+            {
+              const std::lock_guard<std::mutex> lock(mutex_);
+              results_[*k] = std::move(result);
+              ++done_;
+              ++local_;
+            }
+            Nudge();
           }
         },
         oneapi::tbb::simple_partitioner());
     std::unique_lock<std::mutex> lock(mutex_);
-    done_cv_.wait(lock, [&] { return done_ == n || broken_; });
+    // Only the workers' results are missing, and this process's threads are idle: look at the
+    // requests often (a look here takes nothing from a trial).
+    const auto all_in = [&] { return done_ == n || broken_; };
+    while (remote_workers_ && !done_cv_.wait_for(lock, std::chrono::microseconds(200), all_in)) {
+      lock.unlock();
+      Nudge();
+      lock.lock();
+    }
+    done_cv_.wait(lock, all_in);
     if (broken_) std::rethrow_exception(broken_);
     tasks_ += static_cast<long>(n);
     lines_.clear();
@@ -183,8 +198,11 @@ class TaskBoard {
 
   // No batch will come (the trials ended): Next says finished.
   void Finish() {
-    const std::lock_guard<std::mutex> lock(mutex_);
-    finished_ = true;
+    {
+      const std::lock_guard<std::mutex> lock(mutex_);
+      finished_ = true;
+    }
+    Nudge();
   }
   // The serving failed: Map throws `error` instead of waiting for results that will not come.
   void Break(std::exception_ptr error) {
@@ -192,7 +210,7 @@ class TaskBoard {
     if (!broken_) broken_ = error;
     finished_ = true;
     done_cv_.notify_all();
-  }
+  }  // not nudged: Break runs on the serving thread, or before Finish on the trials' thread
   bool broken() {
     const std::lock_guard<std::mutex> lock(mutex_);
     return broken_ != nullptr;
@@ -202,6 +220,9 @@ class TaskBoard {
   long local() const { return local_; }
 
  private:
+  void Nudge() {
+    if (remote_workers_) remote_workers_->Nudge();
+  }
   std::optional<size_t> TakeLocal() {
     const std::lock_guard<std::mutex> lock(mutex_);
     if (broken_ || cursor_ >= lines_.size()) return std::nullopt;
@@ -210,6 +231,7 @@ class TaskBoard {
 
   const Study& study_;
   const int threads_;
+  RemoteWorkers* const remote_workers_;
   std::mutex mutex_;
   std::condition_variable done_cv_;
   std::vector<std::string> lines_;       // the batch's task lines
@@ -501,7 +523,7 @@ EngineResult RunTrials(const Study& study, const EngineOptions& options) {
     } else if (study.sequential) {
       // One trial at a time, in index order; each may use the arena's threads inside, and map
       // batches over them and the remote workers.
-      TaskBoard board(study, result.threads);
+      TaskBoard board(study, result.threads, options.remote);
       const TaskMap map = [&](const std::vector<nlohmann::json>& tasks) {
         return board.Map(tasks);
       };

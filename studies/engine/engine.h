@@ -116,10 +116,12 @@ class RemoteWorkers {
   // Releases the workers without work when RunTrials fails before Serve (bad options, a locked
   // or foreign journal). Must not throw.
   virtual void Cancel() noexcept = 0;
-  // Called by RunTrials's own threads, on any of them, each time one of them has finished a
-  // trial during Serve: a moment to look at the workers' requests, since this core is switching
-  // anyway, so that Serve's own timed looks can be rare (each costs a context switch taken from
-  // the trials). Thread-safe, cheap; the default does nothing.
+  // A moment for Serve (ServeTasks) to look at the workers' requests now, so that its own timed
+  // looks can be rare (each costs a context switch taken from the trials). Called by RunTrials's
+  // threads, on any of them: each time one of them has finished a trial (a task), since that
+  // core is switching anyway; when a batch starts; when the trials end; and every 200 us while a
+  // batch waits only for the workers' results (this process's threads then have nothing else
+  // to do). Thread-safe, cheap; the default does nothing.
   virtual void Nudge() noexcept {}
 };
 

@@ -87,6 +87,18 @@ std::chrono::microseconds QuarterOf(double mean_s) {
 // (mpi_job.h): the longest a request waits for its answer.
 constexpr std::chrono::milliseconds kServeLook(5);
 
+// A look for a message (MPI_Iprobe), as every loop here makes it. Open MPI's MPI_Iprobe matches
+// what has arrived and, finding nothing, then moves the transport on, so that a message that
+// came in since the last look is often matched only at the next call: with looks 5 ms apart
+// each answer waited one more look (measured). A look that finds nothing therefore probes once
+// more.
+bool Probe(int source, int tag, MPI_Status* status) {
+  int flag = 0;
+  MPI_Iprobe(source, tag, MPI_COMM_WORLD, &flag, status);
+  if (!flag) MPI_Iprobe(source, tag, MPI_COMM_WORLD, &flag, status);
+  return flag != 0;
+}
+
 [[noreturn]] void Abort(const std::string& message) {
   std::cerr << "fotune: internal error: " << message << "\n" << std::flush;
   MPI_Abort(MPI_COMM_WORLD, 3);
@@ -256,9 +268,8 @@ void MpiWorkers::Serve(const std::function<std::optional<int>()>& next,
   std::vector<int> reply;
   bool none_left = false;
   while (active > 0) {
-    int flag = 0;
     MPI_Status status;
-    MPI_Iprobe(MPI_ANY_SOURCE, kTagRequest, MPI_COMM_WORLD, &flag, &status);
+    const bool flag = Probe(MPI_ANY_SOURCE, kTagRequest, &status);
     if (!flag) {
       WaitForNudge();
       continue;
@@ -329,9 +340,8 @@ void MpiWorkers::ServeTasks(const std::function<std::optional<std::string>(bool*
   std::string buffer;
   while (active > 0) {
     bool busy = false;
-    int flag = 0;
     MPI_Status status;
-    MPI_Iprobe(MPI_ANY_SOURCE, kTagRequest, MPI_COMM_WORLD, &flag, &status);
+    const bool flag = Probe(MPI_ANY_SOURCE, kTagRequest, &status);
     if (flag) {
       busy = true;
       int bytes = 0;
@@ -469,9 +479,8 @@ std::optional<int> RunTaskWorker(const studies::Study& study, int threads) {
       awaiting = true;
     }
     if (!awaiting) continue;
-    int flag = 0;
     MPI_Status status;
-    MPI_Iprobe(0, MPI_ANY_TAG, MPI_COMM_WORLD, &flag, &status);
+    const bool flag = Probe(0, MPI_ANY_TAG, &status);
     if (!flag) continue;
     sender.Complete();
     if (status.MPI_TAG == kTagReply) {  // Cancel's [flags] before any work
@@ -564,9 +573,8 @@ std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& st
       }
     }
     if (awaiting) {
-      int flag = 0;
       MPI_Status status;
-      MPI_Iprobe(0, kTagReply, MPI_COMM_WORLD, &flag, &status);
+      const bool flag = Probe(0, kTagReply, &status);
       if (!flag) continue;
       int count = 0;
       MPI_Get_count(&status, MPI_INT, &count);

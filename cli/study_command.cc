@@ -189,7 +189,7 @@ int RunStudy(const StudyArgs& args) {
       std::count_if(r.trials.begin(), r.trials.end(), [](const auto& t) { return t.has_value(); });
   fmt::print(
       "study {} ({}): {} trials finished ({} run now, {} resumed, {} failed, {} missing) "
-      "in {:.1f} s on {}\n",
+      "in {:.2f} s on {}\n",
       loaded.study.name, loaded.kind, finished, r.ran, r.skipped, r.failed, r.missing,
       r.wall_time_s,
       workers ? fmt::format("{} ranks x {} threads ({})", ranks.size, r.threads,

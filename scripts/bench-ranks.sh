@@ -51,7 +51,7 @@ for r in sorted(by):
     t = by[r]
     rw, rs = t["2x1"][0] / t["1x2"][0], t["2x1"][1] / t["1x2"][1]
     ratios_wall.append(rw); ratios_study.append(rs)
-    print(f"{r:5d}  " + "   ".join(f"{t[n][0]:6.3f} / {t[n][1]:4.1f}" for n in ("1x1", "1x2", "2x1"))
+    print(f"{r:5d}  " + "   ".join(f"{t[n][0]:6.3f} / {t[n][1]:5.2f}" for n in ("1x1", "1x2", "2x1"))
           + f"     {rw:6.3f}     {rs:5.3f}")
 med = {n: statistics.median(by[r][n][0] for r in by) for n in ("1x1", "1x2", "2x1")}
 print("median wall: " + ", ".join(f"{n} {v:.3f} s" for n, v in med.items()))

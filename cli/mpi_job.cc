@@ -154,10 +154,10 @@ class FinishedLines {
   std::string fatal_;
 };
 
-// "WANT FINAL\n" and the pending lines, each ending in '\n' (the request of mpi_job.h); clears
-// `pending`.
-std::string RequestMessage(int want, bool final, std::vector<std::string>& pending) {
-  std::string message = fmt::format("{} {}\n", want, final ? 1 : 0);
+// "WANT FINAL THREADS\n" and the pending lines, each ending in '\n' (the request of mpi_job.h);
+// clears `pending`.
+std::string RequestMessage(int want, bool final, int threads, std::vector<std::string>& pending) {
+  std::string message = fmt::format("{} {} {}\n", want, final ? 1 : 0, threads);
   for (const std::string& line : pending) {
     message += line;
     message += '\n';
@@ -259,7 +259,20 @@ bool MpiJob::RootOk(bool ok) const {
 MpiWorkers::MpiWorkers(const MpiJob& job)
     : size_(job.size()), records_by_rank_(job.size(), 0), tasks_by_rank_(job.size(), 0) {}
 
-void MpiWorkers::Serve(const std::function<std::optional<int>()>& next,
+namespace {
+
+// A request's first line, "WANT FINAL THREADS": false when malformed.
+bool ParseRequestHead(std::string_view text, size_t* eol, int* want, int* final, int* threads) {
+  *eol = text.find('\n');
+  return *eol != std::string_view::npos &&
+         std::sscanf(std::string(text.substr(0, *eol)).c_str(), "%d %d %d", want, final, threads) ==
+             3 &&
+         *threads >= 1;
+}
+
+}  // namespace
+
+void MpiWorkers::Serve(const TrialQueue& queue,
                        const std::function<void(std::string_view line)>& deliver) {
   if (done_) throw std::logic_error("MpiWorkers: served twice");
   done_ = true;
@@ -267,6 +280,12 @@ void MpiWorkers::Serve(const std::function<std::optional<int>()>& next,
   std::string buffer;
   std::vector<int> reply;
   bool none_left = false;
+  // Per rank: its threads (from its requests) and the indices it holds (handed out, record not
+  // yet back). Once no more trials are left than the job has threads, a rank gets indices only
+  // for its idle threads: a trial queued behind a busy one would keep the job waiting at the
+  // end while another thread idles.
+  std::vector<int> threads_of(size_, 0), holds(size_, 0);
+  int job_threads = queue.local_threads;
   while (active > 0) {
     MPI_Status status;
     const bool flag = Probe(MPI_ANY_SOURCE, kTagRequest, &status);
@@ -283,16 +302,20 @@ void MpiWorkers::Serve(const std::function<std::optional<int>()>& next,
     largest_request_ = std::max(largest_request_, static_cast<size_t>(bytes));
     const std::string_view text(buffer);
     size_t eol = text.find('\n');
-    int want = 0, final = 0;
-    if (eol == std::string_view::npos ||
-        std::sscanf(std::string(text.substr(0, eol)).c_str(), "%d %d", &want, &final) != 2) {
+    int want = 0, final = 0, threads = 0;
+    if (!ParseRequestHead(text, &eol, &want, &final, &threads)) {
       Abort(fmt::format("rank {} sent a malformed request", source));
+    }
+    if (threads_of[source] == 0) {
+      threads_of[source] = threads;
+      job_threads += threads;
     }
     for (size_t begin = eol + 1; begin < text.size(); begin = eol + 1) {
       eol = text.find('\n', begin);
       if (eol == std::string_view::npos) Abort(fmt::format("rank {} sent a torn record", source));
       deliver(text.substr(begin, eol - begin));
       ++records_by_rank_[source];
+      --holds[source];
     }
     if (final) {
       --active;
@@ -300,8 +323,10 @@ void MpiWorkers::Serve(const std::function<std::optional<int>()>& next,
     }
     reply.assign(1, 0);
     for (int k = 0; k < want && !none_left; ++k) {
-      if (const std::optional<int> index = next()) {
+      if (holds[source] >= threads_of[source] && queue.left() <= job_threads) break;
+      if (const std::optional<int> index = queue.next()) {
         reply.push_back(*index);
+        ++holds[source];
       } else {
         none_left = true;
       }
@@ -312,17 +337,6 @@ void MpiWorkers::Serve(const std::function<std::optional<int>()>& next,
     largest_reply_ = std::max(largest_reply_, reply.size() * sizeof(int));
   }
 }
-
-namespace {
-
-// A request's first line, "WANT FINAL": false when malformed.
-bool ParseRequestHead(std::string_view text, size_t* eol, int* want, int* final) {
-  *eol = text.find('\n');
-  return *eol != std::string_view::npos &&
-         std::sscanf(std::string(text.substr(0, *eol)).c_str(), "%d %d", want, final) == 2;
-}
-
-}  // namespace
 
 void MpiWorkers::ServeTasks(const std::function<std::optional<std::string>(bool* finished)>& next,
                             const std::function<void(std::string_view line)>& deliver) {
@@ -353,8 +367,8 @@ void MpiWorkers::ServeTasks(const std::function<std::optional<std::string>(bool*
       largest_request_ = std::max(largest_request_, static_cast<size_t>(bytes));
       const std::string_view text(buffer);
       size_t eol = 0;
-      int want = 0, final = 0;
-      if (!ParseRequestHead(text, &eol, &want, &final)) {
+      int want = 0, final = 0, threads = 0;
+      if (!ParseRequestHead(text, &eol, &want, &final, &threads)) {
         Abort(fmt::format("rank {} sent a malformed request", source));
       }
       for (size_t begin = eol + 1; begin < text.size(); begin = eol + 1) {
@@ -471,7 +485,7 @@ std::optional<int> RunTaskWorker(const studies::Study& study, int threads) {
     if (!awaiting && (!pending.empty() || in_flight == 0)) {
       const bool final = none_left && in_flight == 0;
       const int want = none_left ? 0 : std::max(0, 2 * threads - in_flight);
-      sender.Send(RequestMessage(want, final, pending));
+      sender.Send(RequestMessage(want, final, threads, pending));
       if (final) {
         sender.Finish();
         return ran;
@@ -545,6 +559,10 @@ std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& st
   std::chrono::microseconds busy_look(0);
   std::chrono::steady_clock::time_point sent;
   bool timing_trip = false;
+  // Rank 0 gave fewer indices than asked although trials are left (few are: it hands out only
+  // for idle threads then): ask again once a trial has finished.
+  bool held_off = false;
+  int asked = 0;
   RequestSender sender;
   std::vector<int> reply;
   Backoff backoff;
@@ -552,17 +570,19 @@ std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& st
     std::chrono::microseconds timeout(0);
     if (awaiting) {
       timeout = in_flight >= threads && busy_look.count() > 0 ? busy_look : backoff.Take();
-    } else if (in_flight > 0 && (none_left || per_thread * threads <= in_flight)) {
+    } else if (in_flight > 0 && (none_left || held_off || per_thread * threads <= in_flight)) {
       timeout = FinishedLines::kForever;  // nothing to send until a trial finishes
     }
     const int done = finished.Collect(timeout, pending);
     in_flight -= done;
     ran += done;
+    if (done > 0) held_off = false;
     if (!awaiting) {
       const int want = none_left ? 0 : per_thread * threads - in_flight;
       const bool final = none_left && in_flight == 0;
-      if (final || want > 0 || !pending.empty()) {
-        sender.Send(RequestMessage(want, final, pending));
+      if (final || (want > 0 && !held_off) || !pending.empty()) {
+        asked = want;
+        sender.Send(RequestMessage(want, final, threads, pending));
         if (final) {
           sender.Finish();
           return ran;
@@ -600,6 +620,7 @@ std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& st
       if (count < 1) Abort("rank 0 sent an empty reply");
       if (reply[0] & kCancelled) return std::nullopt;
       if (reply[0] & kNoneLeft) none_left = true;
+      held_off = !none_left && count - 1 < asked;
       for (int k = 1; k < count; ++k) {
         const int index = reply[k];
         ++in_flight;
@@ -629,8 +650,7 @@ bool MpiJob::AllOk(bool ok) const { return ok; }
 bool MpiJob::RootOk(bool ok) const { return ok; }
 MpiWorkers::MpiWorkers(const MpiJob& job)
     : size_(job.size()), records_by_rank_(1, 0), tasks_by_rank_(1, 0) {}
-void MpiWorkers::Serve(const std::function<std::optional<int>()>&,
-                       const std::function<void(std::string_view)>&) {
+void MpiWorkers::Serve(const TrialQueue&, const std::function<void(std::string_view)>&) {
   throw std::logic_error("fotune was built without MPI");
 }
 void MpiWorkers::ServeTasks(const std::function<std::optional<std::string>(bool*)>&,

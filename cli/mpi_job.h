@@ -97,7 +97,7 @@ class MpiJob {
 class MpiWorkers : public studies::RemoteWorkers {
  public:
   explicit MpiWorkers(const MpiJob& job);
-  void Serve(const std::function<std::optional<int>()>& next,
+  void Serve(const TrialQueue& queue,
              const std::function<void(std::string_view line)>& deliver) override;
   void ServeTasks(const std::function<std::optional<std::string>(bool* finished)>& next,
                   const std::function<void(std::string_view line)>& deliver) override;

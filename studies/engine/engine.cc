@@ -292,39 +292,44 @@ int RunWithRemote(const Study& study, const EngineOptions& options, const Journa
   int remote = 0;
   const std::string where = "a worker rank's record";
   try {
-    options.remote->Serve(
-        [&]() -> std::optional<int> {
-          const std::optional<int> index = next();
-          if (index) out[*index] = 1;
-          return index;
-        },
-        [&](std::string_view line) {
-          if (stop) return;
-          try {
-            std::string fingerprint;
-            TrialRecord record = ParseRecordLine(line, where, &fingerprint);
-            if (fingerprint != header.fingerprint) {
-              throw std::invalid_argument(fmt::format(
-                  "{}: fingerprint {} differs from the study's {}: the ranks did not load the "
-                  "same study (files differ between the nodes?)",
-                  where, fingerprint, header.fingerprint));
-            }
-            if (record.trial < 0 || record.trial >= study.trial_count || !out[record.trial] ||
-                record.seed != TrialSeed(header.seed, record.trial)) {
-              throw std::invalid_argument(
-                  fmt::format("{}: trial {} with seed {} was not handed out (a bug in fotune)",
-                              where, record.trial, record.seed));
-            }
-            out[record.trial] = 0;
-            writer.AppendLine(line);
-            const int index = record.trial;
-            trials[index] = std::move(record);
-            progress.Tick(!trials[index]->ok);
-            ++remote;
-          } catch (...) {
-            fail(std::current_exception());
-          }
-        });
+    RemoteWorkers::TrialQueue queue;
+    queue.next = [&]() -> std::optional<int> {
+      const std::optional<int> index = next();
+      if (index) out[*index] = 1;
+      return index;
+    };
+    queue.left = [&] {
+      const size_t taken = cursor.load();
+      return taken >= todo.size() ? 0 : static_cast<int>(todo.size() - taken);
+    };
+    queue.local_threads = threads;
+    options.remote->Serve(queue, [&](std::string_view line) {
+      if (stop) return;
+      try {
+        std::string fingerprint;
+        TrialRecord record = ParseRecordLine(line, where, &fingerprint);
+        if (fingerprint != header.fingerprint) {
+          throw std::invalid_argument(fmt::format(
+              "{}: fingerprint {} differs from the study's {}: the ranks did not load the "
+              "same study (files differ between the nodes?)",
+              where, fingerprint, header.fingerprint));
+        }
+        if (record.trial < 0 || record.trial >= study.trial_count || !out[record.trial] ||
+            record.seed != TrialSeed(header.seed, record.trial)) {
+          throw std::invalid_argument(
+              fmt::format("{}: trial {} with seed {} was not handed out (a bug in fotune)", where,
+                          record.trial, record.seed));
+        }
+        out[record.trial] = 0;
+        writer.AppendLine(line);
+        const int index = record.trial;
+        trials[index] = std::move(record);
+        progress.Tick(!trials[index]->ok);
+        ++remote;
+      } catch (...) {
+        fail(std::current_exception());
+      }
+    });
   } catch (...) {
     fail(std::current_exception());
   }

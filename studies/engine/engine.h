@@ -98,12 +98,18 @@ uint64_t TrialSeed(uint64_t study_seed, int index);
 class RemoteWorkers {
  public:
   virtual ~RemoteWorkers() = default;
+  // The trials not yet handed out, which the engine's own threads take from too.
+  struct TrialQueue {
+    std::function<std::optional<int>()> next;  // takes one; nullopt: none left
+    std::function<int()> left;                 // how many are not yet taken
+    int local_threads = 1;                     // the engine's threads that take from it
+  };
   // Serves the workers until every one of them has finished: on request, hands out trial indices
-  // taken from `next` (nullopt: none left) and passes each journal line a worker sends back
-  // (FormatRecordLine of its TrialRecord) to `deliver`, which must not throw. Called once by
-  // RunTrials once the journal is open, on the calling thread (the one that initialised MPI),
-  // while the engine's own threads run trials on another thread.
-  virtual void Serve(const std::function<std::optional<int>()>& next,
+  // taken from `queue` and passes each journal line a worker sends back (FormatRecordLine of its
+  // TrialRecord) to `deliver`, which must not throw. Called once by RunTrials once the journal
+  // is open, on the calling thread (the one that initialised MPI), while the engine's own
+  // threads run trials on another thread.
+  virtual void Serve(const TrialQueue& queue,
                      const std::function<void(std::string_view line)>& deliver) = 0;
   // For a sequential study, instead of Serve: serves the workers tasks until every one of them
   // has finished. On request, hands out task lines taken from `next` (FormatTaskLine; nullopt

@@ -157,11 +157,13 @@ class FakeRemote : public RemoteWorkers {
  public:
   FakeRemote(const Study& study, std::string fingerprint)
       : study_(study), fingerprint_(std::move(fingerprint)) {}
-  void Serve(const std::function<std::optional<int>()>& next,
+  void Serve(const TrialQueue& queue,
              const std::function<void(std::string_view)>& deliver) override {
     ++served;
-    while (const std::optional<int> index = next()) {
+    local_threads = queue.local_threads;
+    while (const std::optional<int> index = queue.next()) {
       ++handed_out;
+      left_after_each.push_back(queue.left());
       TrialRecord record = RunTrial(study_, *index);
       if (corrupt_seed) ++record.seed;
       deliver(FormatRecordLine(record, fingerprint_));
@@ -191,6 +193,8 @@ class FakeRemote : public RemoteWorkers {
   void Nudge() noexcept override { ++nudges; }
 
   int served = 0, cancelled = 0, handed_out = 0, tasks = 0, failed_results = 0;
+  int local_threads = 0;
+  std::vector<int> left_after_each;  // queue.left() after each index Serve took
   std::atomic<int> nudges{0};
   bool corrupt_seed = false;
 
@@ -215,6 +219,12 @@ TEST_F(EngineTest, RemoteWorkersShareTheTrialsAndTheBytesAreThoseOfOneProcess) {
   EXPECT_LT(r.ran_remote, 48);
   // Each trial the engine's own threads finished woke the serving loop once.
   EXPECT_EQ(remote.nudges, r.ran - r.ran_remote);
+  // The queue says how many are left, falling to 0, and who else takes from it.
+  EXPECT_EQ(remote.local_threads, 1);
+  ASSERT_FALSE(remote.left_after_each.empty());
+  EXPECT_TRUE(std::is_sorted(remote.left_after_each.rbegin(), remote.left_after_each.rend()));
+  EXPECT_LT(remote.left_after_each.front(), 48);
+  EXPECT_GE(remote.left_after_each.back(), 0);
   ExpectSameOutputs(Dir("one"), Dir("remote"));
   EXPECT_EQ(Lines(fs::path(Dir("remote")) / "trials.jsonl").size(), 49u);
 }

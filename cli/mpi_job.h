@@ -6,15 +6,17 @@
 //
 // Protocol (MPI_COMM_WORLD, point to point, all MPI calls on the thread that initialised MPI:
 // MPI_THREAD_FUNNELED):
-//   worker -> 0, tag 1 (MPI_CHAR): "WANT FINAL\n" then zero or more journal lines, each ending
-//       in '\n' (studies::FormatRecordLine of the trials finished since the last message). WANT:
-//       how many more indices the worker can take (its threads x 1 while a round trip to rank 0
-//       is under 1/200 of a trial, else x 2 up to x 64 as round trips grow against trials, less
-//       those it holds; round trips timed while a thread of it waits for work);
-//       FINAL = 1: the worker has nothing left and ends (no reply).
-//   0 -> worker, tag 2 (MPI_INT): [flags, index...]: up to WANT indices; flags bit 0: no trials
-//       are left (send the last records, then FINAL), bit 1: cancelled (rank 0 failed before the
-//       study started; end without work).
+//   worker -> 0, tag 1 (MPI_CHAR, MPI_Isend): "WANT FINAL THREADS\n" then zero or more journal
+//       lines, each ending in '\n' (studies::FormatRecordLine of the trials finished since the
+//       last message). WANT: how many more indices the worker can take (its threads x 1 while a
+//       round trip to rank 0 is under 1/200 of a trial, else x 2 up to x 64 as round trips grow
+//       against trials, less those it holds; round trips timed while a thread of it waits for
+//       work); FINAL = 1: the worker has nothing left and ends (no reply); THREADS: its threads.
+//   0 -> worker, tag 2 (MPI_INT): [flags, index...]: up to WANT indices, and once no more trials
+//       are left than the job has threads, only as many as the worker has idle threads (it then
+//       asks again when a trial of it finishes); flags bit 0: no trials are left (send the last
+//       records, then FINAL), bit 1: cancelled (rank 0 failed before the study started; end
+//       without work).
 // Every message but FINAL gets exactly one reply, and a worker sends again only after it; so a
 // message is about 30 bytes plus 200-500 bytes per record (measured in docs/scaling.md).
 //
@@ -22,25 +24,29 @@
 // what the workers run are the tasks of the batches those trials map (TrialContext::map: one
 // point of a generation's population each). The same request on tag 1 carries task results
 // instead of records, and the reply is text on tag 3:
-//   worker -> 0, tag 1 (MPI_CHAR): "WANT FINAL\n" then zero or more result lines
+//   worker -> 0, tag 1 (MPI_CHAR): "WANT FINAL THREADS\n" then zero or more result lines
 //       (studies::RunTaskLine: [id, true, result] or [id, false, "message"], each ending in '\n').
 //       A worker sends when it has results, or when it holds no task (to ask, or to end).
-//   0 -> worker, tag 3 (MPI_CHAR): "FLAGS\n" then up to WANT task lines (studies::FormatTaskLine:
-//       [id, task], each ending in '\n'); FLAGS "1": no task will come (send FINAL). Rank 0
-//       answers at once when it has tasks or the worker still holds some (then possibly with
-//       none); a worker that holds nothing gets its answer when the next batch starts: between
-//       batches (rank 0 choosing the next generation) it waits, polling as below.
+//   0 -> worker, tag 3 (MPI_CHAR, MPI_Isend): "FLAGS\n" then up to WANT task lines
+//       (studies::FormatTaskLine: [id, task], each ending in '\n'); FLAGS "1": no task will come
+//       (send FINAL). Rank 0 answers at once when it has tasks or the worker still holds some
+//       (then possibly with none); a worker that holds nothing gets its answer when the next
+//       batch starts: between batches (rank 0 choosing the next generation) it waits, polling
+//       as below.
 //   Cancel's reply is the same [flags] on tag 2 as above.
 // A task that throws on a worker is a result line with its message: the batch then fails as it
 // would in one process (the trial's record says why), nothing crashes.
 // Waiting is polling (MPI_Iprobe) between sleeps, since Open MPI's blocking calls spin. Each
 // sleep that ends is a context switch taken from the trials on that core (about 20 us on a
 // virtual machine: sleeps of 500 us on both ranks cost them 4-6%, docs/scaling.md), so the
-// loops look only as often as an answer can be due: rank 0 (Serve) when one of its own threads
-// finishes a trial (Nudge) and otherwise every 5 ms; a worker not at all while it has nothing to
-// send and no answer due (it waits for its trials), once per quarter trial while it awaits an
-// answer with every thread busy, and with a sleep growing from 20 us to 500 us while a thread
-// of it is idle. ServeTasks and a waiting task worker look with the growing sleep.
+// loops look only as often as an answer can be due: rank 0 (Serve, ServeTasks) when nudged
+// (RemoteWorkers::Nudge: one of its threads finished a trial or a task, a batch starts, the
+// trials end, or every 200 us while a batch waits for the workers' results alone) and otherwise
+// every 5 ms; a worker not at all while it has nothing to send and no answer due (it waits for
+// its trials or tasks), once per quarter trial (task) while it awaits an answer with every
+// thread busy, and with a sleep growing from 20 us to 500 us while a thread of it is idle. A
+// look that finds nothing probes twice (Probe in mpi_job.cc: Open MPI matches before it moves
+// the transport on).
 //
 // When a rank dies (kill -9), Open MPI ends the whole job (MPI_ERRORS_ARE_FATAL); the journal
 // keeps every record rank 0 appended, and `--resume` with any number of ranks finishes the rest.

@@ -166,6 +166,35 @@ std::string RequestMessage(int want, bool final, int threads, std::vector<std::s
   return message;
 }
 
+// Rank 0's answers in flight, at most one per rank (a rank asks again only once it has the last
+// one), sent with MPI_Isend: an answer beyond the transport's eager limit (4 kB in Open MPI's
+// shared memory: 64 indices for 16 threads, or a few tasks) would keep MPI_Send waiting until
+// that rank looks.
+class Answers {
+ public:
+  explicit Answers(int ranks) : buffers_(ranks), sends_(ranks, MPI_REQUEST_NULL) {}
+  Answers(const Answers&) = delete;
+  Answers& operator=(const Answers&) = delete;
+
+  // The buffer of `rank`'s next answer, once its last one has gone.
+  std::string& Next(int rank) {
+    MPI_Wait(&sends_[rank], MPI_STATUS_IGNORE);
+    return buffers_[rank];
+  }
+  // Sends `rank`'s buffer as `count` items of `type` on `tag`.
+  void Send(int rank, MPI_Datatype type, int count, int tag) {
+    MPI_Isend(buffers_[rank].data(), count, type, rank, tag, MPI_COMM_WORLD, &sends_[rank]);
+  }
+  // At the end of serving: every answer has been received.
+  void Complete() {
+    MPI_Waitall(static_cast<int>(sends_.size()), sends_.data(), MPI_STATUSES_IGNORE);
+  }
+
+ private:
+  std::vector<std::string> buffers_;
+  std::vector<MPI_Request> sends_;
+};
+
 // A worker's request to rank 0, in flight (MPI_Isend): a message beyond the transport's eager
 // limit (Open MPI's shared memory: 4 kB; a robustness_mc record is 9.4 kB) completes only once
 // rank 0 receives it, and MPI_Send would spin this rank's core until then.
@@ -286,56 +315,65 @@ void MpiWorkers::Serve(const TrialQueue& queue,
   // end while another thread idles.
   std::vector<int> threads_of(size_, 0), holds(size_, 0);
   int job_threads = queue.local_threads;
-  while (active > 0) {
-    MPI_Status status;
-    const bool flag = Probe(MPI_ANY_SOURCE, kTagRequest, &status);
-    if (!flag) {
-      WaitForNudge();
-      continue;
-    }
-    int bytes = 0;
-    MPI_Get_count(&status, MPI_CHAR, &bytes);
-    const int source = status.MPI_SOURCE;
-    buffer.resize(bytes);
-    MPI_Recv(buffer.data(), bytes, MPI_CHAR, source, kTagRequest, MPI_COMM_WORLD,
-             MPI_STATUS_IGNORE);
-    largest_request_ = std::max(largest_request_, static_cast<size_t>(bytes));
-    const std::string_view text(buffer);
-    size_t eol = text.find('\n');
-    int want = 0, final = 0, threads = 0;
-    if (!ParseRequestHead(text, &eol, &want, &final, &threads)) {
-      Abort(fmt::format("rank {} sent a malformed request", source));
-    }
-    if (threads_of[source] == 0) {
-      threads_of[source] = threads;
-      job_threads += threads;
-    }
-    for (size_t begin = eol + 1; begin < text.size(); begin = eol + 1) {
-      eol = text.find('\n', begin);
-      if (eol == std::string_view::npos) Abort(fmt::format("rank {} sent a torn record", source));
-      deliver(text.substr(begin, eol - begin));
-      ++records_by_rank_[source];
-      --holds[source];
-    }
-    if (final) {
-      --active;
-      continue;
-    }
-    reply.assign(1, 0);
-    for (int k = 0; k < want && !none_left; ++k) {
-      if (holds[source] >= threads_of[source] && queue.left() <= job_threads) break;
-      if (const std::optional<int> index = queue.next()) {
-        reply.push_back(*index);
-        ++holds[source];
-      } else {
-        none_left = true;
+  Answers answers(size_);
+  // An exception here (std::bad_alloc) would free the answers in flight and leave the workers
+  // waiting: it ends the job instead.
+  try {
+    while (active > 0) {
+      MPI_Status status;
+      const bool flag = Probe(MPI_ANY_SOURCE, kTagRequest, &status);
+      if (!flag) {
+        WaitForNudge();
+        continue;
       }
+      int bytes = 0;
+      MPI_Get_count(&status, MPI_CHAR, &bytes);
+      const int source = status.MPI_SOURCE;
+      buffer.resize(bytes);
+      MPI_Recv(buffer.data(), bytes, MPI_CHAR, source, kTagRequest, MPI_COMM_WORLD,
+               MPI_STATUS_IGNORE);
+      largest_request_ = std::max(largest_request_, static_cast<size_t>(bytes));
+      const std::string_view text(buffer);
+      size_t eol = text.find('\n');
+      int want = 0, final = 0, threads = 0;
+      if (!ParseRequestHead(text, &eol, &want, &final, &threads)) {
+        Abort(fmt::format("rank {} sent a malformed request", source));
+      }
+      if (threads_of[source] == 0) {
+        threads_of[source] = threads;
+        job_threads += threads;
+      }
+      for (size_t begin = eol + 1; begin < text.size(); begin = eol + 1) {
+        eol = text.find('\n', begin);
+        if (eol == std::string_view::npos) Abort(fmt::format("rank {} sent a torn record", source));
+        deliver(text.substr(begin, eol - begin));
+        ++records_by_rank_[source];
+        --holds[source];
+      }
+      if (final) {
+        --active;
+        continue;
+      }
+      reply.assign(1, 0);
+      for (int k = 0; k < want && !none_left; ++k) {
+        if (holds[source] >= threads_of[source] && queue.left() <= job_threads) break;
+        if (const std::optional<int> index = queue.next()) {
+          reply.push_back(*index);
+          ++holds[source];
+        } else {
+          none_left = true;
+        }
+      }
+      if (none_left) reply[0] = kNoneLeft;
+      std::string& bytes_out = answers.Next(source);
+      bytes_out.assign(reinterpret_cast<const char*>(reply.data()), reply.size() * sizeof(int));
+      answers.Send(source, MPI_INT, static_cast<int>(reply.size()), kTagReply);
+      largest_reply_ = std::max(largest_reply_, bytes_out.size());
     }
-    if (none_left) reply[0] = kNoneLeft;
-    MPI_Send(reply.data(), static_cast<int>(reply.size()), MPI_INT, source, kTagReply,
-             MPI_COMM_WORLD);
-    largest_reply_ = std::max(largest_reply_, reply.size() * sizeof(int));
+  } catch (const std::exception& e) {
+    Abort(fmt::format("serving the worker ranks: {}", e.what()));
   }
+  answers.Complete();
 }
 
 void MpiWorkers::ServeTasks(const std::function<std::optional<std::string>(bool* finished)>& next,
@@ -346,75 +384,76 @@ void MpiWorkers::ServeTasks(const std::function<std::optional<std::string>(bool*
   // Per rank: tasks it holds (sent, result not yet received), and the WANT of its request that
   // waits for tasks (0: none waits).
   std::vector<int> holds(size_, 0), waiting(size_, 0);
-  // Per rank: the answer in flight (MPI_Isend: one of several tasks is beyond the eager limit,
-  // and MPI_Send would wait here until that rank looks). A rank asks again only once it has the
-  // last answer, so each is complete before the next to the same rank.
-  std::vector<std::string> replies(size_);
-  std::vector<MPI_Request> sends(size_, MPI_REQUEST_NULL);
+  Answers answers(size_);
   std::string buffer;
-  while (active > 0) {
-    bool busy = false;
-    MPI_Status status;
-    const bool flag = Probe(MPI_ANY_SOURCE, kTagRequest, &status);
-    if (flag) {
-      busy = true;
-      int bytes = 0;
-      MPI_Get_count(&status, MPI_CHAR, &bytes);
-      const int source = status.MPI_SOURCE;
-      buffer.resize(bytes);
-      MPI_Recv(buffer.data(), bytes, MPI_CHAR, source, kTagRequest, MPI_COMM_WORLD,
-               MPI_STATUS_IGNORE);
-      largest_request_ = std::max(largest_request_, static_cast<size_t>(bytes));
-      const std::string_view text(buffer);
-      size_t eol = 0;
-      int want = 0, final = 0, threads = 0;
-      if (!ParseRequestHead(text, &eol, &want, &final, &threads)) {
-        Abort(fmt::format("rank {} sent a malformed request", source));
+  // An exception here (std::bad_alloc) would free the answers in flight and leave the workers
+  // waiting: it ends the job instead.
+  try {
+    while (active > 0) {
+      bool busy = false;
+      MPI_Status status;
+      const bool flag = Probe(MPI_ANY_SOURCE, kTagRequest, &status);
+      if (flag) {
+        busy = true;
+        int bytes = 0;
+        MPI_Get_count(&status, MPI_CHAR, &bytes);
+        const int source = status.MPI_SOURCE;
+        buffer.resize(bytes);
+        MPI_Recv(buffer.data(), bytes, MPI_CHAR, source, kTagRequest, MPI_COMM_WORLD,
+                 MPI_STATUS_IGNORE);
+        largest_request_ = std::max(largest_request_, static_cast<size_t>(bytes));
+        const std::string_view text(buffer);
+        size_t eol = 0;
+        int want = 0, final = 0, threads = 0;
+        if (!ParseRequestHead(text, &eol, &want, &final, &threads)) {
+          Abort(fmt::format("rank {} sent a malformed request", source));
+        }
+        for (size_t begin = eol + 1; begin < text.size(); begin = eol + 1) {
+          eol = text.find('\n', begin);
+          if (eol == std::string_view::npos)
+            Abort(fmt::format("rank {} sent a torn result", source));
+          deliver(text.substr(begin, eol - begin));
+          ++tasks_by_rank_[source];
+          --holds[source];
+        }
+        if (final) {
+          --active;
+        } else {
+          waiting[source] = std::max(want, 1);
+        }
       }
-      for (size_t begin = eol + 1; begin < text.size(); begin = eol + 1) {
-        eol = text.find('\n', begin);
-        if (eol == std::string_view::npos) Abort(fmt::format("rank {} sent a torn result", source));
-        deliver(text.substr(begin, eol - begin));
-        ++tasks_by_rank_[source];
-        --holds[source];
+      // Answer every waiting request that can be: with tasks; with none when the rank still holds
+      // some (it sends their results next); with "none left" once the trials have ended. A rank
+      // that holds nothing waits for the next batch.
+      for (int rank = 1; rank < size_; ++rank) {
+        if (waiting[rank] == 0) continue;
+        bool finished = false;
+        int got = 0;
+        std::string& reply = answers.Next(rank);
+        reply = "0\n";
+        while (got < waiting[rank]) {
+          const std::optional<std::string> line = next(&finished);
+          if (!line) break;
+          reply += *line;
+          reply += '\n';
+          ++got;
+        }
+        if (got == 0 && holds[rank] == 0) {
+          if (!finished) continue;
+          reply[0] = static_cast<char>('0' + kNoneLeft);
+        }
+        answers.Send(rank, MPI_CHAR, static_cast<int>(reply.size()), kTagTasks);
+        largest_reply_ = std::max(largest_reply_, reply.size());
+        holds[rank] += got;
+        waiting[rank] = 0;
+        busy = true;
       }
-      if (final) {
-        --active;
-      } else {
-        waiting[source] = std::max(want, 1);
-      }
+      if (!busy) WaitForNudge();
     }
-    // Answer every waiting request that can be: with tasks; with none when the rank still holds
-    // some (it sends their results next); with "none left" once the trials have ended. A rank
-    // that holds nothing waits for the next batch.
-    for (int rank = 1; rank < size_; ++rank) {
-      if (waiting[rank] == 0) continue;
-      bool finished = false;
-      int got = 0;
-      MPI_Wait(&sends[rank], MPI_STATUS_IGNORE);
-      std::string& reply = replies[rank];
-      reply = "0\n";
-      while (got < waiting[rank]) {
-        const std::optional<std::string> line = next(&finished);
-        if (!line) break;
-        reply += *line;
-        reply += '\n';
-        ++got;
-      }
-      if (got == 0 && holds[rank] == 0) {
-        if (!finished) continue;
-        reply[0] = static_cast<char>('0' + kNoneLeft);
-      }
-      MPI_Isend(reply.data(), static_cast<int>(reply.size()), MPI_CHAR, rank, kTagTasks,
-                MPI_COMM_WORLD, &sends[rank]);
-      largest_reply_ = std::max(largest_reply_, reply.size());
-      holds[rank] += got;
-      waiting[rank] = 0;
-      busy = true;
-    }
-    if (!busy) WaitForNudge();
+  } catch (const std::exception& e) {
+    Abort(fmt::format("serving the worker ranks: {}", e.what()));
   }
-  MPI_Waitall(size_, sends.data(), MPI_STATUSES_IGNORE);
+  answers.Complete();
 }
 
 void MpiWorkers::WaitForNudge() {
@@ -474,7 +513,7 @@ std::optional<int> RunTaskWorker(const studies::Study& study, int threads) {
       timeout = tasks_timed > 0 ? QuarterOf(task_s) : backoff.Take();
     } else if (awaiting) {
       timeout = backoff.Take();
-    } else if (in_flight > 0) {
+    } else if (in_flight > 0 && pending.empty()) {
       timeout = FinishedLines::kForever;
     }
     const int done = finished.Collect(timeout, pending);
@@ -570,7 +609,8 @@ std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& st
     std::chrono::microseconds timeout(0);
     if (awaiting) {
       timeout = in_flight >= threads && busy_look.count() > 0 ? busy_look : backoff.Take();
-    } else if (in_flight > 0 && (none_left || held_off || per_thread * threads <= in_flight)) {
+    } else if (in_flight > 0 && pending.empty() &&
+               (none_left || held_off || per_thread * threads <= in_flight)) {
       timeout = FinishedLines::kForever;  // nothing to send until a trial finishes
     }
     const int done = finished.Collect(timeout, pending);
@@ -578,7 +618,7 @@ std::optional<int> RunWorkerRank(const MpiJob& /*job*/, const studies::Study& st
     ran += done;
     if (done > 0) held_off = false;
     if (!awaiting) {
-      const int want = none_left ? 0 : per_thread * threads - in_flight;
+      const int want = none_left ? 0 : std::max(0, per_thread * threads - in_flight);
       const bool final = none_left && in_flight == 0;
       if (final || (want > 0 && !held_off) || !pending.empty()) {
         asked = want;

@@ -17,8 +17,10 @@
 //       asks again when a trial of it finishes); flags bit 0: no trials are left (send the last
 //       records, then FINAL), bit 1: cancelled (rank 0 failed before the study started; end
 //       without work).
-// Every message but FINAL gets exactly one reply, and a worker sends again only after it; so a
-// message is about 30 bytes plus 200-500 bytes per record (measured in docs/scaling.md).
+// Every message but FINAL gets exactly one reply, and a worker sends again only after it. A
+// request is about 7 bytes plus its records (1.2 kB for a trivial montecarlo trial, 9.4 kB for
+// a robustness_mc one), a reply 4 bytes per index plus 4 (docs/scaling.md); rank 0 answers with
+// MPI_Isend, at most one answer in flight per rank.
 //
 // A sequential study (Study::sequential: pareto's NSGA-II generations) runs its trials on rank 0;
 // what the workers run are the tasks of the batches those trials map (TrialContext::map: one

@@ -387,6 +387,9 @@ util::Problems Study::Validate() const {
   util::Problems out;
   if (trial_count < 0) out.Add("trial_count", fmt::format("{} must be >= 0", trial_count));
   if (!run) out.Add("run", "the study has no trial function");
+  if (finish && !(sequential && evaluate)) {
+    out.Add("finish", "only for a sequential study with a task function (evaluate)");
+  }
   return out;
 }
 
@@ -541,6 +544,12 @@ EngineResult RunTrials(const Study& study, const EngineOptions& options) {
             if (board.broken()) break;  // the serving failed, not the trial: journal nothing
             result.trials[index] = writer.Append(record, header.fingerprint);
             progress.Tick(!result.trials[index]->ok);
+          }
+          const bool complete =
+              std::all_of(result.trials.begin(), result.trials.end(),
+                          [](const std::optional<TrialRecord>& t) { return t.has_value(); });
+          if (study.finish && complete && !board.broken() && !util::IsCancelled(options.cancel)) {
+            result.finished = study.finish(result.trials, map);
           }
         });
       };

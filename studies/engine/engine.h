@@ -158,6 +158,14 @@ struct Study {
   // one point each): TrialContext::map runs it on the tasks of a batch, in this process and in
   // the remote workers, which hold the same Study. Optional; not part of the fingerprint.
   TaskFunction evaluate;
+  // A sequential study with `evaluate` only: work done once every trial has a record (the run is
+  // complete), still inside RunTrials, so that `map` spreads its tasks over this process's
+  // threads and the remote workers as a trial's batches are (pareto: every front point
+  // re-evaluated and step-checked for its exported gain file). Its result is
+  // EngineResult::finished, for the kind's outputs. Optional; not part of the fingerprint.
+  std::function<nlohmann::json(const std::vector<std::optional<TrialRecord>>& trials,
+                               const TaskMap& map)>
+      finish;
 
   // Every problem ({"trial_count", "-1 must be >= 0"}, util/validation.h); empty when fine.
   util::Problems Validate() const;
@@ -200,6 +208,7 @@ struct EngineResult {
   int threads = 0;        // arena size used
   double wall_time_s = 0.0;
   nlohmann::ordered_json summary;  // what RunStudy wrote to summary.json (null after RunTrials)
+  nlohmann::json finished;         // Study::finish's result; null when it did not run
 };
 
 // Runs trial `index` (0 <= index < trial_count) of a non-sequential study as RunTrials would, with

@@ -129,7 +129,8 @@ LoadedStudy LoadCompare(const StudyInputs& c, const io::JsonReader& in) {
     }
     return out;
   };
-  s.write_outputs = [names](const fs::path& out, const json& summary, const TrialRecords&) {
+  s.write_outputs = [names](const fs::path& out, const json& summary, const TrialRecords&,
+                            const json&) {
     std::vector<std::string> files;
     for (const auto& name : names) {
       const fs::path p = out / fmt::format("envelope_{}.csv", name);

@@ -27,7 +27,7 @@ LoadedStudy LoadMonteCarlo(const StudyInputs& c, const io::JsonReader& in) {
   s.study.summarize = [envelope_dt](const TrialRecords& trials) {
     return SampleSummary(OkResults(trials), envelope_dt);
   };
-  s.write_outputs = [](const fs::path& out, const json& summary, const TrialRecords&) {
+  s.write_outputs = [](const fs::path& out, const json& summary, const TrialRecords&, const json&) {
     WriteEnvelope(out / "envelope.csv", summary["result"]);
     return std::vector<std::string>{(out / "envelope.csv").string()};
   };

@@ -156,7 +156,8 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
     return out;
   };
   s.write_outputs = [problem, settings, case_file = c.case_file](
-                        const fs::path& out, const json& summary, const TrialRecords& trials) {
+                        const fs::path& out, const json& summary, const TrialRecords& trials,
+                        const json&) {
     std::vector<std::string> files;
     // convergence.csv: every trial's evaluations, a blank line between trials.
     std::string csv = "trial,evaluation,cost,feasible\n";

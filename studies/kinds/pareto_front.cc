@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
+#include <oneapi/tbb/enumerable_thread_specific.h>
 #include <oneapi/tbb/parallel_for.h>
 
 #include <algorithm>
@@ -115,8 +116,58 @@ json Summarize(const ParetoSetup& s, const TrialRecords& trials) {
   return out;
 }
 
+// What each exported point needs: its evaluation by the base problem and its step check.
+struct ExportedPoint {
+  tuning::Evaluation evaluation;
+  json step_check;  // StepCheck::ToJson()
+  bool resolved = false;
+};
+
+// Export task {"export": x} (Study::finish's): {"evaluation": EvaluationToJson, "step_check":
+// StepCheck::ToJson, "resolved": bool}, or {"error": message} when the point could not be
+// evaluated or checked (WriteOutputs then fails with it, as it would have computing it itself).
+json ExportTask(const tuning::TuningProblem& problem, const json& x,
+                tuning::TuningProblem::Workspace& ws) {
+  try {
+    const std::vector<double> point = x.get<std::vector<double>>();
+    const tuning::Evaluation e = problem.Evaluate(point, ws);
+    const tuning::StepCheck check = tuning::CheckStep(problem, point);
+    return {{"evaluation", tuning::EvaluationToJson(e)},
+            {"step_check", check.ToJson()},
+            {"resolved", check.resolved}};
+  } catch (const std::exception& e) {
+    return {{"error", e.what()}};
+  }
+}
+
+// The exports of `xs`: from Study::finish's results when it ran (`finished`, one per point, in
+// order), else computed here, in parallel by index (the epsilon method, which has no tasks).
+std::vector<ExportedPoint> ExportedPoints(const tuning::TuningProblem& problem,
+                                          const std::vector<std::vector<double>>& xs,
+                                          const json& finished) {
+  std::vector<ExportedPoint> points(xs.size());
+  if (finished.is_array() && finished.size() == xs.size()) {
+    for (size_t k = 0; k < xs.size(); ++k) {
+      const json& r = finished[k];
+      if (r.contains("error")) {
+        throw std::runtime_error(
+            fmt::format("front point {}: {}", k, r["error"].get<std::string>()));
+      }
+      points[k] = {tuning::EvaluationFromJson(r["evaluation"]), r["step_check"],
+                   r["resolved"].get<bool>()};
+    }
+    return points;
+  }
+  const std::vector<tuning::Evaluation> evaluated = tuning::EvaluateBatch(problem, xs);
+  oneapi::tbb::parallel_for(size_t{0}, xs.size(), [&](size_t k) {
+    const tuning::StepCheck check = tuning::CheckStep(problem, xs[k]);
+    points[k] = {evaluated[k], check.ToJson(), check.resolved};
+  });
+  return points;
+}
+
 std::vector<std::string> WriteOutputs(const ParetoSetup& s, const fs::path& out,
-                                      const TrialRecords& trials) {
+                                      const TrialRecords& trials, const json& finished) {
   const std::vector<FrontPoint> front = CollectFront(trials);
   const tuning::TuningProblem& problem = *s.base;
   const auto& coords = problem.space().coordinates();
@@ -149,11 +200,8 @@ std::vector<std::string> WriteOutputs(const ParetoSetup& s, const fs::path& out,
   util::WriteFileAtomically(out / "base.csv", base_csv + "\n");
   files.push_back((out / "base.csv").string());
 
-  // Every exported point re-evaluated by the base problem and step-checked, in parallel by index.
-  const std::vector<tuning::Evaluation> evaluated = tuning::EvaluateBatch(problem, xs);
-  std::vector<tuning::StepCheck> checks(xs.size());
-  oneapi::tbb::parallel_for(size_t{0}, xs.size(),
-                            [&](size_t k) { checks[k] = tuning::CheckStep(problem, xs[k]); });
+  // Every exported point re-evaluated by the base problem and step-checked.
+  const std::vector<ExportedPoint> exported = ExportedPoints(problem, xs, finished);
   fs::remove_all(out / "front");
   fs::create_directories(out / "front");
   long evaluations = 0;
@@ -161,6 +209,9 @@ std::vector<std::string> WriteOutputs(const ParetoSetup& s, const fs::path& out,
     if (t && t->ok) evaluations += t->result.value("evaluations", 0L);
   }
   for (size_t k = 0; k < xs.size(); ++k) {
+    const ExportedPoint& e = exported[k];
+    tuning::StepCheck check;
+    check.resolved = e.resolved;
     const tuning::Provenance p{
         s.case_file,
         fmt::format("pareto:{} (point {} of {}, trial {})", s.method, k, xs.size(), front[k].trial),
@@ -169,10 +220,10 @@ std::vector<std::string> WriteOutputs(const ParetoSetup& s, const fs::path& out,
         0.0,
         0,
         tuning::VerdictWithStepCheck(
-            tuning::VerdictName(tuning::JudgeTuning(problem, evaluated[k])), checks[k]),
-        checks[k].ToJson()};
+            tuning::VerdictName(tuning::JudgeTuning(problem, e.evaluation)), check),
+        e.step_check};
     const fs::path file = out / "front" / fmt::format("point_{}.json", k);
-    util::WriteFileAtomically(file, tuning::BestGainsJson(problem, evaluated[k], p).dump(2) + "\n");
+    util::WriteFileAtomically(file, tuning::BestGainsJson(problem, e.evaluation, p).dump(2) + "\n");
     files.push_back(file.string());
   }
   return files;
@@ -284,9 +335,28 @@ json ArchiveJson(const tuning::ParetoAxes& axes, const std::vector<tuning::Evalu
 
 void AddParetoOutputs(LoadedStudy& study, std::shared_ptr<const ParetoSetup> setup) {
   study.study.summarize = [setup](const TrialRecords& trials) { return Summarize(*setup, trials); };
-  study.write_outputs = [setup](const fs::path& out, const json&, const TrialRecords& trials) {
-    return WriteOutputs(*setup, out, trials);
+  study.write_outputs = [setup](const fs::path& out, const json&, const TrialRecords& trials,
+                                const json& finished) {
+    return WriteOutputs(*setup, out, trials, finished);
   };
+  if (study.study.evaluate) {
+    // NSGA-II: the front's exports are tasks too ({"export": x}), mapped over the ranks once the
+    // generations are done (Study::finish), instead of running on rank 0 alone afterwards.
+    using Workspaces = oneapi::tbb::enumerable_thread_specific<tuning::TuningProblem::Workspace>;
+    const auto workspaces = std::make_shared<Workspaces>();
+    study.study.evaluate = [setup, workspaces, points = study.study.evaluate](const json& task) {
+      if (task.is_object() && task.contains("export")) {
+        return ExportTask(*setup->base, task["export"], workspaces->local());
+      }
+      return points(task);
+    };
+    study.study.finish = [](const TrialRecords& trials, const TaskMap& map) {
+      std::vector<json> tasks;
+      for (const FrontPoint& p : CollectFront(trials))
+        tasks.push_back({{"export", (*p.point)["x"]}});
+      return json(map(tasks));
+    };
+  }
   study.summary_lines = SummaryLines;
   study.figures = [](const fs::path&, const json& summary) { return Figures(summary); };
   study.outcome_failure = [](const json& r) {

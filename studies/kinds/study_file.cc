@@ -95,7 +95,7 @@ LoadedStudy LoadStudy(const std::string& file) {
     s.study.seed = c.seed;
     s.study.definition = {{"study", j}, {"inputs", c.inputs}};
     if (!s.write_outputs) {
-      s.write_outputs = [](const fs::path&, const json&, const TrialRecords&) {
+      s.write_outputs = [](const fs::path&, const json&, const TrialRecords&, const json&) {
         return std::vector<std::string>{};
       };
     }
@@ -112,7 +112,10 @@ LoadedStudyRun RunLoadedStudy(const LoadedStudy& loaded, const EngineOptions& op
   run.engine = RunStudy(loaded.study, options);
   run.complete = options.shard.count == 1 && run.engine.missing == 0;
   const nlohmann::json summary = run.engine.summary;
-  if (run.complete) run.files = loaded.write_outputs(options.out_dir, summary, run.engine.trials);
+  if (run.complete) {
+    run.files =
+        loaded.write_outputs(options.out_dir, summary, run.engine.trials, run.engine.finished);
+  }
   const nlohmann::json result = summary.contains("result") ? summary["result"] : nlohmann::json();
   run.lines = loaded.summary_lines(result);
   if (run.complete && loaded.outcome_failure) run.failure = loaded.outcome_failure(result);

@@ -69,10 +69,12 @@ struct LoadedStudy {
   Study study;
   std::string kind;
   std::filesystem::path folder;  // of the study file (relative paths resolve from here)
-  // Kind-specific files written after a complete run from its summary.json and trials: best
+  // Kind-specific files written after a complete run from its summary.json, trials and
+  // Study::finish's result (EngineResult::finished; null when the study has no finish): best
   // gains, grids, envelopes. Returns the paths written (out_dir / name).
   std::function<std::vector<std::string>(const std::filesystem::path& out_dir,
-                                         const nlohmann::json& summary, const TrialRecords& trials)>
+                                         const nlohmann::json& summary, const TrialRecords& trials,
+                                         const nlohmann::json& finished)>
       write_outputs;
   // The lines to print after a run (no '\n'): yield with its 95% interval, per-variant yields,
   // best trial. `result` is summary.json's "result", null when absent; a shard's partial result

@@ -168,8 +168,8 @@ LoadedStudy LoadSweep(const StudyInputs& c, const io::JsonReader& in) {
     }
     return json{{"axes", axes}, {"cost", Spread(costs)}};
   };
-  s.write_outputs = [index, problem, problem_points0 = points[0]](const fs::path& out, const json&,
-                                                                  const TrialRecords& trials) {
+  s.write_outputs = [index, problem, problem_points0 = points[0]](
+                        const fs::path& out, const json&, const TrialRecords& trials, const json&) {
     // sweep_grid.csv: the grid's coordinates, cost and smallest margin, by trial index.
     const auto& coords = problem->space().coordinates();
     std::string csv;

@@ -249,14 +249,17 @@ TEST_F(MpiStudyTest, AParetoStudySpreadsItsGenerationsOverTheRanksWithTheBytesOf
     EXPECT_EQ(r.err.find("no work"), std::string::npos) << r.err;
     const std::vector<int> tasks = TasksByRank(r.out);
     ASSERT_EQ(tasks.size(), static_cast<size_t>(ranks)) << r.out;
-    // Every point of every population evaluated once, by some rank; each worker rank asks
-    // at once for two of each batch of 16: every one got some.
+    // Every point of every population evaluated once, by some rank, and every front point
+    // exported once (Study::finish); each worker rank asks at once for two of each batch of 16:
+    // every one got some.
     int sum = 0;
     for (int rank = 0; rank < ranks; ++rank) {
       sum += tasks[rank];
       if (rank > 0) EXPECT_GT(tasks[rank], 0) << "rank " << rank << ": " << r.out;
     }
-    EXPECT_EQ(sum, kPopulation * (kGenerations + 1)) << r.out;
+    const json summary = json::parse(std::ifstream(tmp_ / dir / "summary.json"));
+    EXPECT_EQ(sum, kPopulation * (kGenerations + 1) + summary["result"]["front_size"].get<int>())
+        << r.out;
     ExpectSameOutputs(tmp_ / "one_1", tmp_ / dir);
     EXPECT_EQ(JournalRecords(tmp_ / dir / "trials.jsonl"), kGenerations + 1);
   }
@@ -273,10 +276,13 @@ TEST_F(MpiStudyTest, AParetoStudyInBatchesSpreadsItsPacksOverTheRanksWithTheByte
   ASSERT_EQ(r.code, 0) << r.out << r.err;
   const std::vector<int> tasks = TasksByRank(r.out);
   ASSERT_EQ(tasks.size(), 2u) << r.out;
-  EXPECT_EQ(tasks[0] + tasks[1], kPopulation / 8 * (kGenerations + 1)) << r.out;
+  const json summary = json::parse(std::ifstream(tmp_ / "mpi" / "summary.json"));
+  // The packs, and one export task per front point.
+  EXPECT_EQ(tasks[0] + tasks[1],
+            kPopulation / 8 * (kGenerations + 1) + summary["result"]["front_size"].get<int>())
+      << r.out;
   EXPECT_GT(tasks[1], 0) << r.out;
   ExpectSameOutputs(tmp_ / "one", tmp_ / "mpi");
-  const json summary = json::parse(std::ifstream(tmp_ / "mpi" / "summary.json"));
   EXPECT_EQ(summary["result"]["batched_evaluations"], kPopulation * (kGenerations + 1));
 }
 

@@ -15,6 +15,7 @@
 #include <cstdio>
 #include <ctime>
 #include <fstream>
+#include <memory>
 #include <mutex>
 #include <set>
 #include <sstream>
@@ -309,6 +310,52 @@ Study MakeMappingStudy(int trial_to_fail) {
     return nlohmann::json{{"sum", sum}, {"ys", ys}};
   };
   return study;
+}
+
+// Study::finish runs once the run is complete, maps its tasks like a trial's batches (over the
+// remote workers too) and its result is EngineResult::finished, the same however it was shared.
+TEST_F(EngineTest, FinishMapsItsTasksOnceEveryTrialHasARecord) {
+  Study study = MakeMappingStudy(-1);
+  const auto calls = std::make_shared<std::atomic<int>>(0);
+  study.finish = [calls](const std::vector<std::optional<TrialRecord>>& trials,
+                         const TaskMap& map) {
+    ++*calls;
+    std::vector<nlohmann::json> tasks;
+    for (const auto& t : trials) tasks.push_back(t->result["sum"]);
+    return nlohmann::json(map(tasks));
+  };
+  const EngineResult one = RunTrials(study, Options(Dir("one"), 1));
+  ASSERT_TRUE(one.finished.is_array());
+  ASSERT_EQ(one.finished.size(), 5u);
+  EXPECT_EQ(one.tasks, 60 + 5);
+  // Task k's result is evaluate(sum of trial k), computed here again.
+  for (size_t k = 0; k < 5; ++k) {
+    EXPECT_EQ(one.finished[k], study.evaluate(one.trials[k]->result["sum"])) << k;
+  }
+  FakeRemote remote(study, "");
+  EngineOptions options = Options(Dir("remote"), 1);
+  options.remote = &remote;
+  const EngineResult r = RunTrials(study, options);
+  EXPECT_EQ(r.finished, one.finished);
+  EXPECT_EQ(r.tasks, 65);
+  // A resumed complete run finishes again, with no trial to run.
+  EngineOptions resume = Options(Dir("one"), 2);
+  resume.resume = true;
+  const EngineResult again = RunTrials(study, resume);
+  EXPECT_EQ(again.ran, 0);
+  EXPECT_EQ(again.finished, one.finished);
+  EXPECT_EQ(*calls, 3);
+  // An incomplete run (cancelled before its first trial) does not finish.
+  util::CancelFlag cancel;
+  cancel.Cancel();
+  EngineOptions cancelled = Options(Dir("cancelled"), 1);
+  cancelled.cancel = &cancel;
+  EXPECT_THROW(RunTrials(study, cancelled), util::Cancelled);
+  EXPECT_EQ(*calls, 3);
+  // Only a sequential study with a task function may have one.
+  Study plain = MakeToyStudy(4, 100, 1);
+  plain.finish = study.finish;
+  EXPECT_NE(plain.Validate().Lines().find("finish"), std::string::npos);
 }
 
 TEST_F(EngineTest, ASequentialStudyMapsItsBatchesOverTheRemoteWorkersWithTheBytesOfOneProcess) {

@@ -383,7 +383,8 @@ TEST_F(StudyFiles, CompareRunsEveryVariantOnTheSameDraws) {
             result["linear"]["metrics"]["ise"]["median"]);
   EXPECT_NE(result["nonlinear"]["envelope"], result["linear"]["envelope"]);
 
-  const std::vector<std::string> files = s.write_outputs(dir_ / "cmp", r.summary, r.trials);
+  const std::vector<std::string> files =
+      s.write_outputs(dir_ / "cmp", r.summary, r.trials, r.finished);
   EXPECT_EQ(files, (std::vector<std::string>{(dir_ / "cmp/envelope_nonlinear.csv").string(),
                                              (dir_ / "cmp/envelope_linear.csv").string()}));
   for (const auto& file : files) EXPECT_TRUE(fs::exists(file)) << file;
@@ -550,7 +551,7 @@ TEST_F(StudyFiles, MultistartTrialsImproveOnTheirStartsAndReproduceTheirCosts) {
   // convergence.csv: every evaluation of every trial (its history: cost, feasibility), a blank
   // line after each trial; the figures read it and trials.csv's cost on a log axis.
   const LoadedStudy s = LoadStudy(f);
-  s.write_outputs(dir_ / "ms", r.summary, r.trials);
+  s.write_outputs(dir_ / "ms", r.summary, r.trials, r.finished);
   std::ifstream csv(dir_ / "ms/convergence.csv");
   std::string line;
   std::getline(csv, line);

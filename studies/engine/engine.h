@@ -162,7 +162,10 @@ struct Study {
   // complete), still inside RunTrials, so that `map` spreads its tasks over this process's
   // threads and the remote workers as a trial's batches are (pareto: every front point
   // re-evaluated and step-checked for its exported gain file). Its result is
-  // EngineResult::finished, for the kind's outputs. Optional; not part of the fingerprint.
+  // EngineResult::finished, for the kind's outputs. What it throws fails RunTrials as a failed
+  // batch's serving would (no summary is written; a resume finishes again), and a cancel
+  // during it cancels the run as one during the last trial would. Optional; not part of the
+  // fingerprint.
   std::function<nlohmann::json(const std::vector<std::optional<TrialRecord>>& trials,
                                const TaskMap& map)>
       finish;

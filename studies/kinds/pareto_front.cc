@@ -151,10 +151,14 @@ std::vector<ExportedPoint> ExportedPoints(const tuning::TuningProblem& problem,
       const json& r = finished[k];
       if (r.contains("error")) {
         throw std::runtime_error(
-            fmt::format("front point {}: {}", k, r["error"].get<std::string>()));
+            fmt::format("front point {}: {}", k, r.at("error").get<std::string>()));
       }
-      points[k] = {tuning::EvaluationFromJson(r["evaluation"]), r["step_check"],
-                   r["resolved"].get<bool>()};
+      points[k] = {tuning::EvaluationFromJson(r.at("evaluation")), r.at("step_check"),
+                   r.at("resolved").get<bool>()};
+      if (points[k].evaluation.x != xs[k]) {
+        throw std::runtime_error(fmt::format(
+            "front point {}: its exported evaluation is of another point (a bug in fotune)", k));
+      }
     }
     return points;
   }

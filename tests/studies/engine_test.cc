@@ -178,6 +178,7 @@ class FakeRemote : public RemoteWorkers {
     while (true) {
       if (const std::optional<std::string> line = next(&finished)) {
         ++tasks;
+        task_ids.push_back(std::stoll(line->substr(1)));                      // [id,task]
         if (line->find(",-") != std::string::npos) ++g_remote_failing_tasks;  // [id,-x]
         std::string result = RunTaskLine(study_, *line);
         if (result.find(",false,") != std::string::npos) ++failed_results;
@@ -196,6 +197,7 @@ class FakeRemote : public RemoteWorkers {
   int served = 0, cancelled = 0, handed_out = 0, tasks = 0, failed_results = 0;
   int local_threads = 0;
   std::vector<int> left_after_each;  // queue.left() after each index Serve took
+  std::vector<int64_t> task_ids;     // of the tasks ServeTasks ran
   std::atomic<int> nudges{0};
   bool corrupt_seed = false;
 
@@ -320,24 +322,32 @@ TEST_F(EngineTest, FinishMapsItsTasksOnceEveryTrialHasARecord) {
   study.finish = [calls](const std::vector<std::optional<TrialRecord>>& trials,
                          const TaskMap& map) {
     ++*calls;
-    std::vector<nlohmann::json> tasks;
-    for (const auto& t : trials) tasks.push_back(t->result["sum"]);
+    std::vector<nlohmann::json> tasks;  // 12, as a trial's batches
+    for (const auto& t : trials) {
+      for (int k = 0; k < 12 / 5 + 1 && tasks.size() < 12; ++k) {
+        tasks.push_back(t->result["sum"].get<double>() + 0.5 * k);
+      }
+    }
     return nlohmann::json(map(tasks));
   };
   const EngineResult one = RunTrials(study, Options(Dir("one"), 1));
   ASSERT_TRUE(one.finished.is_array());
-  ASSERT_EQ(one.finished.size(), 5u);
-  EXPECT_EQ(one.tasks, 60 + 5);
-  // Task k's result is evaluate(sum of trial k), computed here again.
-  for (size_t k = 0; k < 5; ++k) {
-    EXPECT_EQ(one.finished[k], study.evaluate(one.trials[k]->result["sum"])) << k;
+  ASSERT_EQ(one.finished.size(), 12u);
+  EXPECT_EQ(one.tasks, 60 + 12);
+  // Task k's result is evaluate(its task), computed here again.
+  for (size_t k = 0; k < 12; ++k) {
+    const double task = one.trials[k / 3]->result["sum"].get<double>() + 0.5 * (k % 3);
+    EXPECT_EQ(one.finished[k], study.evaluate(task)) << k;
   }
   FakeRemote remote(study, "");
   EngineOptions options = Options(Dir("remote"), 1);
   options.remote = &remote;
   const EngineResult r = RunTrials(study, options);
   EXPECT_EQ(r.finished, one.finished);
-  EXPECT_EQ(r.tasks, 65);
+  EXPECT_EQ(r.tasks, 72);
+  // The remote took some of finish's tasks (ids 60 to 71), as it does of each batch of 12.
+  EXPECT_TRUE(std::any_of(remote.task_ids.begin(), remote.task_ids.end(),
+                          [](int64_t id) { return id >= 60; }));
   // A resumed complete run finishes again, with no trial to run.
   EngineOptions resume = Options(Dir("one"), 2);
   resume.resume = true;

@@ -251,6 +251,37 @@ TEST_F(ParetoStudy, Nsga2FrontIsIdenticalAtOneAndTwoThreadsAndAfterResume) {
   ExpectSameRun(one, resumed);
 }
 
+// NSGA-II computes its front's exports as tasks (Study::finish), sent as JSON text; the gain
+// files are those the kind computes itself without them (the epsilon method's way), byte for
+// byte but for the time of writing.
+TEST_F(ParetoStudy, Nsga2FrontExportsAsTasksAreTheFilesComputedInPlace) {
+  const json j = Study("nsga2");
+  const LoadedStudy s = LoadStudy(Write(j));
+  const EngineResult r = Run(j, 2, "run");
+  ASSERT_TRUE(r.finished.is_array());
+  const int front = r.summary["result"]["front_size"].get<int>();
+  ASSERT_GT(front, 0);
+  EXPECT_EQ(r.finished.size(), static_cast<size_t>(front));
+  EXPECT_EQ(r.tasks, 16 * 4 + front);  // the populations' points, then one task per front point
+  s.write_outputs(dir_ / "tasks", r.summary, r.trials, r.finished);
+  s.write_outputs(dir_ / "in_place", r.summary, r.trials, json());
+  const auto without_time = [](const fs::path& file) {
+    json g = json::parse(std::ifstream(file));
+    g["provenance"].erase("created_utc");
+    return g.dump(2);
+  };
+  for (int k = 0; k < front; ++k) {
+    const std::string name = "front/point_" + std::to_string(k) + ".json";
+    EXPECT_EQ(without_time(dir_ / "tasks" / name), without_time(dir_ / "in_place" / name)) << k;
+  }
+  // A result that is not the front point's (another point) is refused: no front files.
+  json wrong = r.finished;
+  wrong[0]["evaluation"] = wrong[front > 1 ? 1 : 0]["evaluation"];
+  if (front > 1) {
+    EXPECT_THROW(s.write_outputs(dir_ / "wrong", r.summary, r.trials, wrong), std::runtime_error);
+  }
+}
+
 TEST_F(ParetoStudy, Nsga2BatchIsIdenticalAtOneAndTwoThreadsAndAgreesWithSingle) {
   json j = Study("nsga2");
   const EngineResult single = Run(j, 2, "single");

@@ -698,6 +698,7 @@ void MpiWorkers::ServeTasks(const std::function<std::optional<std::string>(bool*
   throw std::logic_error("fotune was built without MPI");
 }
 void MpiWorkers::Cancel() noexcept {}
+void MpiWorkers::Nudge() noexcept {}
 std::optional<int> RunWorkerRank(const MpiJob&, const studies::Study&, const std::string&, int) {
   throw std::logic_error("fotune was built without MPI");
 }

@@ -290,13 +290,37 @@ MpiWorkers::MpiWorkers(const MpiJob& job)
 
 namespace {
 
-// A request's first line, "WANT FINAL THREADS": false when malformed.
-bool ParseRequestHead(std::string_view text, size_t* eol, int* want, int* final, int* threads) {
-  *eol = text.find('\n');
-  return *eol != std::string_view::npos &&
-         std::sscanf(std::string(text.substr(0, *eol)).c_str(), "%d %d %d", want, final, threads) ==
-             3 &&
-         *threads >= 1;
+// A worker's request, as ReceiveRequest read it: "WANT FINAL THREADS", and its size in bytes.
+struct RequestHead {
+  int want = 0, final = 0, threads = 0;
+  size_t bytes = 0;
+};
+
+// Receives the request Probe found (`status`) into `buffer` and passes each of its lines (what
+// they are: "record", "result") to `line`, in order. A malformed request (a bug) aborts the job.
+RequestHead ReceiveRequest(const MPI_Status& status, std::string& buffer, const char* what,
+                           const std::function<void(std::string_view)>& line) {
+  int bytes = 0;
+  MPI_Get_count(&status, MPI_CHAR, &bytes);
+  const int source = status.MPI_SOURCE;
+  buffer.resize(bytes);
+  MPI_Recv(buffer.data(), bytes, MPI_CHAR, source, kTagRequest, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+  const std::string_view text(buffer);
+  RequestHead head;
+  head.bytes = static_cast<size_t>(bytes);
+  size_t eol = text.find('\n');
+  if (eol == std::string_view::npos ||
+      std::sscanf(std::string(text.substr(0, eol)).c_str(), "%d %d %d", &head.want, &head.final,
+                  &head.threads) != 3 ||
+      head.threads < 1) {
+    Abort(fmt::format("rank {} sent a malformed request", source));
+  }
+  for (size_t begin = eol + 1; begin < text.size(); begin = eol + 1) {
+    eol = text.find('\n', begin);
+    if (eol == std::string_view::npos) Abort(fmt::format("rank {} sent a torn {}", source, what));
+    line(text.substr(begin, eol - begin));
+  }
+  return head;
 }
 
 }  // namespace
@@ -326,36 +350,23 @@ void MpiWorkers::Serve(const TrialQueue& queue,
         WaitForNudge();
         continue;
       }
-      int bytes = 0;
-      MPI_Get_count(&status, MPI_CHAR, &bytes);
       const int source = status.MPI_SOURCE;
-      buffer.resize(bytes);
-      MPI_Recv(buffer.data(), bytes, MPI_CHAR, source, kTagRequest, MPI_COMM_WORLD,
-               MPI_STATUS_IGNORE);
-      largest_request_ = std::max(largest_request_, static_cast<size_t>(bytes));
-      const std::string_view text(buffer);
-      size_t eol = text.find('\n');
-      int want = 0, final = 0, threads = 0;
-      if (!ParseRequestHead(text, &eol, &want, &final, &threads)) {
-        Abort(fmt::format("rank {} sent a malformed request", source));
-      }
-      if (threads_of[source] == 0) {
-        threads_of[source] = threads;
-        job_threads += threads;
-      }
-      for (size_t begin = eol + 1; begin < text.size(); begin = eol + 1) {
-        eol = text.find('\n', begin);
-        if (eol == std::string_view::npos) Abort(fmt::format("rank {} sent a torn record", source));
-        deliver(text.substr(begin, eol - begin));
+      const RequestHead head = ReceiveRequest(status, buffer, "record", [&](std::string_view line) {
+        deliver(line);
         ++records_by_rank_[source];
         --holds[source];
+      });
+      largest_request_ = std::max(largest_request_, head.bytes);
+      if (threads_of[source] == 0) {
+        threads_of[source] = head.threads;
+        job_threads += head.threads;
       }
-      if (final) {
+      if (head.final) {
         --active;
         continue;
       }
       reply.assign(1, 0);
-      for (int k = 0; k < want && !none_left; ++k) {
+      for (int k = 0; k < head.want && !none_left; ++k) {
         if (holds[source] >= threads_of[source] && queue.left() <= job_threads) break;
         if (const std::optional<int> index = queue.next()) {
           reply.push_back(*index);
@@ -395,31 +406,18 @@ void MpiWorkers::ServeTasks(const std::function<std::optional<std::string>(bool*
       const bool flag = Probe(MPI_ANY_SOURCE, kTagRequest, &status);
       if (flag) {
         busy = true;
-        int bytes = 0;
-        MPI_Get_count(&status, MPI_CHAR, &bytes);
         const int source = status.MPI_SOURCE;
-        buffer.resize(bytes);
-        MPI_Recv(buffer.data(), bytes, MPI_CHAR, source, kTagRequest, MPI_COMM_WORLD,
-                 MPI_STATUS_IGNORE);
-        largest_request_ = std::max(largest_request_, static_cast<size_t>(bytes));
-        const std::string_view text(buffer);
-        size_t eol = 0;
-        int want = 0, final = 0, threads = 0;
-        if (!ParseRequestHead(text, &eol, &want, &final, &threads)) {
-          Abort(fmt::format("rank {} sent a malformed request", source));
-        }
-        for (size_t begin = eol + 1; begin < text.size(); begin = eol + 1) {
-          eol = text.find('\n', begin);
-          if (eol == std::string_view::npos)
-            Abort(fmt::format("rank {} sent a torn result", source));
-          deliver(text.substr(begin, eol - begin));
-          ++tasks_by_rank_[source];
-          --holds[source];
-        }
-        if (final) {
+        const RequestHead head =
+            ReceiveRequest(status, buffer, "result", [&](std::string_view line) {
+              deliver(line);
+              ++tasks_by_rank_[source];
+              --holds[source];
+            });
+        largest_request_ = std::max(largest_request_, head.bytes);
+        if (head.final) {
           --active;
         } else {
-          waiting[source] = std::max(want, 1);
+          waiting[source] = std::max(head.want, 1);
         }
       }
       // Answer every waiting request that can be: with tasks; with none when the rank still holds

@@ -14,6 +14,7 @@
 #include "cli/study_command.h"
 #include "cli/tune_command.h"
 #include "cli/verify_command.h"
+#include "util/atomic_file.h"
 #include "util/heap.h"
 
 int main(int argc, char** argv) {
@@ -50,6 +51,9 @@ int main(int argc, char** argv) {
   } catch (const UsageError& e) {
     std::cerr << "fotune: error: " << e.what()
               << (std::string(e.what()).ends_with("\n") ? "" : "\n");
+    return kExitBadInput;
+  } catch (const fotune::util::FileError& e) {
+    std::cerr << "fotune: error: " << e.what() << "\n";
     return kExitBadInput;
   } catch (const std::invalid_argument& e) {
     std::cerr << "fotune: error: " << e.what()

@@ -11,6 +11,9 @@
 #include <iostream>
 #include <stdexcept>
 
+#include "cli/output.h"
+#include "util/atomic_file.h"
+
 extern char** environ;
 
 namespace fotune::cli {
@@ -32,14 +35,13 @@ std::string Col(int index) { return std::to_string(index); }
 void RunGnuplot(const std::filesystem::path& dir, const std::string& script_name,
                 const std::filesystem::path& log_file) {
   // No shell: gnuplot is spawned with an argument vector, its working directory set to `dir` and
-  // its stderr sent to dir/gnuplot.log, so no character of a path can become a command.
-  const std::filesystem::path log = log_file.empty() ? dir / "gnuplot.log" : log_file;
+  // its stderr sent to `log_file`, a new file (O_EXCL | O_NOFOLLOW: never an existing file or a
+  // link), so no character of a path can become a command and nothing is written through a link.
   posix_spawn_file_actions_t actions;
   posix_spawn_file_actions_init(&actions);
   posix_spawn_file_actions_addchdir_np(&actions, dir.c_str());
-  posix_spawn_file_actions_addopen(&actions, STDERR_FILENO,
-                                   log_file.empty() ? "gnuplot.log" : log_file.c_str(),
-                                   O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_addopen(&actions, STDERR_FILENO, log_file.c_str(),
+                                   O_WRONLY | O_CREAT | O_EXCL | O_NOFOLLOW, 0644);
   std::string program = "gnuplot", script = script_name;
   char* argv[] = {program.data(), script.data(), nullptr};
   pid_t pid = 0;
@@ -55,10 +57,55 @@ void RunGnuplot(const std::filesystem::path& dir, const std::string& script_name
         fmt::format("cannot start gnuplot in {}: {}", dir.string(), std::strerror(spawn_error)));
   }
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-    throw std::runtime_error(
-        fmt::format("gnuplot failed on {}/{} (see {})", dir.string(), script_name, log.string()));
+    throw std::runtime_error(fmt::format("gnuplot failed on {}/{} (see {})", dir.string(),
+                                         script_name, log_file.string()));
   }
-  std::filesystem::remove(log);
+}
+
+namespace {
+
+// Removes a private directory of RenderFigures (its own files only: it is ours, made by mkdtemp).
+struct PrivateDir {
+  std::filesystem::path path;
+  ~PrivateDir() {
+    std::error_code ec;
+    std::filesystem::remove_all(path, ec);
+  }
+};
+
+}  // namespace
+
+std::vector<std::string> RenderFigures(const std::filesystem::path& dir,
+                                       const studies::GnuplotFigures& figures,
+                                       const std::string& script_name) {
+  if (figures.files.empty()) return {};
+  WriteFileAtomically(dir / script_name, figures.script);
+  const PrivateDir work{
+      std::filesystem::absolute(util::MakeUniqueDirectory(dir, ".fotune-figures-"))};
+  const studies::GnuplotFigures moved = studies::PngFiguresIn(figures, work.path);
+  WriteFileAtomically(work.path / script_name, moved.script);
+  try {
+    RunGnuplot(dir, (work.path / script_name).string(), work.path / "gnuplot.log");
+  } catch (const std::runtime_error& e) {
+    // gnuplot ran and failed: its stderr is worth keeping beside the script.
+    if (!std::string(e.what()).starts_with("gnuplot failed")) throw;
+    std::error_code ec;
+    std::filesystem::rename(work.path / "gnuplot.log", dir / "gnuplot.log", ec);
+    throw std::runtime_error(fmt::format("gnuplot failed on {} (see {})",
+                                         (dir / script_name).string(),
+                                         (dir / "gnuplot.log").string()));
+  }
+  std::vector<std::string> files;
+  for (const auto& f : figures.files) {
+    std::error_code ec;
+    std::filesystem::rename(work.path / f, dir / f, ec);  // replaces a link, never follows it
+    if (ec) {
+      throw std::runtime_error(
+          fmt::format("cannot write '{}': {}", (dir / f).string(), ec.message()));
+    }
+    files.push_back((dir / f).string());
+  }
+  return files;
 }
 
 studies::GnuplotFigures ClosedLoopFigures(int n) {
@@ -105,15 +152,7 @@ studies::GnuplotFigures ClosedLoopFigures(int n) {
 }
 
 std::vector<std::string> PlotClosedLoop(const std::filesystem::path& dir, int n) {
-  const studies::GnuplotFigures figures = ClosedLoopFigures(n);
-  {
-    std::ofstream out(dir / "plots.gp");
-    out << figures.script;
-  }
-  RunGnuplot(dir, "plots.gp");
-  std::vector<std::string> files;
-  for (const auto& f : figures.files) files.push_back((dir / f).string());
-  return files;
+  return RenderFigures(dir, ClosedLoopFigures(n), "plots.gp");
 }
 
 std::vector<std::string> DrawFiguresOrWarn(const std::string& command,
@@ -136,12 +175,7 @@ studies::GnuplotFigures FreeAttractorFigures() {
 }
 
 std::vector<std::string> PlotFreeAttractor(const std::filesystem::path& dir) {
-  {
-    std::ofstream out(dir / "plots.gp");
-    out << FreeAttractorFigures().script;
-  }
-  RunGnuplot(dir, "plots.gp");
-  return {(dir / "fig1_free_attractor.png").string()};
+  return RenderFigures(dir, FreeAttractorFigures(), "plots.gp");
 }
 
 }  // namespace fotune::cli

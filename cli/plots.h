@@ -28,10 +28,19 @@ std::vector<std::string> PlotFreeAttractor(const std::filesystem::path& dir);
 
 // Runs gnuplot on `script_name` with `dir` as its working directory, without a shell (an
 // argument vector: no character of a path or name is interpreted); gnuplot's stderr goes to
-// dir/gnuplot.log (or `log_file`, an absolute path, when given), removed on success. Throws
+// `log_file`, a new file (an existing file or link there fails the run). Throws
 // std::runtime_error naming the script on failure.
 void RunGnuplot(const std::filesystem::path& dir, const std::string& script_name,
-                const std::filesystem::path& log_file = {});
+                const std::filesystem::path& log_file);
+
+// Draws `figures` (a PNG script reading data in `dir`): writes the script as dir/`script_name`
+// for the user to restyle, runs gnuplot with its outputs redirected into a private directory
+// (mkdtemp, inside `dir`) and renames each figure into `dir`, so gnuplot never writes through a
+// path that already exists there (a planted link is replaced, its target untouched). On failure
+// gnuplot's stderr is left as dir/gnuplot.log. Returns the figure paths; none for no figures.
+std::vector<std::string> RenderFigures(const std::filesystem::path& dir,
+                                       const studies::GnuplotFigures& figures,
+                                       const std::string& script_name);
 
 // Runs `draw` (which renders figures and returns their paths) and returns what it returns. A
 // figure that cannot be drawn (gnuplot missing, or failing on degenerate data such as an empty

@@ -17,6 +17,7 @@
 #include "cli/output.h"
 #include "cli/plots.h"
 #include "studies/kinds/gnuplot_script.h"
+#include "util/atomic_file.h"
 
 namespace fotune::cli {
 
@@ -188,9 +189,8 @@ Csv ReadCsv(const fs::path& file) {
 class Figures {
  public:
   Figures() {
-    tmp_ = fs::temp_directory_path() / fmt::format("fotune-report-{}", getpid());
-    fs::remove_all(tmp_);
-    fs::create_directories(tmp_);
+    // A new directory of our own (mkdtemp): nothing that exists under the temp dir is touched.
+    tmp_ = util::MakeUniqueDirectory(fs::temp_directory_path(), "fotune-report-");
   }
   ~Figures() {
     std::error_code ec;

@@ -45,9 +45,7 @@ std::vector<std::string> PlotOverlay(const std::filesystem::path& out, int n,
   studies::AddOverlayFigure({{"trace.csv", s1, u, "--gains " + gains_file},
                              {"compare_trace.csv", s1, u, "--compare-with " + compare_file}},
                             "S_1 and u of two gain sets", figures);
-  WriteFileAtomically(out / "overlay.gp", [&](std::ostream& o) { o << figures.script; });
-  RunGnuplot(out, "overlay.gp");
-  return {(out / "overlay.png").string()};
+  return RenderFigures(out, figures, "overlay.gp");
 }
 
 // One run into `out`; returns the metrics written. With `compare` (--compare-with), the same

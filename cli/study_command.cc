@@ -31,12 +31,7 @@ std::vector<std::string> PlotStudy(const std::filesystem::path& out,
                                    const studies::LoadedStudy& loaded,
                                    const nlohmann::json& summary) {
   const studies::GnuplotFigures figures = loaded.figures(out, summary);
-  if (figures.files.empty()) return {};
-  WriteFileAtomically(out / "plots.gp", [&](std::ostream& o) { o << figures.script; });
-  RunGnuplot(out, "plots.gp");
-  std::vector<std::string> files;
-  for (const auto& f : figures.files) files.push_back((out / f).string());
-  return files;
+  return RenderFigures(out, figures, "plots.gp");
 }
 
 // The ranks of this run: none outside an MPI job (or in one of one rank).

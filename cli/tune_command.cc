@@ -94,10 +94,8 @@ std::vector<std::string> PlotTuning(const std::filesystem::path& out,
                               fmt::format("tuned gains (ISE {:.4g}, max |u| {:.4g})",
                                           after.metrics.ise, after.metrics.max_abs_u)}},
                             "Base against tuned gains", figures);
-  WriteFileAtomically(out / "plots.gp", [&](std::ostream& o) { o << figures.script; });
-  RunGnuplot(out, "plots.gp");
   std::vector<std::string> files = {(out / "overlay.csv").string()};
-  for (const auto& f : figures.files) files.push_back((out / f).string());
+  for (const auto& f : RenderFigures(out, figures, "plots.gp")) files.push_back(f);
   return files;
 }
 

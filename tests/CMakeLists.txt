@@ -50,7 +50,8 @@ fotune_add_test(study_command_test SOURCES cli/study_command_test.cc
 target_compile_definitions(study_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>"
                            FOTUNE_HAVE_MPI=$<BOOL:${FOTUNE_HAVE_MPI}>)
 add_dependencies(study_command_test fotune)
-fotune_add_test(validation_test SOURCES util/validation_test.cc LIBS fotune_util)
+fotune_add_test(validation_test SOURCES util/validation_test.cc util/atomic_file_test.cc
+                LIBS fotune_util)
 fotune_add_test(files_doc_test SOURCES docs/files_doc_test.cc LIBS fotune_study_kinds)
 # A bounded fuzz of every input file kind through the binary (about a minute).
 fotune_add_test(fuzz_inputs_test SOURCES cli/fuzz_inputs_test.cc LIBS nlohmann_json::nlohmann_json)
@@ -105,3 +106,9 @@ if(FOTUNE_BUILD_PYTHON)
     TIMEOUT 300
     ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;FOTUNE_SOURCE_DIR=${PROJECT_SOURCE_DIR};FOTUNE_BINARY=$<TARGET_FILE:fotune>;PYTHONDONTWRITEBYTECODE=1")
 endif()
+
+# Links planted at every output, temporary, figure and log name, and at the journal: never
+# written through (simulate, study, --resume, merge, report).
+fotune_add_test(links_test SOURCES cli/links_test.cc LIBS nlohmann_json::nlohmann_json)
+target_compile_definitions(links_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
+add_dependencies(links_test fotune)

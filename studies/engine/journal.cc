@@ -261,7 +261,19 @@ namespace {
 // Opens `path` with `flags` and takes its exclusive flock without waiting (see JournalLock).
 int OpenLocked(const std::filesystem::path& path, int flags) {
   const int fd = ::open(path.c_str(), flags | O_CLOEXEC, 0644);
-  if (fd < 0) throw SystemError("cannot open journal", path);
+  if (fd < 0) {
+    const int error = errno;
+    const std::string why = error == ELOOP    ? "it is a symbolic link (fotune writes no links)"
+                            : error == EISDIR ? "it is a directory"
+                                              : std::strerror(error);
+    throw util::FileError(fmt::format("cannot open journal '{}': {}", path.string(), why));
+  }
+  struct stat info {};
+  if (::fstat(fd, &info) != 0 || !S_ISREG(info.st_mode)) {
+    ::close(fd);
+    throw util::FileError(
+        fmt::format("cannot open journal '{}': it is not a regular file", path.string()));
+  }
   if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
     const int error = errno;
     ::close(fd);
@@ -280,7 +292,7 @@ int OpenLocked(const std::filesystem::path& path, int flags) {
 }  // namespace
 
 JournalLock::JournalLock(const std::filesystem::path& path, bool create)
-    : path_(path), fd_(OpenLocked(path, O_RDONLY | (create ? O_CREAT : 0))) {}
+    : path_(path), fd_(OpenLocked(path, O_RDONLY | O_NOFOLLOW | (create ? O_CREAT : 0))) {}
 
 JournalLock::~JournalLock() { ::close(fd_); }
 
@@ -292,7 +304,7 @@ uint64_t JournalLock::SizeBytes() const {
 
 JournalWriter::JournalWriter(const std::filesystem::path& path, bool sync)
     : path_(path),
-      fd_(OpenLocked(path, O_WRONLY | O_CREAT | O_APPEND)),
+      fd_(OpenLocked(path, O_WRONLY | O_CREAT | O_APPEND | O_NOFOLLOW)),
       sync_(sync),
       last_sync_s_(SteadySeconds()) {}
 

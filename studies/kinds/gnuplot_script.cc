@@ -209,26 +209,41 @@ void AddTradeOffFigure(const std::string& x_name, const std::string& y_name,
   figures.files.push_back(output);
 }
 
+namespace {
+
+// `figures` with every `set output 'NAME.png'` writing `dir`/NAME.`extension` instead; the files
+// become the new names (relative to dir).
+GnuplotFigures OutputsIn(const GnuplotFigures& figures, const std::filesystem::path& dir,
+                         const std::string& extension) {
+  static const std::regex output(R"(set output '([A-Za-z0-9_.-]+)\.png')");
+  GnuplotFigures moved;
+  auto begin = std::sregex_iterator(figures.script.begin(), figures.script.end(), output);
+  size_t last = 0;
+  for (auto it = begin; it != std::sregex_iterator(); ++it) {
+    moved.script += figures.script.substr(last, it->position() - last);
+    moved.script += "set output " + GnuplotQuoted((dir / ((*it)[1].str() + extension)).string());
+    last = it->position() + it->length();
+  }
+  moved.script += figures.script.substr(last);
+  for (const auto& f : figures.files) {
+    moved.files.push_back(std::filesystem::path(f).replace_extension(extension).string());
+  }
+  return moved;
+}
+
+}  // namespace
+
 GnuplotFigures SvgFigures(const GnuplotFigures& png, const std::filesystem::path& svg_dir) {
   static const std::regex terminal(R"(set terminal pngcairo size (\d+),(\d+)[^\n]*)");
-  static const std::regex output(R"(set output '([A-Za-z0-9_.-]+)\.png')");
-  GnuplotFigures svg;
+  GnuplotFigures svg = png;
   svg.script = std::regex_replace(
       png.script, terminal,
       "set terminal svg size $1,$2 enhanced font 'Sans,11' background rgb 'white'");
-  std::string out;
-  auto begin = std::sregex_iterator(svg.script.begin(), svg.script.end(), output);
-  size_t last = 0;
-  for (auto it = begin; it != std::sregex_iterator(); ++it) {
-    out += svg.script.substr(last, it->position() - last);
-    out += "set output " + GnuplotQuoted((svg_dir / ((*it)[1].str() + ".svg")).string());
-    last = it->position() + it->length();
-  }
-  svg.script = out + svg.script.substr(last);
-  for (const auto& f : png.files) {
-    svg.files.push_back(std::filesystem::path(f).replace_extension(".svg").string());
-  }
-  return svg;
+  return OutputsIn(svg, svg_dir, ".svg");
+}
+
+GnuplotFigures PngFiguresIn(const GnuplotFigures& png, const std::filesystem::path& dir) {
+  return OutputsIn(png, dir, ".png");
 }
 
 }  // namespace fotune::studies

@@ -142,4 +142,9 @@ void AddTradeOffFigure(const std::string& x_name, const std::string& y_name,
 // svg_dir). For the report (one self-contained HTML file with the figures inline).
 GnuplotFigures SvgFigures(const GnuplotFigures& png, const std::filesystem::path& svg_dir);
 
+// The same PNG figures written into `dir` (every `set output 'NAME.png'` becomes
+// `set output 'DIR/NAME.png'`): gnuplot writes into a private directory, never through a path
+// of the output directory (cli/plots.h: RenderFigures moves them into place).
+GnuplotFigures PngFiguresIn(const GnuplotFigures& png, const std::filesystem::path& dir);
+
 }  // namespace fotune::studies

@@ -151,6 +151,10 @@ TEST_F(EngineTest, ResultsAreBitwiseEqualAtOneAndTwoThreads) {
 // too, so that a failure comes back from the remote whatever the scheduling.
 std::atomic<bool> g_wait_for_remote_failure{false};
 std::atomic<int> g_remote_failing_tasks{0};
+// Set by a test that needs the remote to take part of finish's tasks (ids from 60 on): while
+// g_finish_mapping is set, a local evaluation waits (up to 20 s) until the remote has taken one.
+std::atomic<bool> g_finish_mapping{false};
+std::atomic<int> g_remote_finish_tasks{0};
 
 // Remote workers in this process (what an MPI worker rank does, without MPI): Serve takes
 // indices from `next` and delivers each record's journal line, on the calling thread.
@@ -178,7 +182,8 @@ class FakeRemote : public RemoteWorkers {
     while (true) {
       if (const std::optional<std::string> line = next(&finished)) {
         ++tasks;
-        task_ids.push_back(std::stoll(line->substr(1)));                      // [id,task]
+        task_ids.push_back(std::stoll(line->substr(1)));  // [id,task]
+        if (task_ids.back() >= 60) ++g_remote_finish_tasks;
         if (line->find(",-") != std::string::npos) ++g_remote_failing_tasks;  // [id,-x]
         std::string result = RunTaskLine(study_, *line);
         if (result.find(",false,") != std::string::npos) ++failed_results;
@@ -290,6 +295,12 @@ Study MakeMappingStudy(int trial_to_fail) {
         std::this_thread::sleep_for(std::chrono::microseconds(100));
       }
     }
+    if (g_finish_mapping) {
+      const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+      while (g_remote_finish_tasks == 0 && std::chrono::steady_clock::now() < until) {
+        std::this_thread::sleep_for(std::chrono::microseconds(100));
+      }
+    }
     if (x < 0) throw std::runtime_error("task " + task.dump() + " refused");
     return nlohmann::json{{"y", y}};
   };
@@ -319,8 +330,9 @@ Study MakeMappingStudy(int trial_to_fail) {
 TEST_F(EngineTest, FinishMapsItsTasksOnceEveryTrialHasARecord) {
   Study study = MakeMappingStudy(-1);
   const auto calls = std::make_shared<std::atomic<int>>(0);
-  study.finish = [calls](const std::vector<std::optional<TrialRecord>>& trials,
-                         const TaskMap& map) {
+  const auto wait_for_remote = std::make_shared<bool>(false);
+  study.finish = [calls, wait_for_remote](const std::vector<std::optional<TrialRecord>>& trials,
+                                          const TaskMap& map) {
     ++*calls;
     std::vector<nlohmann::json> tasks;  // 12, as a trial's batches
     for (const auto& t : trials) {
@@ -328,7 +340,12 @@ TEST_F(EngineTest, FinishMapsItsTasksOnceEveryTrialHasARecord) {
         tasks.push_back(t->result["sum"].get<double>() + 0.5 * k);
       }
     }
-    return nlohmann::json(map(tasks));
+    // With the remote: the local side waits for it to take one, whatever the scheduling.
+    g_finish_mapping = *wait_for_remote;
+    g_remote_finish_tasks = 0;
+    std::vector<nlohmann::json> results = map(tasks);
+    g_finish_mapping = false;
+    return nlohmann::json(results);
   };
   const EngineResult one = RunTrials(study, Options(Dir("one"), 1));
   ASSERT_TRUE(one.finished.is_array());
@@ -342,7 +359,9 @@ TEST_F(EngineTest, FinishMapsItsTasksOnceEveryTrialHasARecord) {
   FakeRemote remote(study, "");
   EngineOptions options = Options(Dir("remote"), 1);
   options.remote = &remote;
+  *wait_for_remote = true;
   const EngineResult r = RunTrials(study, options);
+  *wait_for_remote = false;
   EXPECT_EQ(r.finished, one.finished);
   EXPECT_EQ(r.tasks, 72);
   // The remote took some of finish's tasks (ids 60 to 71), as it does of each batch of 12.

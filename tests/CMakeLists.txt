@@ -45,6 +45,10 @@ fotune_add_test(point_batch_test SOURCES tuning/point_batch_test.cc LIBS fotune_
 # The include direction cli -> studies -> tuning -> sim -> util (nothing below includes above).
 add_test(NAME Layers.IncludesPointDown
          COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check-layers.sh ${PROJECT_SOURCE_DIR})
+# No library file above 450 lines, no function above 100, beyond the recorded debt
+# (scripts/size-debt.txt, which may only shrink).
+add_test(NAME Sizes.NoFileOrFunctionAboveTheLimits
+         COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check-sizes.sh ${PROJECT_SOURCE_DIR})
 fotune_add_test(study_command_test SOURCES cli/study_command_test.cc
                 LIBS nlohmann_json::nlohmann_json)
 target_compile_definitions(study_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>"

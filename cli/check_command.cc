@@ -106,7 +106,8 @@ std::function<int()> AddCheckCommand(CLI::App& app) {
   auto args = std::make_shared<CheckArgs>();
   CLI::App* cmd = app.add_subcommand(
       "check",
-      "Check the paper's stability conditions (MODEL.md section 6) for a gain file: A Hurwitz, "
+      "Check the paper's stability conditions (docs/model.md section 7) for a gain file: A "
+      "Hurwitz, "
       "the Lyapunov solution P, H, ab_i, bb_i with pass/fail and the bound on H. With --search, "
       "maximise the smallest normalised margin of the chosen conditions over a parameter space "
       "(NLopt, global then local) and give a feasible/infeasible verdict.\n"

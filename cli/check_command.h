@@ -1,4 +1,4 @@
-// `fotune check`: the paper's stability conditions (MODEL.md section 6) for one gain file, or,
+// `fotune check`: the paper's stability conditions (docs/model.md section 7) for one gain file, or,
 // with --search, the best a parameter space can do on a chosen subset of them.
 //
 //   fotune check --gains FILE [--Q identity|diag:q1,...,qn|FILE] [--json]

@@ -131,7 +131,7 @@ void WriteComparison(const std::filesystem::path& out, const nlohmann::json& non
   nlohmann::json j = {{"nonlinear", nonlinear}, {"linear", linear}};
   std::string md = fmt::format(
       "# Nonlinear against linear filter: {}\n\nSame case, gains, solver ({}, h = {}, T = {} s); "
-      "only the filter differs (MODEL.md 3.5).\n\n| metric | nonlinear | linear | linear / "
+      "only the filter differs (docs/model.md 3.5).\n\n| metric | nonlinear | linear | linear / "
       "nonlinear |\n|---|---|---|---|\n",
       nonlinear["case"].get<std::string>(), nonlinear["method"].get<std::string>(),
       nonlinear["h"].get<double>(), nonlinear["T"].get<double>());

@@ -206,7 +206,7 @@ int RunTune(const TuneArgs& args) {
     }
     if (tuning::ProvablyInfeasible(constraints.conditions, spec.order())) {
       fmt::print(
-          "MODEL.md section 6 proves it: H > 0 together with ab_1..ab_{} > 0 is impossible "
+          "docs/model.md section 7 proves it: H > 0 together with ab_1..ab_{} > 0 is impossible "
           "(H < b02/n - 4(n-1) b02 < 0 for every gain set).\n",
           spec.order() - 1);
     }

@@ -6,7 +6,7 @@
 #   results/paper/        both filters: nonlinear/, linear/ (trace, metrics, figures 2-6),
 #                         comparison.md and comparison.json
 #   results/paper/check.* the stability conditions of the paper's gains, and the search showing
-#                         that all of them cannot hold (MODEL.md section 6)
+#                         that all of them cannot hold (docs/model.md section 7)
 #   results/paper/tune_*/ short tunings (NLopt and Ceres) at the paper's control effort
 #                         (objectives/ise_effort.json) with ab, bb hard: best gains, history,
 #                         convergence.png, overlay.png; tuned_nlopt/ the tuned run against the paper's

@@ -49,6 +49,9 @@ add_test(NAME Layers.IncludesPointDown
 # (scripts/size-debt.txt, which may only shrink).
 add_test(NAME Sizes.NoFileOrFunctionAboveTheLimits
          COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check-sizes.sh ${PROJECT_SOURCE_DIR})
+# The docs name nothing outside the repository; docs/model.md's equation index matches the code.
+add_test(NAME Docs.SelfContainedAndIndexMatchesCode
+         COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check-docs.sh ${PROJECT_SOURCE_DIR})
 fotune_add_test(study_command_test SOURCES cli/study_command_test.cc
                 LIBS nlohmann_json::nlohmann_json)
 target_compile_definitions(study_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>"

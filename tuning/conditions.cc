@@ -153,13 +153,13 @@ const char* Verdict(double margin) { return margin > 0.0 ? "pass" : "FAIL"; }
 
 }  // namespace
 
-// MODEL.md (13): first column -r, ones above the diagonal.
+// docs/model.md (13): first column -r, ones above the diagonal.
 Eigen::MatrixXd ObserverMatrix(const std::vector<double>& r) {
   if (r.empty()) throw std::invalid_argument("ObserverMatrix: r must not be empty");
   const int n = static_cast<int>(r.size());
   Eigen::MatrixXd A = Eigen::MatrixXd::Zero(n, n);
   for (int i = 0; i < n; ++i) {
-    A(i, 0) = -r[static_cast<size_t>(i)];
+    A(i, 0) = -r[static_cast<size_t>(i)];  // (13)
     if (i + 1 < n) A(i, i + 1) = 1.0;
   }
   return A;
@@ -170,8 +170,8 @@ bool IsHurwitzPolynomial(const std::vector<double>& r) {
   for (double v : r) {
     if (!std::isfinite(v)) return false;
   }
-  // MODEL.md 6, A Hurwitz. Routh array of s^n + r_1 s^(n-1) + ... + r_n: rows n+1, the first two
-  // from the coefficients.
+  // docs/model.md 7, A Hurwitz. Routh array of s^n + r_1 s^(n-1) + ... + r_n: rows n+1, the first
+  // two from the coefficients.
   const size_t n = r.size();
   const size_t width = n / 2 + 1;
   auto coeff = [&](size_t k) { return k == 0 ? 1.0 : (k <= n ? r[k - 1] : 0.0); };
@@ -219,7 +219,7 @@ Eigen::MatrixXd SolveLyapunov(const Eigen::MatrixXd& A, const Eigen::MatrixXd& Q
         "SolveLyapunov: A^T P + P A = -Q has no unique solution (two eigenvalues of A sum to 0)");
   }
   const Eigen::VectorXd rhs = -Eigen::Map<const Eigen::VectorXd>(Q.data(), n * n);
-  Eigen::VectorXd p = lu.solve(rhs);
+  Eigen::VectorXd p = lu.solve(rhs);  // (14)
   for (int step = 0; step < 2; ++step) p += lu.solve(rhs - K * p);
   Eigen::MatrixXd P = Eigen::Map<const Eigen::MatrixXd>(p.data(), n, n);
   if (Q == Q.transpose()) P = 0.5 * (P + P.transpose()).eval();
@@ -262,22 +262,22 @@ ConditionReport CheckConditions(const model::GainSet& gains, const Eigen::Matrix
   rep.hurwitz = IsHurwitzPolynomial(gains.r);
   rep.lambda_min_Q = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(Qs).eigenvalues().minCoeff();
 
-  // MODEL.md 6: ab_1, ab_k (1 < k < n), ab_n as in the printed list of conditions.
+  // docs/model.md 7: ab_1, ab_k (1 < k < n), ab_n as in the printed list of conditions.
   const double b02 = gains.b02;
   rep.ab.resize(static_cast<size_t>(n));
   for (int i = 0; i < n; ++i) {
     const double b1 = at(gains.b1, i), b2 = at(gains.b2, i), b3 = at(gains.b3, i);
     double loss;
     if (i == 0) {
-      loss = 1.0 / (2.0 * b1) + b2 + b3 + 1.0 / (2.0 * gains.b15);
+      loss = 1.0 / (2.0 * b1) + b2 + b3 + 1.0 / (2.0 * gains.b15);  // (34)/(37)
     } else if (i < n - 1) {
-      loss = 1.0 / (2.0 * b1) + b2 + b3;
+      loss = 1.0 / (2.0 * b1) + b2 + b3;  // (37)
     } else {
-      loss = 1.0 / (2.0 * b1) + b2 / 2.0 + b3;
+      loss = 1.0 / (2.0 * b1) + b2 / 2.0 + b3;  // (38)
     }
-    rep.ab[static_cast<size_t>(i)] = at(gains.a, i) - loss - 2.0 * b02;
+    rep.ab[static_cast<size_t>(i)] = at(gains.a, i) - loss - 2.0 * b02;  // (41)
   }
-  // MODEL.md 6 ("cannot all hold at once"): H < b_02/n - 4 (n-1) b_02 once every ab_i > 0.
+  // docs/model.md 7 ("cannot all hold at once"): H < b_02/n - 4 (n-1) b_02 once every ab_i > 0.
   rep.H_upper_bound = b02 / n - 4.0 * (n - 1) * b02;
 
   rep.P = Eigen::MatrixXd::Constant(n, n, kNaN);
@@ -285,7 +285,7 @@ ConditionReport CheckConditions(const model::GainSet& gains, const Eigen::Matrix
   rep.bb.assign(static_cast<size_t>(n), kNaN);
   if (rep.hurwitz) {
     try {
-      rep.P = SolveLyapunov(A, Qs);  // MODEL.md (14): A^T P + P A = -Q
+      rep.P = SolveLyapunov(A, Qs);  // docs/model.md (14): A^T P + P A = -Q
     } catch (const std::invalid_argument&) {
       // Numerically singular at the edge of the Hurwitz region: P stays NaN.
     }
@@ -296,24 +296,24 @@ ConditionReport CheckConditions(const model::GainSet& gains, const Eigen::Matrix
     rep.norm_P =
         Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(P).eigenvalues().cwiseAbs().maxCoeff();
     const double p2 = rep.norm_P * rep.norm_P;
-    // MODEL.md 6: H0, H1 (the a-terms of (40)), H.
-    rep.H0 = rep.lambda_min_Q - 2.0 * n / gains.b01 - n * p2 / b02;
+    // docs/model.md 7: H0, H1 (the a-terms of (40)), H.
+    rep.H0 = rep.lambda_min_Q - 2.0 * n / gains.b01 - n * p2 / b02;  // (17)/(18)/(19)
     double h1 = rep.H0 - (1.0 + at(gains.a, 0)) / (2.0 * gains.b16);
     double sum_a2 = 0.0;
     for (int j = 0; j < n; ++j) {
       const double a = at(gains.a, j), a2 = a * a;
-      h1 -= (j < n - 1 ? a2 + a2 * a2 : a2 * a2) / (2.0 * at(gains.b2, j));
+      h1 -= (j < n - 1 ? a2 + a2 * a2 : a2 * a2) / (2.0 * at(gains.b2, j));  // (40)
       sum_a2 += a2;
     }
     rep.H1 = h1;
-    rep.H = h1 - 2.0 * b02 * sum_a2;
-    for (int i = 0; i < n; ++i) {  // MODEL.md 6: bb_i
-      rep.bb[static_cast<size_t>(i)] =
+    rep.H = h1 - 2.0 * b02 * sum_a2;    // (41)
+    for (int i = 0; i < n; ++i) {       // docs/model.md 7: bb_i
+      rep.bb[static_cast<size_t>(i)] =  // (40)/(42)
           at(gains.etab, i) / (2.0 * at(gains.eta, i)) -
           (gains.b01 * p2 + 1.0 / (2.0 * at(gains.b3, i)) + 1.0 / (2.0 * at(gains.b4, i)));
     }
   }
-  // MODEL.md 6: all conditions hold.
+  // docs/model.md 7: all conditions hold.
   const auto pos = [](double v) { return v > 0.0; };
   rep.all_hold = rep.hurwitz && rep.H > 0.0 && std::all_of(rep.ab.begin(), rep.ab.end(), pos) &&
                  std::all_of(rep.bb.begin(), rep.bb.end(), pos);
@@ -323,7 +323,7 @@ ConditionReport CheckConditions(const model::GainSet& gains, const Eigen::Matrix
 ConditionReport CheckConditions(const model::GainSet& gains) {
   if (gains.Q.size() != 0) return CheckConditions(gains, gains.Q);
   const int n = std::max(gains.order(), 0);
-  return CheckConditions(gains, Eigen::MatrixXd::Identity(n, n));  // MODEL.md 6: Q = I
+  return CheckConditions(gains, Eigen::MatrixXd::Identity(n, n));  // docs/model.md 7: Q = I
 }
 
 Eigen::MatrixXd ParseQ(const std::string& spec, int n) {
@@ -358,7 +358,7 @@ nlohmann::json ToJson(const ConditionReport& rep) {
 }
 
 std::string FormatReport(const ConditionReport& rep) {
-  std::string out = fmt::format("Stability conditions (MODEL.md section 6), n = {}\n", rep.n);
+  std::string out = fmt::format("Stability conditions (docs/model.md section 7), n = {}\n", rep.n);
   out += "  eigenvalues of A:";
   for (const auto& z : rep.eig_A) {
     out += z.imag() == 0.0 ? fmt::format("  {:.6g}", z.real())
@@ -388,13 +388,14 @@ std::string FormatReport(const ConditionReport& rep) {
   if (rep.BoundApplies()) {
     out += fmt::format(
         "  Every ab_i > 0, so H < {} < 0 for any r and Q: the printed conditions cannot all hold\n"
-        "  at once (MODEL.md section 6). They are sufficient, not necessary: the loop may still "
+        "  at once (docs/model.md section 7). They are sufficient, not necessary: the loop may "
+        "still "
         "track.\n",
         Fmt(rep.H_upper_bound));
   } else {
     out +=
         "  Some ab_i <= 0, so the conditions fail already; and no gain set satisfies every\n"
-        "  ab_i > 0 together with H > 0 (MODEL.md section 6): they cannot all hold at once.\n";
+        "  ab_i > 0 together with H > 0 (docs/model.md section 7): they cannot all hold at once.\n";
   }
   out += fmt::format("  All conditions hold: {}\n", rep.all_hold ? "yes" : "no");
   return out;

@@ -1,10 +1,11 @@
-// The paper's stability conditions (MODEL.md section 6) as pure functions of a GainSet and Q.
+// The paper's stability conditions (docs/model.md section 7) as pure functions of a GainSet and Q.
 //
 // Nothing here simulates. Given the observer gains r, the observer error matrix A(r) is formed,
 // the Lyapunov equation A^T P + P A = -Q (14) is solved for P, and the margins H, ab_i, bb_i are
-// evaluated exactly as MODEL.md section 6 prints them. A margin > 0 means that condition holds.
+// evaluated exactly as docs/model.md section 7 prints them. A margin > 0 means that condition
+// holds.
 //
-// MODEL.md section 6 also proves that, for this A, every ab_i > 0 forces
+// docs/model.md section 7 also proves that, for this A, every ab_i > 0 forces
 // H < b_02/n - 4 (n-1) b_02 < 0, so the printed conditions cannot all hold at once. The report
 // carries that bound so that callers (the CLI, a tuner) can say so plainly instead of searching.
 //
@@ -43,7 +44,7 @@ bool IsHurwitzPolynomial(const std::vector<double>& r);
 // Throws std::invalid_argument if A is not square, Q has another size, or the system is singular.
 Eigen::MatrixXd SolveLyapunov(const Eigen::MatrixXd& A, const Eigen::MatrixXd& Q);
 
-// Every quantity of MODEL.md section 6 for one gain set and one Q.
+// Every quantity of docs/model.md section 7 for one gain set and one Q.
 // When A is not Hurwitz, P does not certify anything: P, lyapunov_residual, norm_P, H0, H1, H and
 // every bb_i are NaN (ToJson writes null, FormatReport "n/a"); eig_A, lambda_min_Q, ab and
 // H_upper_bound do not depend on P and are always set.
@@ -73,7 +74,7 @@ struct ConditionReport {
   std::vector<std::pair<std::string, double>> Margins() const;
 };
 
-// Evaluates every condition of MODEL.md section 6 for gains of order n = gains.order().
+// Evaluates every condition of docs/model.md section 7 for gains of order n = gains.order().
 // Throws std::invalid_argument if model::Validate finds a problem with the gains (gains.Q is
 // ignored) or if Q is not n x n, finite, symmetric and positive definite.
 ConditionReport CheckConditions(const model::GainSet& gains, const Eigen::MatrixXd& Q);
@@ -98,7 +99,7 @@ nlohmann::json ToJson(const ConditionReport& report);
 
 // A human-readable table: eigenvalues of A, the Lyapunov residual, ||P||, lambda_min(Q), H0, H1,
 // then H, ab_i, bb_i each with pass/FAIL, the H bound, and a plain sentence on feasibility: the
-// printed conditions cannot all hold together (MODEL.md section 6). Ends with a newline.
+// printed conditions cannot all hold together (docs/model.md section 7). Ends with a newline.
 std::string FormatReport(const ConditionReport& report);
 
 }  // namespace fotune::tuning

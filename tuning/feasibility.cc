@@ -273,7 +273,7 @@ std::string FeasibilityResult::BriefReport() const {
   return fmt::format(
       "{}{}: smallest normalised margin {} (worst chosen margin {}); {} evaluations "
       "in {:.3g} s",
-      verdict(), !feasible && proved_infeasible ? " (proved, MODEL.md section 6)" : "",
+      verdict(), !feasible && proved_infeasible ? " (proved, docs/model.md section 7)" : "",
       Fmt(objective), worst_text, evaluations, wall_time_s);
 }
 
@@ -306,7 +306,8 @@ std::string FeasibilityResult::FullReport() const {
     out += "Every chosen condition holds at the best point.\n";
   } else if (proved_infeasible) {
     out +=
-        "The chosen set contains H and ab_1..ab_(n-1), which MODEL.md section 6 proves cannot\n"
+        "The chosen set contains H and ab_1..ab_(n-1), which docs/model.md section 7 proves "
+        "cannot\n"
         "  hold together (ab_i > 0 forces H < b02/n - 4(n-1) b02 < 0); the best point is the\n"
         "  least-violating one found. The conditions are sufficient, not necessary.\n";
   } else {

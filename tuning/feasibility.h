@@ -1,12 +1,12 @@
-// Feasibility search for the paper's stability conditions (MODEL.md section 6): how close can a
-// gain set in a parameter space (tuning/space.h) come to satisfying a chosen subset of H > 0,
+// Feasibility search for the paper's stability conditions (docs/model.md section 7): how close can
+// a gain set in a parameter space (tuning/space.h) come to satisfying a chosen subset of H > 0,
 // ab_i > 0, bb_i > 0?
 //
 // The search maximises the smallest normalised margin of the chosen conditions with NLopt: a
 // global derivative-free method over the space's box (GN_ISRES by default), then a local polish
 // (LN_SBPLX by default) from the best point found. The verdict is "feasible" when every chosen
 // margin is > 0 at the best point, else "infeasible". When the chosen set contains H and
-// ab_1..ab_(n-1), MODEL.md section 6 proves it infeasible for every gain set (H < b_02/n -
+// ab_1..ab_(n-1), docs/model.md section 7 proves it infeasible for every gain set (H < b_02/n -
 // 4 (n-1) b_02 < 0); the result says so (proved_infeasible) and the search still reports the
 // least-violating point and its margins. Otherwise "infeasible" only means none was found.
 //
@@ -46,7 +46,7 @@ namespace fotune::tuning {
 // "--conditions: unknown condition 'ab7' (use all, H, ab, bb, ab1..ab3, bb1..bb3)".
 std::vector<std::string> ParseConditionList(const std::string& list, int n);
 
-// Whether MODEL.md section 6 proves that `conditions` cannot hold together: they contain H and
+// Whether docs/model.md section 7 proves that `conditions` cannot hold together: they contain H and
 // ab_1..ab_(n-1).
 bool ProvablyInfeasible(const std::vector<std::string>& conditions, int n);
 

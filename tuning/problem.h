@@ -2,7 +2,7 @@
 //
 // A point x (optimiser coordinates of a Space) maps to a gain set; Evaluate() simulates the
 // case's closed loop with it, scores the run with the Objective, and computes the margins of the
-// chosen stability conditions (MODEL.md 6, normalised as in feasibility.h) and of the
+// chosen stability conditions (docs/model.md 7, normalised as in feasibility.h) and of the
 // objective's hard limits. Constraints are either hard (returned to the backend as c_k(x) <= 0,
 // c_k = -normalised margin) or penalties added to the cost:
 //   cost = objective + penalty_weight * sum_k min(0, margin_k)^2.

@@ -28,7 +28,7 @@
 // lower > 0 in any case. Q_diag needs a diagonal base Q (an empty base Q counts as identity), so
 // that every point of the space has a positive definite Q.
 //
-// observer_poles replaces r: the poles p_1..p_n of the observer error matrix A (MODEL.md
+// observer_poles replaces r: the poles p_1..p_n of the observer error matrix A (docs/model.md
 // section 6) are the roots of s^n + r_1 s^(n-1) + ... + r_n, so r is computed from them and A is
 // Hurwitz at every point of the space. "real" lists real poles, "pairs" complex pairs re +- i im;
 // each bound object has "lower", "upper" and "scale". count(real) + 2 count(pairs) must equal n.

@@ -58,7 +58,7 @@ def test_simulate_gives_the_metrics_and_trace_of_fotune_simulate(fotune, paper, 
 def test_check_gives_the_json_of_fotune_check(fotune, paper):
     _, gains = paper
     done = run_cli("check", "--gains", PAPER_GAINS, "--json")
-    assert done.returncode == 1  # the paper's gains fail bb (MODEL.md section 6)
+    assert done.returncode == 1  # the paper's gains fail bb (docs/model.md section 7)
     cli = json.loads(done.stdout)
     report = fotune.check(gains)
     assert same(report, cli)

@@ -1,4 +1,4 @@
-// Gain files: every controller parameter of MODEL.md section 5, plus omega, Q and the fuzzy
+// Gain files: every controller parameter of docs/model.md section 5, plus omega, Q and the fuzzy
 // memberships, as JSON. Shipped example: studies/gains/paper.json.
 //
 //   {
@@ -7,9 +7,9 @@
 //     "eta": [0.001, 0.001, 0.001], "etab": [1, 1, 1],
 //     "b01": 20, "b02": 0.25, "b1": [20, 20, 20], "b2": [...], "b3": [...], "b4": [10, 1, 1],
 //     "b15": 3, "b16": 2,
-//     "omega": 0.1,                                        optional, default 0.1 (MODEL.md)
+//     "omega": 0.1,                                        optional, default 0.1 (docs/model.md)
 //     "Q": "identity" | [[...], ...],                      optional, default identity
-//     "fuzzy": {"centres": [-2, -1, 0, 1, 2], "width": 4}, optional, MODEL.md's defaults
+//     "fuzzy": {"centres": [-2, -1, 0, 1, 2], "width": 4}, optional, docs/model.md's defaults
 //     "provenance": {...}                                  optional, kept but not interpreted
 //   }
 // The order n is the length of "c"; every other size is checked against it. Unknown keys are

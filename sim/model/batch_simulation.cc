@@ -90,7 +90,7 @@ FOTUNE_LANE_INLINE void PackRhsWith(const Layout& L, FilterKind filter, Pack& k,
   const internal::LoopPoint<LanePack> point = internal::ComputeLoop(
       L, filter, k.coefficients, k.X.data(), k.y_d, k.dy_d, k.d.data(),
       [kp](const LanePack* x, LanePack* f) __attribute__((always_inline)) {
-        // MODEL.md (46), as Plant::Nonlinearities.
+        // docs/model.md (46), as Plant::Nonlinearities.
         f[0] = kp[0] * (x[0] - x[0] * x[0] * x[0]);
         f[1] = kp[1] * x[0] - kp[2] * x[1];
         f[2] = -kp[3] * x[1];

@@ -23,7 +23,7 @@ const char* FilterKindName(FilterKind kind) {
 
 namespace internal {
 
-// MODEL.md (24): tau_1's S_1 gain beyond c_1 is 1/(2 b11) + (b14 + b15 + b16 (1 + a1))/2.
+// docs/model.md (24): tau_1's S_1 gain beyond c_1 is 1/(2 b11) + (b14 + b15 + b16 (1 + a1))/2.
 void FillCoefficients(const GainSet& g, LoopCoefficients<double>& out) {
   const int n = g.order();
   out.centres.assign(g.fuzzy.centres.begin(), g.fuzzy.centres.end());
@@ -47,7 +47,7 @@ void FillCoefficients(const GainSet& g, LoopCoefficients<double>& out) {
 
 }  // namespace internal
 
-// MODEL.md 2: x, xh, phi, xi, theta, Mh in this order, 3n + nR + 2(n-1) entries.
+// docs/model.md 2: x, xh, phi, xi, theta, Mh in this order, 3n + nR + 2(n-1) entries.
 Layout::Layout(int order, int rule_count) : n(order), rules(rule_count) {
   x = 0;
   xh = n;
@@ -170,13 +170,13 @@ Eigen::VectorXd ClosedLoop::InitialState(const Eigen::VectorXd& x0) const {
   }
   Eigen::VectorXd X = Eigen::VectorXd::Zero(layout_.dim);
   X.segment(layout_.x, n) = x0;
-  // MODEL.md 2 and (20): theta_i(0) = tau_i(0): tau_i depends on theta_1..theta_{i-1} only (through
-  // S_i and the filter rate of block i-1, which vanishes once theta_{i-1} = tau_{i-1}), so fix them
-  // in order.
+  // docs/model.md 2 and (20): theta_i(0) = tau_i(0): tau_i depends on theta_1..theta_{i-1} only
+  // (through S_i and the filter rate of block i-1, which vanishes once theta_{i-1} = tau_{i-1}), so
+  // fix them in order.
   Signals s;
   for (int i = 0; i < n - 1; ++i) {
     Evaluate(0.0, X, s);
-    X[layout_.theta + i] = s.tau[static_cast<size_t>(i)];
+    X[layout_.theta + i] = s.tau[static_cast<size_t>(i)];  // (20)
   }
   return X;
 }
@@ -212,7 +212,7 @@ fde::FdeSystem ClosedLoop::AsSystem() const {
   return s;
 }
 
-// MODEL.md 1, Figure 1: the free plant, u = d = 0, the chain terms x_{i+1} kept.
+// docs/model.md 1, Figure 1: the free plant, u = d = 0, the chain terms x_{i+1} kept.
 fde::FdeSystem FreePlantSystem(const Plant& plant) {
   fde::FdeSystem s;
   s.dim = plant.order();

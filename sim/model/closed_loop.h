@@ -1,4 +1,4 @@
-// The closed loop of MODEL.md sections 1-5: plant, fuzzy state observer, disturbance observer,
+// The closed loop of docs/model.md sections 1-5: plant, fuzzy state observer, disturbance observer,
 // virtual controls, nonlinear (or linear) filter and adaptive laws, as one Caputo system
 // D^a X = F(t, X) of dimension 3n + nR + 2(n-1) (28 for the paper's case).
 //
@@ -9,11 +9,11 @@
 //   xi    [n R]   fuzzy weights, block i holds xi_i in R^R (26)
 //   theta [n-1]   filter outputs (20)/(25)
 //   Mh    [n-1]   bound estimates (21)
-// Every signal is evaluated in MODEL.md 3's order: fuzzy basis psi_i, Dh_i = phi_i + a_i xh_i,
+// Every signal is evaluated in docs/model.md 3's order: fuzzy basis psi_i, Dh_i = phi_i + a_i xh_i,
 // S_1 = y - y_d, S_i = xh_i - theta_{i-1}, tau_1..tau_n with vt_i = theta_i - tau_i and
 // D^a theta_i (the filter) known before tau_{i+1} is formed, u = tau_n.
 //
-// The fuzzy basis uses the log-sum-exp form of psi_i (the same value as MODEL.md's product
+// The fuzzy basis uses the log-sum-exp form of psi_i (the same value as docs/model.md's product
 // ratio, without underflow for large |xh|). It is computed once per evaluation and shared by
 // the observer, the weights and the controls.
 //

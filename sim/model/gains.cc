@@ -39,7 +39,7 @@ const GainField* FindGainField(const std::string& name) {
   return nullptr;
 }
 
-// MODEL.md 5: the paper's parameters; omega = 0.1 and Q = I are MODEL.md's defaults.
+// docs/model.md 5: the paper's parameters; omega = 0.1 and Q = I are docs/model.md's defaults.
 GainSet PaperGains() {
   GainSet g;
   g.c = {2.0, 2.0, 2.0};

@@ -1,4 +1,4 @@
-// The controller's parameters: every constant of MODEL.md section 5, plus omega and Q.
+// The controller's parameters: every constant of docs/model.md section 5, plus omega and Q.
 //
 // A GainSet is plain data. Vectors indexed by block i = 1..n are stored 0-based
 // (c[0] is c_1). Sizes: n for c, a, r, eta, etab, b1..b4; n-1 for zeta, zeta1,
@@ -13,7 +13,7 @@
 
 namespace fotune::model {
 
-// Gaussian memberships mu_l(z) = exp(-(z - centres[l])^2 / width) (MODEL.md section 3.1).
+// Gaussian memberships mu_l(z) = exp(-(z - centres[l])^2 / width) (docs/model.md section 3.1).
 struct FuzzyOptions {
   std::vector<double> centres = {-2.0, -1.0, 0.0, 1.0, 2.0};  // R = 5 rules
   double width = 4.0;                                         // w > 0
@@ -36,8 +36,8 @@ struct GainSet {
   std::vector<double> b4;      // b_i4 > 0 (b_14 enters tau_1 and bb_1)
   double b15 = 0.0;            // b_15 > 0
   double b16 = 0.0;            // b_16 > 0
-  double omega = 0.1;          // omega > 0: smoothing of the nonlinear filter (MODEL.md default)
-  Eigen::MatrixXd Q;           // Q = Q^T > 0 of A^T P + P A = -Q; empty means identity
+  double omega = 0.1;  // omega > 0: smoothing of the nonlinear filter (docs/model.md default)
+  Eigen::MatrixXd Q;   // Q = Q^T > 0 of A^T P + P A = -Q; empty means identity
   FuzzyOptions fuzzy;
 
   int order() const { return static_cast<int>(c.size()); }
@@ -68,7 +68,7 @@ const std::vector<GainField>& GainFields();
 // The row of `name`, or nullptr.
 const GainField* FindGainField(const std::string& name);
 
-// The paper's gains (MODEL.md section 5) for the Chua-Hartley case, n = 3.
+// The paper's gains (docs/model.md section 5) for the Chua-Hartley case, n = 3.
 GainSet PaperGains();
 
 // Every problem with the gain set, each with its JSON path (for example {"gains.r[2]", "must be

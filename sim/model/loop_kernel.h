@@ -3,7 +3,7 @@
 // (batch_simulation.h). Both instantiations perform the same IEEE operations in the same order
 // per lane (element-wise vector arithmetic; exp, sqrt and fabs lane by lane with the scalar
 // functions), so a lane's values are bitwise those of the scalar path given the same inputs.
-// Internal to sim/model: MODEL.md's equations are documented in closed_loop.h/.cc.
+// Internal to sim/model: docs/model.md's equations are documented in closed_loop.h/.cc.
 #pragma once
 
 #include <algorithm>
@@ -177,7 +177,7 @@ struct LoopPoint {
 };
 
 // The signals and (dX not null) the right-hand side at X, given the time terms y_d, D^a y_d and
-// d (n values) at t. `nonlinearities(x, f)` writes the plant's f_i(x). MODEL.md 3's order.
+// d (n values) at t. `nonlinearities(x, f)` writes the plant's f_i(x). docs/model.md 3's order.
 // `exp` is the exponential of the fuzzy basis (LaneExp: std::exp in every lane).
 template <class V, class Nonlinearities, class Exp>
 FOTUNE_LANE_INLINE LoopPoint<V> ComputeLoop(const Layout& L, FilterKind filter_kind,
@@ -194,7 +194,7 @@ FOTUNE_LANE_INLINE LoopPoint<V> ComputeLoop(const Layout& L, FilterKind filter_k
   V* psi = s.psi.data();
   V* logw = s.logw.data();
 
-  // MODEL.md (9): psi_i(xh_1..xh_i), normalised products of Gaussian memberships, in log form.
+  // docs/model.md (9): psi_i(xh_1..xh_i), normalised products of Gaussian memberships, in log form.
   const V inv_width = g.inv_width;
   for (int l = 0; l < R; ++l) logw[l] = V{} + 0.0;
   for (int i = 0; i < n; ++i) {
@@ -212,48 +212,48 @@ FOTUNE_LANE_INLINE LoopPoint<V> ComputeLoop(const Layout& L, FilterKind filter_k
     }
     V dot = V{} + 0.0;
     for (int l = 0; l < R; ++l) {
-      psi[i * R + l] /= sum;
+      psi[i * R + l] /= sum;  // (9)
       dot += xi[i * R + l] * psi[i * R + l];
     }
     s.fh[i] = dot / g.a[i];
-    // MODEL.md (28): the disturbance estimate Dh_i = phi_i + a_i xh_i.
-    s.Dh[i] = phi[i] + g.a[i] * xh[i];
+    // docs/model.md (28): the disturbance estimate Dh_i = phi_i + a_i xh_i.
+    s.Dh[i] = phi[i] + g.a[i] * xh[i];  // (28)
   }
 
-  // MODEL.md (22): the error surfaces, then (24) the virtual controls with the filter.
+  // docs/model.md (22): the error surfaces, then (24) the virtual controls with the filter.
   const V y = x[0];
   const V ey = y - xh[0];
-  s.S[0] = y - y_d;
-  for (int i = 1; i < n; ++i) s.S[i] = xh[i] - theta[i - 1];
-  // MODEL.md (20)/(25): the filter rate D^a theta_i = -vt_i/zeta_i [- S_i - Mh_i^2 vt_i /
-  // sqrt(Mh_i^2 vt_i^2 + omega^2) when nonlinear, MODEL.md 3.5].
+  s.S[0] = y - y_d;                                           // (22)
+  for (int i = 1; i < n; ++i) s.S[i] = xh[i] - theta[i - 1];  // (22)
+  // docs/model.md (20)/(25): the filter rate D^a theta_i = -vt_i/zeta_i [- S_i - Mh_i^2 vt_i /
+  // sqrt(Mh_i^2 vt_i^2 + omega^2) when nonlinear, docs/model.md 3.5].
   auto filter = [&](int i) {
     const V v = s.vt[i];
     V rate = -v / g.zeta[i];
     if (filter_kind == FilterKind::kNonlinear) {
       const V m2 = Mh[i] * Mh[i];
-      rate -= s.S[i] + m2 * v / LaneSqrt(m2 * v * v + g.omega * g.omega);
+      rate -= s.S[i] + m2 * v / LaneSqrt(m2 * v * v + g.omega * g.omega);  // (20)/(39)
     }
     return rate;
   };
-  // MODEL.md (24): tau_1 = -c_1 S_1 - fh_1 - Dh_1 + D^a y_d - tau1_gain S_1.
-  s.tau[0] = -g.c[0] * s.S[0] - s.fh[0] - s.Dh[0] + dy_d - g.tau1_gain * s.S[0];
+  // docs/model.md (24): tau_1 = -c_1 S_1 - fh_1 - Dh_1 + D^a y_d - tau1_gain S_1.
+  s.tau[0] = -g.c[0] * s.S[0] - s.fh[0] - s.Dh[0] + dy_d - g.tau1_gain * s.S[0];  // (24)
   for (int i = 0; i < n; ++i) {
     if (i > 0) {
-      // MODEL.md (24): tau_i = -c_i S_i - r_i ey - S_{i-1} - fh_i - Dh_i - b_i4/(2 a_i^2) S_i
+      // docs/model.md (24): tau_i = -c_i S_i - r_i ey - S_{i-1} - fh_i - Dh_i - b_i4/(2 a_i^2) S_i
       // + D^a theta_{i-1}.
       s.tau[i] = -g.c[i] * s.S[i] - g.r[i] * ey - s.S[i - 1] - s.fh[i] - s.Dh[i] -
-                 g.tau_s_gain[i] * s.S[i] + s.dtheta[i - 1];
+                 g.tau_s_gain[i] * s.S[i] + s.dtheta[i - 1];  // (24)
     }
     if (i < n - 1) {
-      s.vt[i] = theta[i] - s.tau[i];  // MODEL.md (22)
+      s.vt[i] = theta[i] - s.tau[i];  // docs/model.md (22)
       s.dtheta[i] = filter(i);
     }
   }
-  const V u = s.tau[n - 1];  // MODEL.md (24): u = tau_n
+  const V u = s.tau[n - 1];  // docs/model.md (24): u = tau_n
 
   if (dX != nullptr) {
-    // MODEL.md (8) and 3.6: the right-hand sides.
+    // docs/model.md (8) and 3.6: the right-hand sides.
     nonlinearities(x, s.f.data());
     for (int i = 0; i < n; ++i) {
       const V next_x = i + 1 < n ? x[i + 1] : u;

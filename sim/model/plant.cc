@@ -208,11 +208,11 @@ void Plant::SetParameters(const std::vector<double>& values) {
 
 void Plant::Nonlinearities(const double* x, double* f) const {
   if (f_expressions_.empty()) {
-    // MODEL.md (46): Chua-Hartley, p = (10/7, 10, 1, 100/7) unless the case overrides it.
+    // docs/model.md (46): Chua-Hartley, p = (10/7, 10, 1, 100/7) unless the case overrides it.
     const auto& p = parameters_;
-    f[0] = p[0] * (x[0] - x[0] * x[0] * x[0]);
-    f[1] = p[1] * x[0] - p[2] * x[1];
-    f[2] = -p[3] * x[1];
+    f[0] = p[0] * (x[0] - x[0] * x[0] * x[0]);  // (46)
+    f[1] = p[1] * x[0] - p[2] * x[1];           // (46)
+    f[2] = -p[3] * x[1];                        // (46)
     return;
   }
   for (int k = 0; k < order_; ++k) compiled_->x[static_cast<size_t>(k)] = x[k];

@@ -1,4 +1,4 @@
-// Strict-feedback plants (MODEL.md 1):
+// Strict-feedback plants (docs/model.md 1):
 //   D^a x_i = x_{i+1} + f_i(x_1..x_i) + d_i(t),  i < n;   D^a x_n = u + f_n(x) + d_n(t);  y = x_1.
 // A Plant holds f and d: either the built-in FO Chua-Hartley nonlinearity (n = 3) or user
 // expressions parsed by muparser (variables x1..xn in f_i, restricted to x1..xi; t in d_i; and

@@ -1,4 +1,4 @@
-// The reference y_d(t) = A cos(w t + p) + offset and its fractional derivative (MODEL.md 4).
+// The reference y_d(t) = A cos(w t + p) + offset and its fractional derivative (docs/model.md 4).
 #pragma once
 
 namespace fotune::model {

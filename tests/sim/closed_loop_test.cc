@@ -45,8 +45,8 @@ Plant OrderTwoPlant() {
                                 {{0.3, 1.5, 0.2, 0.0, ""}, {1.0, 0.0, 0.0, 0.0, "0.1*cos(3*t)"}});
 }
 
-// MODEL.md section 3 written out a second time, in the product-ratio form of the fuzzy basis and
-// plain loops, independent of the model's code.
+// docs/model.md section 3 written out a second time, in the product-ratio form of the fuzzy basis
+// and plain loops, independent of the model's code.
 Eigen::VectorXd ReferenceRhs(const Plant& plant, const GainSet& g, const Reference& ref,
                              double alpha, bool nonlinear, double t, const Eigen::VectorXd& X) {
   const int n = plant.order();
@@ -241,7 +241,8 @@ TEST(ClosedLoop, FuzzyBasisIsAPartitionOfUnityWithoutUnderflow) {
 }
 
 TEST(ClosedLoop, InitialFilterStateEqualsVirtualControls) {
-  // MODEL.md 5's sanity values from an independent implementation: theta(0) = (2.16696, -18.9952).
+  // docs/model.md 5's sanity values from an independent implementation: theta(0) = (2.16696,
+  // -18.9952).
   const ClosedLoop loop(Plant::ChuaHartley(PaperDisturbances()), PaperGains(), Reference{}, 0.98,
                         FilterKind::kNonlinear);
   const Eigen::VectorXd X0 = loop.InitialState(Eigen::Vector3d(0.8, -2.0, 1.0));
@@ -421,7 +422,7 @@ TEST(Simulation, OutputConvergesAtTheSolverOrder) {
 }
 
 TEST(Simulation, PaperCaseSanityFacts) {
-  // MODEL.md 5: |S_1| < 0.25 after 1.5 s, max |u| at t = 0 (about 84).
+  // docs/model.md 5: |S_1| < 0.25 after 1.5 s, max |u| at t = 0 (about 84).
   const ClosedLoop loop(Plant::ChuaHartley(PaperDisturbances()), PaperGains(), Reference{}, 0.98,
                         FilterKind::kNonlinear);
   SimulationOptions so;

@@ -1,4 +1,4 @@
-// The reference y_d = A cos(w t + p) + offset and its fractional derivatives (MODEL.md 4),
+// The reference y_d = A cos(w t + p) + offset and its fractional derivatives (docs/model.md 4),
 // against closed forms and an independent quadrature of the Caputo integral.
 #include "sim/model/reference.h"
 

@@ -467,7 +467,8 @@ TEST(EvaluateWithResiduals, AgreesWithASeparateSimulationAndTheConditions) {
         penalty += std::min(0.0, m) * std::min(0.0, m);
         all_hold = all_hold && m > 0.0;
       }
-      ASSERT_GT(penalty, 0.0);  // the paper's bb_i fail (MODEL.md 6), so the penalty is not void
+      ASSERT_GT(penalty,
+                0.0);  // the paper's bb_i fail (docs/model.md 7), so the penalty is not void
       EXPECT_EQ(e.feasible, all_hold);
       if (mode == ConstraintMode::kPenalty) {
         EXPECT_NEAR(e.cost, ise + c.penalty_weight * penalty, 1e-12 * e.cost);

@@ -267,7 +267,7 @@ TEST(SolveLyapunov, RejectsBadSizesAndSingularSystems) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// The bound of MODEL.md section 6: every ab_i > 0 implies H < b02/n - 4(n-1) b02.
+// The bound of docs/model.md section 7: every ab_i > 0 implies H < b02/n - 4(n-1) b02.
 
 TEST(Conditions, HBoundHoldsOverRandomDrawsWithPositiveAb) {
   std::mt19937_64 rng(2024);
@@ -289,7 +289,7 @@ TEST(Conditions, HBoundHoldsOverRandomDrawsWithPositiveAb) {
       g.b4[i] = LogUniform(1e-2, 1e2, rng);
       g.eta[i] = LogUniform(1e-4, 1e1, rng);
       g.etab[i] = LogUniform(1e-2, 1e2, rng);
-      // a_i just above the ab_i threshold (MODEL.md 6), sometimes barely, sometimes far above.
+      // a_i just above the ab_i threshold (docs/model.md 7), sometimes barely, sometimes far above.
       double threshold = 1.0 / (2.0 * g.b1[i]) + g.b3[i] + 2.0 * g.b02;
       threshold += i + 1 == nn ? g.b2[i] / 2.0 : g.b2[i];
       if (i == 0) threshold += 1.0 / (2.0 * g.b15);
@@ -390,7 +390,8 @@ TEST(Conditions, PaperGainsWithIdentityQ) {
   // Q_33 = 1 = -2 P_32.
   EXPECT_NEAR(rep.P(2, 1), -0.5, 1e-12);
   EXPECT_LT(rep.H, rep.H_upper_bound);
-  // "Negative by four orders of magnitude" (MODEL.md 6): the conditions ask for H > 0 and bb > 0.
+  // "Negative by four orders of magnitude" (docs/model.md 7): the conditions ask for H > 0 and bb >
+  // 0.
   EXPECT_LT(rep.H, -1e3);
   ASSERT_EQ(rep.bb.size(), 3u);
   for (double v : rep.bb) EXPECT_LT(v, -1e3);

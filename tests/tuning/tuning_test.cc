@@ -579,7 +579,7 @@ TEST(Problem, PenaltyModeAddsSquaredViolations) {
   ASSERT_EQ(eh.margins.size(), 2u);
   ASSERT_EQ(eh.constraints.size(), 2u);
   EXPECT_TRUE(es.constraints.empty());
-  EXPECT_FALSE(eh.feasible);  // the paper's gains fail H and bb (MODEL.md 6)
+  EXPECT_FALSE(eh.feasible);  // the paper's gains fail H and bb (docs/model.md 7)
   double violation = 0;
   for (const auto& [name, m] : eh.margins) {
     EXPECT_LT(m, 0.0) << name;

@@ -9,6 +9,7 @@ add_library(fotune_sim
   fde/lane_pece.cc
   fde/steppers.cc
   fde/solver.cc
+  fde/step_loop.cc
   fde/mittag_leffler.cc
   fde/test_problems.cc
   model/gains.cc
@@ -17,6 +18,7 @@ add_library(fotune_sim
   model/closed_loop.cc
   model/metrics.cc
   model/simulation.cc
+  model/batch_packs.cc
   model/batch_simulation.cc
   io/case_file.cc
   io/json_reader.cc

@@ -253,7 +253,7 @@ LanePece::LanePece(const FdeOptions& options, std::vector<double> alphas, int bl
 
 LanePece::~LanePece() = default;
 
-void LanePece::Reset() {
+void LanePece::Begin() {
   pushed_ = 0;
   std::fill(recent_.begin(), recent_.end(), 0.0);
   std::fill(modes_values_.begin(), modes_values_.end(), 0.0);
@@ -282,8 +282,8 @@ void LanePece::Sum(int k, double* out) const {
               far_.data() + static_cast<size_t>(k) * dim_, recent_.data(), out);
 }
 
-void LanePece::Step(const RunInputs& run, int n, double t, Eigen::VectorXd& x,
-                    SolveSummary& summary) {
+std::optional<std::string> LanePece::Step(const RunInputs& run, int n, double t, Eigen::VectorXd& x,
+                                          SolveSummary& summary) {
   // PeceStepper::Step: base = X0 + h^a (C^trap_n + (at_n - a_n) f_0), X = X0 + h^a C^rect_n,
   // then X = base + (h^a a_0) F(t, X) corrector_passes times.
   Sum(1, hist_.data());
@@ -299,6 +299,7 @@ void LanePece::Step(const RunInputs& run, int n, double t, Eigen::VectorXd& x,
     ++summary.rhs_evaluations;
     LaneAffine(groups_, blocks_, hab_.data(), nullptr, base_.data(), f_.data(), nullptr, x.data());
   }
+  return std::nullopt;
 }
 
 }  // namespace fotune::fde

@@ -31,13 +31,13 @@
 #include <new>
 #include <vector>
 
-#include "sim/fde/solver.h"
+#include "sim/fde/step_loop.h"
 
 namespace fotune::fde {
 
 inline constexpr int kLaneGroup = 8;
 
-class LanePece {
+class LanePece final : public StepEngine {
  public:
   // `options` as FdeSolver's (validated; method pece, history soe; options.alpha is not used),
   // `alphas` one per lane (groups * kLaneGroup entries, each in (0, 1]), `blocks` >= 1 blocks per
@@ -51,13 +51,15 @@ class LanePece {
   int num_modes() const { return modes_; }
 
   // Forgets every pushed value (as History::Reset).
-  void Reset();
+  void Begin() override;
   // Appends f_j, j = the number pushed so far (dim() finite values); at most NumSteps() + 1.
-  void Push(const double* f);
+  void Push(const double* f) override;
   // X_n at t = n h from X_{n-1} in `x`, as PeceStepper::Step with each lane's alpha: the
   // rectangle predictor, then corrector_passes trapezoidal corrections through system.rhs.
-  // run.ha is not used (each lane has its own h^a). Counts the evaluations in `summary`.
-  void Step(const RunInputs& run, int n, double t, Eigen::VectorXd& x, SolveSummary& summary);
+  // run.ha is not used (each lane has its own h^a). Counts the evaluations in `summary`; never
+  // fails (nullopt).
+  std::optional<std::string> Step(const RunInputs& run, int n, double t, Eigen::VectorXd& x,
+                                  SolveSummary& summary) override;
 
  private:
   // Writes kernel k's C^k_n (n = pushed values) into out.

@@ -7,6 +7,7 @@
 #include <optional>
 #include <stdexcept>
 
+#include "sim/fde/step_loop.h"
 #include "util/validation.h"
 
 namespace fotune::fde {
@@ -130,62 +131,21 @@ SolveSummary FdeSolver::Solve(const FdeSystem& system, const Eigen::VectorXd& x0
   if (!system.rhs) throw std::invalid_argument("system.rhs: is empty");
 
   const auto start = std::chrono::steady_clock::now();
-  SolveSummary summary;
-  const double h = options_.step_s;
-  const double ha = std::pow(h, options_.alpha);
-  const auto& rhs = system.rhs;
-
-  history_->Reset();
-  stepper_->Begin();
-  Eigen::VectorXd f0(dim_), f(dim_), x(dim_);
-
-  rhs(0.0, x0, f0);
-  ++summary.rhs_evaluations;
-  history_->Push(f0.data());
-  if (observer) observer(0, 0.0, x0);
-  x = x0;
-  const RunInputs run{system, x0, f0, ha};
-
-  auto finish = [&](SolveStatus status, double t, std::string message) {
-    summary.status = status;
-    summary.failure_time_s = status == SolveStatus::kOk ? 0.0 : t;
-    summary.message = std::move(message);
-    summary.wall_time_s =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    return summary;
-  };
-  auto bad_state = [&](const Eigen::VectorXd& v) {
-    for (int i = 0; i < dim_; ++i) {
-      if (!std::isfinite(v[i]) || std::abs(v[i]) > options_.divergence_bound) return i;
-    }
-    return -1;
-  };
-
-  for (int n = 1; n <= num_steps_; ++n) {
-    const double t = n * h;
-    if (std::optional<std::string> failure = stepper_->Step(run, n, t, *history_, x, summary)) {
-      summary.last_time_s = (n - 1) * h;
-      return finish(SolveStatus::kSolverFailed, t, std::move(*failure));
-    }
-    if (const int i = bad_state(x); i >= 0) {
-      summary.last_time_s = (n - 1) * h;
-      return finish(SolveStatus::kDiverged, t,
-                    fmt::format("diverged at t = {:.6g} s: state {} = {} (bound {:g})", t, i, x[i],
-                                options_.divergence_bound));
-    }
-    rhs(t, x, f);
-    ++summary.rhs_evaluations;
-    if (!f.allFinite()) {
-      summary.last_time_s = (n - 1) * h;
-      return finish(SolveStatus::kDiverged, t,
-                    fmt::format("diverged at t = {:.6g} s: the right-hand side is not finite", t));
-    }
-    history_->Push(f.data());
-    ++summary.steps;
-    summary.last_time_s = t;
-    if (observer) observer(n, t, x);
+  StepperEngine engine(*stepper_, *history_);
+  const StepLoopSettings settings{num_steps_, options_.step_s,
+                                  std::pow(options_.step_s, options_.alpha),
+                                  options_.divergence_bound};
+  LaneObserver each;
+  if (observer) {
+    each = [&observer](int n, double t, const Eigen::VectorXd& x, const std::vector<char>&) {
+      observer(n, t, x);
+    };
   }
-  return finish(SolveStatus::kOk, summary.last_time_s, "");
+  SolveSummary summary =
+      std::move(RunStepLoop(engine, system, x0, {1, dim_, 1}, settings, each).summary[0]);
+  summary.wall_time_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return summary;
 }
 
 }  // namespace fotune::fde

@@ -44,6 +44,7 @@
 #include <vector>
 
 #include "sim/fde/solver.h"
+#include "sim/fde/step_loop.h"
 #include "sim/model/closed_loop.h"
 #include "sim/model/simulation.h"
 
@@ -87,6 +88,9 @@ class BatchSimulator {
 
  private:
   struct Workspace;
+  // The step engine for these options and lanes, the workspace's when it fits (else made anew).
+  fde::StepEngine& Engine(const fde::FdeOptions& solver_options, int total, int lane_dim,
+                          const std::vector<double>& alphas, bool one_alpha);
   BatchOptions options_;
   std::unique_ptr<Workspace> workspace_;
 };

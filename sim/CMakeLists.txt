@@ -20,6 +20,7 @@ add_library(fotune_sim
   model/simulation.cc
   model/batch_packs.cc
   model/batch_simulation.cc
+  model/batch_plan.cc
   io/case_file.cc
   io/json_reader.cc
   io/gain_file.cc

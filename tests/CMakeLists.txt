@@ -13,7 +13,8 @@ fotune_add_test(mittag_leffler_test SOURCES sim/mittag_leffler_test.cc LIBS fotu
 fotune_add_test(fde_solver_test SOURCES sim/weights_test.cc sim/fde_solver_test.cc LIBS fotune_sim quadmath)
 fotune_add_test(exponential_sum_test SOURCES sim/exponential_sum_test.cc LIBS fotune_sim)
 fotune_add_test(conditions_test SOURCES tuning/conditions_test.cc LIBS fotune_tuning)
-fotune_add_test(closed_loop_test SOURCES sim/closed_loop_test.cc LIBS fotune_sim)
+fotune_add_test(closed_loop_test SOURCES sim/closed_loop_test.cc sim/batch_plan_test.cc
+                LIBS fotune_sim)
 fotune_add_test(reference_metrics_test SOURCES sim/reference_test.cc sim/metrics_test.cc
                 LIBS fotune_sim)
 fotune_add_test(case_files_test SOURCES sim/case_files_test.cc LIBS fotune_sim)

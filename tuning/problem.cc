@@ -7,6 +7,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include "sim/model/batch_plan.h"
 #include "tuning/conditions.h"
 #include "tuning/feasibility.h"
 
@@ -169,38 +170,40 @@ void TuningProblem::FinishEvaluation(Evaluation& e) const {
 
 std::vector<Evaluation> TuningProblem::EvaluateMany(const std::vector<std::vector<double>>& points,
                                                     Workspace& workspace) const {
-  std::vector<Evaluation> out;
-  out.reserve(points.size());
   if (objective_.robust()) {
-    for (const auto& x : points) out.push_back(Evaluate(x, workspace));
-    return out;
+    std::vector<Evaluation> each;
+    for (const auto& x : points) each.push_back(Evaluate(x, workspace));
+    return each;
   }
-  const size_t lanes = kPointBatchLanes;
-  if (workspace.lanes.size() < lanes) workspace.lanes.resize(lanes);
-  for (size_t first = 0; first < points.size(); first += lanes) {
-    const size_t count = std::min(lanes, points.size() - first);
-    std::vector<model::GainSet> gains;
-    std::vector<const model::ClosedLoop*> loops;
-    for (size_t k = 0; k < count; ++k) {
-      gains.push_back(space_.ToGains(points[first + k]));
-      loops.push_back(&PrepareLoop(spec_, gains.back(), workspace.lanes[k]));
-    }
-    if (count < 2 || !model::BatchRefusal(loops, spec_.solver).empty()) {
-      for (size_t k = 0; k < count; ++k) out.push_back(Evaluate(points[first + k], workspace));
-      continue;
-    }
-    if (!workspace.lane_batch) workspace.lane_batch = std::make_unique<model::BatchSimulator>();
-    model::SimulationOptions options;
-    options.record_trace = false;
-    options.cancel = cancel_;
+  // Every point's loop prepared in its own lane workspace, then model::PlanBatches' rule.
+  if (workspace.lanes.size() < points.size()) workspace.lanes.resize(points.size());
+  std::vector<model::GainSet> gains;
+  std::vector<const model::ClosedLoop*> loops;
+  for (size_t k = 0; k < points.size(); ++k) {
+    gains.push_back(space_.ToGains(points[k]));
+    loops.push_back(&PrepareLoop(spec_, gains.back(), workspace.lanes[k]));
+  }
+  const model::BatchPlan plan = model::PlanBatches(
+      loops, std::vector<fde::FdeOptions>(points.size(), spec_.solver), kPointBatchLanes, 2);
+  std::vector<Evaluation> out(points.size());
+  for (const size_t k : plan.singles) out[k] = Evaluate(points[k], workspace);
+  if (!plan.passes.empty() && !workspace.lane_batch) {
+    workspace.lane_batch = std::make_unique<model::BatchSimulator>();
+  }
+  model::SimulationOptions options;
+  options.record_trace = false;
+  options.cancel = cancel_;
+  for (const std::vector<size_t>& pass : plan.passes) {
+    std::vector<const model::ClosedLoop*> lanes;
+    for (const size_t k : pass) lanes.push_back(loops[k]);
     const std::vector<model::SimulationResult> runs = workspace.lane_batch->Simulate(
-        loops, std::vector<Eigen::VectorXd>(count, spec_.x0), spec_.solver, options);
-    for (size_t k = 0; k < count; ++k) {
-      Evaluation e = BeginEvaluation(points[first + k], gains[k]);
-      ScoreNominal(runs[k], e);
+        lanes, std::vector<Eigen::VectorXd>(pass.size(), spec_.x0), spec_.solver, options);
+    for (size_t j = 0; j < pass.size(); ++j) {
+      Evaluation& e = out[pass[j]];
+      e = BeginEvaluation(points[pass[j]], gains[pass[j]]);
+      ScoreNominal(runs[j], e);
       e.batched = true;
       FinishEvaluation(e);
-      out.push_back(std::move(e));
     }
   }
   return out;

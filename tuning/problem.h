@@ -119,8 +119,9 @@ class TuningProblem {
                       bool* residuals_ok) const;
   // Evaluates every point of `points`, result k points[k]'s. A nominal objective: the points'
   // simulations (different gains, the same case) run as the lanes of model::BatchSimulator
-  // passes, kPointBatchLanes consecutive points to a pass, when model::BatchRefusal allows them
-  // (the built-in plant, method pece, history soe; a pass of two or more), else one at a time;
+  // passes as model::PlanBatches plans them (kPointBatchLanes points to a pass, a pass of two or
+  // more, when model::BatchRefusal allows: the built-in plant, method pece, history soe), the
+  // others one at a time;
   // each result is then what Evaluate gives except for the batch's rounding (its vector exp, sin
   // and cos: the bound measured is in docs/performance.md), with `batched` set. The objective,
   // margins, constraints and failure handling are Evaluate's own code. A robust objective:

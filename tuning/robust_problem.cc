@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "sim/model/batch_plan.h"
 #include "tuning/problem.h"
 
 namespace fotune::tuning {
@@ -43,45 +44,22 @@ void TuningProblem::EvaluateRobust(const model::GainSet& gains, Workspace& works
     out.rhs_evals = run.solve.rhs_evaluations;
     out.pass_margin = out.value.failed ? -INFINITY : PassMargin(robust.pass, out.value.metrics);
   };
-  // The work: batches of scenarios (robust "simulation": "batch") and single scenarios. Batches
-  // are formed in scenario order among scenarios whose solver options are equal but for alpha
-  // (lanes of their own alpha share a pass), kRobustBatchLanes at most and kRobustBatchMinLanes at
-  // least (fewer run one at a time); a lane's result does not
-  // depend on its batch, so neither do the sums below.
+  // The work: batches of scenarios (robust "simulation": "batch", model::PlanBatches' rule,
+  // kRobustBatchLanes to a pass and at least kRobustBatchMinLanes) and single scenarios; a
+  // lane's result does not depend on its batch, so neither do the sums below.
   std::vector<std::vector<size_t>> batches;
   std::vector<size_t> singles;
   if (robust.simulation == RobustSimulation::kBatch) {
-    std::vector<char> grouped(count, 0);
+    std::vector<const model::ClosedLoop*> loops;
+    std::vector<fde::FdeOptions> solver;
     for (size_t s = 0; s < count; ++s) {
-      if (grouped[s]) continue;
-      std::vector<size_t> group;
-      std::vector<const model::ClosedLoop*> loops;
-      for (size_t o = s; o < count; ++o) {
-        fde::FdeOptions options = scenarios_[o].solver;
-        options.alpha = scenarios_[s].solver.alpha;
-        if (grouped[o] || !(options == scenarios_[s].solver)) continue;
-        grouped[o] = 1;
-        group.push_back(o);
-        loops.push_back(&PrepareLoop(scenarios_[o], gains, workspace.scenarios[o]));
-      }
-      if (group.size() < static_cast<size_t>(kRobustBatchMinLanes) ||
-          !model::BatchRefusal(loops, scenarios_[s].solver).empty()) {
-        singles.insert(singles.end(), group.begin(), group.end());
-        continue;
-      }
-      // A last chunk of fewer than kRobustBatchMinLanes would cost a whole pass: one at a time.
-      for (size_t first = 0; first < group.size(); first += kRobustBatchLanes) {
-        const size_t last = std::min(group.size(), first + kRobustBatchLanes);
-        if (last - first < static_cast<size_t>(kRobustBatchMinLanes)) {
-          singles.insert(singles.end(), group.begin() + static_cast<std::ptrdiff_t>(first),
-                         group.end());
-          break;
-        }
-        batches.emplace_back(group.begin() + static_cast<std::ptrdiff_t>(first),
-                             group.begin() + static_cast<std::ptrdiff_t>(last));
-      }
+      loops.push_back(&PrepareLoop(scenarios_[s], gains, workspace.scenarios[s]));
+      solver.push_back(scenarios_[s].solver);
     }
-    std::sort(singles.begin(), singles.end());
+    model::BatchPlan plan =
+        model::PlanBatches(loops, solver, kRobustBatchLanes, kRobustBatchMinLanes);
+    batches = std::move(plan.passes);
+    singles = std::move(plan.singles);
   } else {
     for (size_t s = 0; s < count; ++s) singles.push_back(s);
   }

@@ -11,9 +11,12 @@ add_library(fotune_sim
   fde/solver.cc
   fde/step_loop.cc
   fde/mittag_leffler.cc
+  fde/caputo_quadrature.cc
   fde/test_problems.cc
   model/gains.cc
   model/reference.cc
+  model/expression_reference.cc
+  model/expression_names.cc
   model/plant.cc
   model/closed_loop.cc
   model/metrics.cc

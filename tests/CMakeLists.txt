@@ -16,6 +16,7 @@ fotune_add_test(conditions_test SOURCES tuning/conditions_test.cc LIBS fotune_tu
 fotune_add_test(closed_loop_test SOURCES sim/closed_loop_test.cc sim/batch_plan_test.cc
                 LIBS fotune_sim)
 fotune_add_test(reference_metrics_test SOURCES sim/reference_test.cc sim/metrics_test.cc
+                sim/caputo_quadrature_test.cc
                 LIBS fotune_sim)
 fotune_add_test(case_files_test SOURCES sim/case_files_test.cc LIBS fotune_sim)
 fotune_add_test(trace_file_test SOURCES sim/trace_file_test.cc LIBS fotune_sim)

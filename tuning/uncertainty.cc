@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 #include <random>
 #include <stdexcept>
@@ -25,6 +26,16 @@ void RequireTarget(const std::string& path, const char* key, double value, bool 
   }
 }
 
+// Whether an expression's text is a literal zero ("0", " 0.0 "): a term that a drawn amplitude
+// cannot change.
+bool IsZeroText(const std::string& text) {
+  if (text.empty()) return false;
+  char* end = nullptr;
+  const double v = std::strtod(text.c_str(), &end);
+  while (end && *end == ' ') ++end;
+  return end && *end == '\0' && v == 0.0;
+}
+
 }  // namespace
 
 void CheckUncertaintyApplies(const Uncertainty& u, const io::CaseSpec& base,
@@ -37,7 +48,7 @@ void CheckUncertaintyApplies(const Uncertainty& u, const io::CaseSpec& base,
                           : "every plant parameter is 0");
   bool any_amplitude = false, any_sinusoid = false;
   for (const auto& term : base.plant.disturbances()) {
-    if (term.amplitude == 0) continue;
+    if (term.amplitude == 0 || IsZeroText(term.expression)) continue;
     any_amplitude = true;
     any_sinusoid = any_sinusoid || !term.is_expression();
   }
@@ -48,11 +59,13 @@ void CheckUncertaintyApplies(const Uncertainty& u, const io::CaseSpec& base,
       "phase; their amplitude is drawn by disturbance_amplitude_pct)";
   RequireTarget(path, "disturbance_frequency_pct", u.frequency_pct, any_sinusoid, no_sinusoid);
   RequireTarget(path, "disturbance_phase_rad", u.phase_rad, any_sinusoid, no_sinusoid);
-  const bool reference = base.reference.amplitude != 0;
-  RequireTarget(path, "reference_amplitude_pct", u.reference_amplitude_pct, reference,
-                "the reference amplitude is 0");
-  RequireTarget(path, "reference_frequency_pct", u.reference_frequency_pct, reference,
-                "the reference amplitude is 0");
+  const bool reference = base.reference.amplitude != 0 && !base.reference.expression;
+  const char* no_cosine =
+      base.reference.expression
+          ? "the reference is an expression (it has no amplitude or frequency to draw)"
+          : "the reference amplitude is 0";
+  RequireTarget(path, "reference_amplitude_pct", u.reference_amplitude_pct, reference, no_cosine);
+  RequireTarget(path, "reference_frequency_pct", u.reference_frequency_pct, reference, no_cosine);
 }
 
 Uncertainty ReadUncertainty(const io::JsonReader& parent) {

@@ -1,8 +1,10 @@
 #include "sim/io/case_file.h"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include <filesystem>
+#include <memory>
 #include <stdexcept>
 
 #include "sim/io/json_reader.h"
@@ -34,6 +36,89 @@ model::DisturbanceTerm ReadDisturbance(const nlohmann::json& v, const std::strin
   d.offset = in.Number("offset", 0.0);
   in.Finish();
   return d;
+}
+
+}  // namespace
+
+namespace {
+
+std::string Literal(double v) { return fmt::format("({:.17g})", v); }
+
+// The reference: the cosine form, or exactly one of "expression", "step", "ramp" and "sines"
+// (each an expression of t; docs/files.md).
+model::Reference ReadReference(const JsonReader& ref) {
+  model::Reference reference;
+  const std::vector<std::string> forms = {"expression", "step", "ramp", "sines"};
+  std::vector<std::string> given;
+  for (const std::string& f : forms) {
+    if (ref.Has(f)) given.push_back(f);
+  }
+  const bool cosine = ref.Has("amplitude") || ref.Has("frequency_rad_s") || ref.Has("phase_rad");
+  if (given.size() > 1 || (!given.empty() && cosine)) {
+    throw std::invalid_argument(fmt::format(
+        "{}: give one form: the cosine (amplitude, frequency_rad_s, phase_rad), or one of "
+        "expression, step, ramp, sines; got {}",
+        ref.path(), fmt::join(given, ", ")));
+  }
+  if (given.empty()) {
+    reference.amplitude = ref.Number("amplitude", 1.0);
+    reference.frequency_rad_s = ref.Number("frequency_rad_s", 2.0);
+    reference.phase_rad = ref.Number("phase_rad", 0.0);
+    reference.offset = ref.Number("offset", 0.0);
+    reference.derivative = ref.Choice("derivative", {"weyl", "caputo"}, "weyl") == "weyl"
+                               ? model::ReferenceDerivative::kWeyl
+                               : model::ReferenceDerivative::kCaputo;
+    ref.Finish();
+    return reference;
+  }
+  const std::string& form = given.front();
+  std::string text;
+  if (form == "expression") {
+    text = ref.String("expression");
+  } else if (form == "step") {  // a smoothed step: A (1 - exp(-t / tau))
+    const JsonReader step(ref.Raw("step"), ref.PathOf("step"));
+    const double a = step.Number("amplitude", 1.0);
+    const double tau = step.Number("time_constant_s");
+    if (!(tau > 0.0)) {
+      throw std::invalid_argument(fmt::format("{}: {} must be > 0 (a step must be smoothed)",
+                                              step.PathOf("time_constant_s"), tau));
+    }
+    step.Finish();
+    text = fmt::format("{}*(1 - exp(-t/{}))", Literal(a), Literal(tau));
+  } else if (form == "ramp") {
+    const JsonReader ramp(ref.Raw("ramp"), ref.PathOf("ramp"));
+    text = fmt::format("{}*t", Literal(ramp.Number("slope")));
+    ramp.Finish();
+  } else {
+    const nlohmann::json& list = ref.Raw("sines");
+    if (!list.is_array() || list.empty() || list.size() > 64) {
+      throw std::invalid_argument(fmt::format(
+          "{}: must be a list of 1 to 64 objects {{amplitude, frequency_rad_s, phase_rad}}",
+          ref.PathOf("sines")));
+    }
+    for (size_t k = 0; k < list.size(); ++k) {
+      const JsonReader term(list[k], fmt::format("{}[{}]", ref.PathOf("sines"), k));
+      text += fmt::format("{}{}*sin({}*t + {})", k ? " + " : "", Literal(term.Number("amplitude")),
+                          Literal(term.Number("frequency_rad_s")),
+                          Literal(term.Number("phase_rad", 0.0)));
+      term.Finish();
+    }
+  }
+  if (ref.Has("offset")) {
+    if (form == "expression") {
+      throw std::invalid_argument(
+          fmt::format("{}: an expression reference has no offset (write it into the expression)",
+                      ref.PathOf("offset")));
+    }
+    text = Literal(ref.Number("offset")) + " + " + text;
+  }
+  // The Weyl form exists for the cosine only: every other reference is differentiated from 0.
+  ref.Choice("derivative", {"caputo"}, "caputo");
+  ref.Finish();
+  reference.derivative = model::ReferenceDerivative::kCaputo;
+  reference.expression = std::make_shared<const model::ExpressionReference>(
+      text, form == "expression" ? ref.PathOf("expression") : ref.PathOf(form));
+  return reference;
 }
 
 }  // namespace
@@ -107,18 +192,9 @@ CaseSpec CaseSpecFromJson(const nlohmann::json& json, const std::string& name,
   model::Plant built = build_plant();
   plant.Finish();
 
-  model::Reference reference;
-  if (in.Has("reference")) {
-    const JsonReader ref(in.Raw("reference"), in.PathOf("reference"));
-    reference.amplitude = ref.Number("amplitude", 1.0);
-    reference.frequency_rad_s = ref.Number("frequency_rad_s", 2.0);
-    reference.phase_rad = ref.Number("phase_rad", 0.0);
-    reference.offset = ref.Number("offset", 0.0);
-    reference.derivative = ref.Choice("derivative", {"weyl", "caputo"}, "weyl") == "weyl"
-                               ? model::ReferenceDerivative::kWeyl
-                               : model::ReferenceDerivative::kCaputo;
-    ref.Finish();
-  }
+  const model::Reference reference =
+      in.Has("reference") ? ReadReference(JsonReader(in.Raw("reference"), in.PathOf("reference")))
+                          : model::Reference{};
 
   fde::FdeOptions solver;
   solver.alpha = alpha;

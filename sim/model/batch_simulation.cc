@@ -52,6 +52,9 @@ std::string BatchRefusal(const std::vector<const ClosedLoop*>& loops,
       return fmt::format("batch lane {}: order {} with {} rules differs from lane 0's {} with {}",
                          k, loop.order(), loop.layout().rules, first.order(), first.layout().rules);
     }
+    if (loop.reference().expression) {
+      return fmt::format("batch lane {}: an expression reference is not batched", k);
+    }
     if (loop.filter() != first.filter()) {
       return fmt::format("batch lane {}: filter '{}' differs from lane 0's '{}'", k,
                          FilterKindName(loop.filter()), FilterKindName(first.filter()));

@@ -99,6 +99,12 @@ void ClosedLoop::SetGains(GainSet gains) {
   last_.valid = false;  // the cached signals were computed with the old gains
 }
 
+void ClosedLoop::UseGrid(double h, int N) const {
+  reference_.UseGrid(alpha_, h, N);
+  time_.valid = false;
+  last_.valid = false;
+}
+
 void ClosedLoop::SetDerivedGains() { internal::FillCoefficients(gains_, *coefficients_); }
 
 const ClosedLoop::TimeTerms& ClosedLoop::TimeTermsAt(double t) const {

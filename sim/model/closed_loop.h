@@ -99,6 +99,9 @@ class ClosedLoop {
 
   // The closed loop as an FDE system (holds a pointer to this object).
   fde::FdeSystem AsSystem() const;
+  // Prepares the time terms for the grid t_n = n h, n = 0..N (an expression reference's table of
+  // D^a y_d, Reference::UseGrid): model::Simulate calls it before every run.
+  void UseGrid(double h, int N) const;
 
  private:
   void Compute(double t, const double* X, double* dX, Signals* out) const;

@@ -9,6 +9,8 @@
 #include <set>
 #include <stdexcept>
 
+#include "sim/model/expression_names.h"
+
 namespace fotune::model {
 
 struct Plant::Expressions {
@@ -119,6 +121,7 @@ void Plant::Compile(const std::string& path) {
     try {
       for (int k = 0; k < n; ++k) parser.DefineVar(fmt::format("x{}", k + 1), &e->x[k]);
       define_parameters(parser);
+      CheckFunctionNames(parser, f_expressions_[i], where);
       parser.SetExpr(f_expressions_[i]);
       for (const auto& [name, ptr] : parser.GetUsedVar()) {
         if (is_parameter(name)) {
@@ -153,6 +156,7 @@ void Plant::Compile(const std::string& path) {
     try {
       e->d[i].DefineVar("t", &e->t);
       define_parameters(e->d[i]);
+      CheckFunctionNames(e->d[i], term.expression, fmt::format("case.disturbances[{}]", i));
       e->d[i].SetExpr(term.expression);
       for (const auto& [name, ptr] : e->d[i].GetUsedVar()) {
         if (is_parameter(name)) used.insert(name);

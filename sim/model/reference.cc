@@ -1,18 +1,57 @@
 #include "sim/model/reference.h"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <stdexcept>
+#include <vector>
 
 #include "sim/fde/mittag_leffler.h"
 
 namespace fotune::model {
 
-// docs/model.md 4: y_d = A cos(w t + p) + offset.
+void Reference::UseGrid(double alpha, double h, int N) const {
+  if (!expression) return;
+  table_ = expression->Table(alpha, h, N);
+  table_alpha_ = alpha;
+}
+
+namespace {
+
+// The grid index of t in `table`, or -1 off the grid or outside it.
+long GridIndex(const ReferenceTable& table, double t) {
+  const long n = std::lround(t / table.h);
+  if (n < 0 || n >= static_cast<long>(table.value.size())) return -1;
+  return std::abs(t - n * table.h) <= 1e-9 * table.h ? n : -1;
+}
+
+}  // namespace
+
+// docs/model.md 4: y_d = A cos(w t + p) + offset, or the expression.
 double Reference::Value(double t) const {
+  if (expression) {
+    if (table_) {
+      if (const long n = GridIndex(*table_, t); n >= 0) {
+        return table_->value[static_cast<size_t>(n)];
+      }
+    }
+    return expression->Value(t);
+  }
   return amplitude * std::cos(frequency_rad_s * t + phase_rad) + offset;
 }
 
 double Reference::FractionalDerivative(double t, double alpha) const {
+  if (expression) {
+    if (t <= 0.0) return alpha < 1.0 ? 0.0 : expression->Slope(0.0);
+    if (!table_ || table_alpha_ != alpha) {
+      throw std::logic_error("Reference: an expression reference needs UseGrid before a run");
+    }
+    const std::vector<double>& d = table_->derivative;
+    if (const long n = GridIndex(*table_, t); n >= 0) return d[static_cast<size_t>(n)];
+    const double x = std::min(t / table_->h, static_cast<double>(d.size() - 1));
+    const size_t i = std::min(static_cast<size_t>(x), d.size() - 2);
+    return d[i] + (x - static_cast<double>(i)) * (d[i + 1] - d[i]);
+  }
   const double w = frequency_rad_s;
   if (derivative == ReferenceDerivative::kWeyl) {  // docs/model.md 4, Remark 7
     return amplitude * std::pow(w, alpha) *

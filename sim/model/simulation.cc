@@ -73,6 +73,7 @@ SimulationResult Simulate(const ClosedLoop& loop, const Eigen::VectorXd& x0,
                                             solver_options.alpha, loop.alpha()));
   }
   const int stride = SampleStride(solver_options, options);
+  loop.UseGrid(solver_options.step_s, solver_options.NumSteps());
   std::unique_ptr<fde::FdeSolver> own;
   if (solver == nullptr || solver->dim() != loop.dim() || solver->options() != solver_options) {
     own = std::make_unique<fde::FdeSolver>(solver_options, loop.dim());

@@ -6,6 +6,7 @@ add_library(fotune_studies
   engine/engine.cc
   engine/journal.cc
   engine/progress.cc
+  engine/remote_run.cc
   engine/tables.cc
 )
 target_link_libraries(fotune_studies

@@ -6,6 +6,9 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "studies/engine/engine.h"
+#include "util/atomic_file.h"
+
 namespace fotune::studies {
 
 namespace {
@@ -92,6 +95,47 @@ void WriteTrialsCsv(std::ostream& out, const std::vector<std::optional<TrialReco
     for (size_t c = 0; c < row.size(); ++c) out << (c > 0 ? "," : "") << CsvCell(row[c]);
     out << "\n";
   }
+}
+
+nlohmann::ordered_json StudySummary(const JournalHeader& header,
+                                    const std::vector<std::optional<TrialRecord>>& trials,
+                                    const nlohmann::json& result) {
+  int in_shard = 0, finished = 0, failed = 0;
+  nlohmann::ordered_json failures = nlohmann::ordered_json::array();
+  for (int i = 0; i < header.trial_count; ++i) {
+    if (!header.shard.Owns(i)) continue;
+    ++in_shard;
+    if (i >= static_cast<int>(trials.size()) || !trials[i]) continue;
+    ++finished;
+    if (!trials[i]->ok) {
+      ++failed;
+      failures.push_back({{"trial", i}, {"error", trials[i]->error}});
+    }
+  }
+  nlohmann::ordered_json summary;
+  summary["study"] = header.study;
+  summary["fingerprint"] = header.fingerprint;
+  summary["seed"] = header.seed;
+  summary["trial_count"] = header.trial_count;
+  summary["shard"] = header.shard.ToString();
+  summary["trials"] = {{"in_shard", in_shard},
+                       {"finished", finished},
+                       {"ok", finished - failed},
+                       {"failed", failed},
+                       {"missing", in_shard - finished}};
+  summary["failures"] = std::move(failures);
+  if (!result.is_null()) summary["result"] = result;
+  return summary;
+}
+
+void WriteStudyOutputs(const std::filesystem::path& out_dir, const nlohmann::ordered_json& summary,
+                       const std::vector<std::optional<TrialRecord>>& trials) {
+  util::WriteFileAtomically(
+      out_dir / "summary.json",
+      summary.dump(2, ' ', false, nlohmann::ordered_json::error_handler_t::replace) + "\n");
+  std::ostringstream csv;
+  WriteTrialsCsv(csv, trials);
+  util::WriteFileAtomically(out_dir / "trials.csv", csv.str());
 }
 
 }  // namespace fotune::studies

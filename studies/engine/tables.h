@@ -1,4 +1,5 @@
-// Tables of trial results: trials.csv.
+// Tables of trial results: trials.csv (and, in tables.cc, summary.json: StudySummary and
+// WriteStudyOutputs of engine.h).
 //
 // trials.csv has one row per finished trial, sorted by trial index, and the columns
 //   trial, seed, ok, error, then the result's scalar fields flattened

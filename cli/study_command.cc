@@ -6,6 +6,7 @@
 #include <exception>
 #include <filesystem>
 #include <iostream>
+#include <memory>
 #include <optional>
 
 #include "cli/mpi_job.h"
@@ -13,6 +14,7 @@
 #include "cli/plots.h"
 #include "studies/engine/engine.h"
 #include "studies/kinds/study_file.h"
+#include "studies/remote/serve.h"
 
 namespace fotune::cli {
 
@@ -55,7 +57,8 @@ constexpr int kWorkerRankRefused = kExitOk;
 
 // "rank 0: 10, rank 1: 11" (the trials each rank ran; a sequential study's: "tasks by rank:"
 // and the tasks each ran), or a range for many ranks.
-std::string RankCounts(const studies::EngineResult& r, const MpiWorkers& workers, bool sequential) {
+std::string RankCounts(const studies::EngineResult& r, const studies::TransportWorkers& workers,
+                       bool sequential) {
   std::vector<long> counts;
   if (sequential) {
     counts = workers.tasks_by_rank();
@@ -156,17 +159,17 @@ int RunStudy(const StudyArgs& args) {
   if (error) std::rethrow_exception(error);
 
   if (ranks.rank > 0) {
-    const std::string fingerprint =
-        studies::Fingerprint(loaded.study.definition, loaded.study.seed, loaded.study.trial_count);
-    if (!RunWorkerRank(*ranks.job, loaded.study, fingerprint, options.threads)) {
+    if (!RunWorkerRank(*ranks.job, loaded.study, options.threads)) {
       throw QuietExit(kWorkerRankRefused);  // rank 0 failed to start the study and says why
     }
     return kExitOk;
   }
 
-  std::optional<MpiWorkers> workers;
+  std::unique_ptr<studies::Transport> transport;  // outlives the workers
+  std::optional<studies::TransportWorkers> workers;
   if (ranks.many()) {
-    workers.emplace(*ranks.job);
+    transport = MakeMpiTransport(*ranks.job);
+    workers.emplace(*transport);
     options.remote = &*workers;
   }
   studies::LoadedStudyRun run;

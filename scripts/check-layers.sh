@@ -5,7 +5,8 @@
 #
 # The same holds inside the layers that have sub-folders (each chain below is listed bottom first):
 #   sim:     sim/fde (the solvers) -> sim/model (the systems) -> sim/io (reading/writing them)
-#   studies: studies/engine (running and journalling trials) -> studies/kinds (the study kinds)
+#   studies: studies/engine (running and journalling trials) -> studies/remote (the remote-worker
+#            protocol over a transport) -> studies/kinds (the study kinds)
 #   tuning:  tuning/internal (private headers) -> tuning/pagmo (the dlopen'd module that
 #            implements tuning/internal/pagmo_module.h); tuning/'s own files sit beside both
 #            (they include tuning/internal/, and tuning/internal/difference_evaluator.h includes
@@ -18,7 +19,7 @@ cd "${1:-$(dirname "$0")/..}"
 chains=(
   "util sim tuning studies cli python"
   "sim/fde sim/model sim/io"
-  "studies/engine studies/kinds"
+  "studies/engine studies/remote studies/kinds"
   "tuning/internal tuning/pagmo"
 )
 bad=0
@@ -56,6 +57,6 @@ for entry in "${private[@]}"; do
   done
 done
 [ "$bad" -eq 0 ] && echo "layers: every include points down (cli, python -> studies -> tuning -> sim -> util;" \
-  "sim/fde -> sim/model -> sim/io; studies/engine -> studies/kinds; tuning/internal -> tuning/pagmo;" \
+  "sim/fde -> sim/model -> sim/io; studies/engine -> studies/remote -> studies/kinds; tuning/internal -> tuning/pagmo;" \
   "tuning/internal private to tuning/)"
 exit "$bad"

@@ -1,4 +1,5 @@
-# fotune_studies: the study engine (parallel trials, journal, resume, shards and merge, tables).
+# fotune_studies: the study engine (parallel trials, journal, resume, shards and merge, tables)
+# and the remote-worker protocol over a message transport (remote/: MPI ranks, cli/mpi_job.h).
 # Study kinds built on the tuning library plug into it later.
 find_package(TBB REQUIRED)
 find_package(Threads REQUIRED)
@@ -8,6 +9,9 @@ add_library(fotune_studies
   engine/progress.cc
   engine/remote_run.cc
   engine/tables.cc
+  remote/protocol.cc
+  remote/serve.cc
+  remote/worker.cc
 )
 target_link_libraries(fotune_studies
   PUBLIC fotune_util nlohmann_json::nlohmann_json fmt::fmt TBB::tbb Threads::Threads)

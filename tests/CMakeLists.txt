@@ -31,6 +31,10 @@ target_link_libraries(study_kill_helper PRIVATE fotune_studies)
 target_compile_definitions(studies_engine_test
                            PRIVATE FOTUNE_STUDY_KILL_HELPER="$<TARGET_FILE:study_kill_helper>")
 add_dependencies(studies_engine_test study_kill_helper)
+# The remote-worker protocol in one process: rank 0's serving and the worker loop over an in-memory
+# transport, one thread per rank (plain and sequential bytes, a cancelled start, a dying worker).
+fotune_add_test(studies_remote_test SOURCES studies/remote_test.cc studies/toy_study.cc
+                LIBS fotune_studies)
 fotune_add_test(tuning_test SOURCES tuning/tuning_test.cc tuning/step_check_test.cc
   tuning/robust_test.cc
   LIBS fotune_tuning)

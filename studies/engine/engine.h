@@ -94,7 +94,8 @@ using SummaryFunction =
 uint64_t TrialSeed(uint64_t study_seed, int index);
 
 // Trials run by other processes for the one that holds the journal: the worker ranks of an MPI
-// job (cli/mpi_job.h implements it on Open MPI; the engine knows nothing of MPI).
+// job (studies/remote/serve.h implements it over a transport, cli/mpi_job.h that transport on
+// MPI; the engine knows nothing of MPI).
 class RemoteWorkers {
  public:
   virtual ~RemoteWorkers() = default;

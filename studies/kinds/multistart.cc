@@ -2,7 +2,9 @@
 // random start drawn with the trial's seed (trial 0 from the base gains with base_start); the
 // summary is the best feasible trial, the spread
 // of the feasible trials' costs with the infeasible trials counted (and spread) apart, and
-// best_gains.json the best trial's gain set.
+// best_gains.json the best trial's gain set. A trial records its best point's cost, the
+// objective's parts, the margins and, with a nominal objective, every metric over the
+// objective's window (what the report shows of it).
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
@@ -23,28 +25,43 @@ namespace fotune::studies {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
+namespace {
+
+// The section's "optimizers" (default: COBYLA alone), each name checked.
+std::vector<std::string> ReadOptimizers(const io::JsonReader& m) {
+  if (!m.Has("optimizers")) return {"nlopt:LN_COBYLA"};
+  const json& o = m.Raw("optimizers");
+  if (!o.is_array() || o.empty()) {
+    throw std::invalid_argument(
+        fmt::format("{}: must be a non-empty array", m.PathOf("optimizers")));
+  }
+  std::vector<std::string> optimizers;
+  for (size_t k = 0; k < o.size(); ++k) {
+    const std::string path = fmt::format("{}[{}]", m.PathOf("optimizers"), k);
+    if (!o[k].is_string()) throw std::invalid_argument(path + ": must be a string");
+    const std::string name = o[k].get<std::string>();
+    if (const std::string problem = tuning::OptimizerNameProblem(name); !problem.empty()) {
+      throw std::invalid_argument(fmt::format("{}: {}", path, problem));
+    }
+    optimizers.push_back(name);
+  }
+  return optimizers;
+}
+
+// {"name": value, ...} in the given order.
+json NamedJson(const std::vector<std::pair<std::string, double>>& values) {
+  json j = json::object();
+  for (const auto& [k, v] : values) j[k] = v;
+  return j;
+}
+
+}  // namespace
+
 LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
   if (!c.space) throw std::invalid_argument("study.space: is required for kind multistart");
   const io::JsonReader m(in.Raw("multistart"), in.PathOf("multistart"));
   const int starts = m.Integer("starts", 8, 1, 100000);
-  std::vector<std::string> optimizers = {"nlopt:LN_COBYLA"};
-  if (m.Has("optimizers")) {
-    const json& o = m.Raw("optimizers");
-    if (!o.is_array() || o.empty()) {
-      throw std::invalid_argument(
-          fmt::format("{}: must be a non-empty array", m.PathOf("optimizers")));
-    }
-    optimizers.clear();
-    for (size_t k = 0; k < o.size(); ++k) {
-      const std::string path = fmt::format("{}[{}]", m.PathOf("optimizers"), k);
-      if (!o[k].is_string()) throw std::invalid_argument(path + ": must be a string");
-      const std::string name = o[k].get<std::string>();
-      if (const std::string problem = tuning::OptimizerNameProblem(name); !problem.empty()) {
-        throw std::invalid_argument(fmt::format("{}: {}", path, problem));
-      }
-      optimizers.push_back(name);
-    }
-  }
+  const std::vector<std::string> optimizers = ReadOptimizers(m);
   const int max_evals = m.Integer("max_evals", 100, 1, 10000000);
   // Starts uniform in the box shrunk by start_spread around the base point (optimiser
   // coordinates): 1 is the whole box.
@@ -106,15 +123,13 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
     // Every evaluation's cost and feasibility, in order (the start first): convergence.csv.
     json history = json::array();
     for (const tuning::Evaluation& e : tracker.History()) history.push_back({e.cost, e.feasible});
-    json parts = json::object();
-    for (const auto& [k, v] : best.parts) parts[k] = v;
     json result{{"optimizer", optimizer},
                 {"start_cost", start.cost},
                 {"cost", best.cost},
                 {"objective", best.objective},
                 {"feasible", best.feasible},
                 {"evaluations", tracker.count()},
-                {"parts", parts},
+                {"parts", NamedJson(best.parts)},
                 {"margins", MarginsJson(best.margins)},
                 {"x", best.x},
                 {"parameters", space.PointToJson(best.x)},
@@ -122,6 +137,8 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
     if (best.scenarios > 0) {  // a robust objective: the best point's scenario outcome
       result["yield"] = best.yield;
       result["failed_scenarios"] = best.failed_scenarios;
+    } else {  // a nominal one: the best point's metrics over the objective's window (the report's)
+      result["metrics"] = NamedJson(best.metrics);
     }
     return result;
   };

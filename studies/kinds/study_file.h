@@ -36,7 +36,8 @@
 // "rms_s1_tail", "max_abs_u", "ise", ...); a diverged run never passes.
 //
 // Trial results (JSON) per kind: multistart {optimizer, start_cost, cost, objective, feasible,
-// evaluations, x, parameters, margins, parts; yield and failed_scenarios with a robust objective};
+// evaluations, x, parameters, margins, parts; metrics (every metric over the objective's window)
+// with a nominal objective; yield and failed_scenarios with a robust objective};
 // sweep {coordinates, cost, failed, margins (every condition, normalised), raw margins};
 // montecarlo/compare {sample, metrics, pass, (variants)}. Summaries: multistart best trial and cost
 // spread; sweep the grid; montecarlo the yield with a 95% Wilson interval, metric quantiles and y -

@@ -618,6 +618,24 @@ TEST_F(StudyFiles, MultistartStartSpreadDrawsAroundTheBase) {
   }
 }
 
+// A multistart trial records its best point's metrics over the objective's window (here the
+// default ISE over [0, T]: its ISE is the objective's part), so that the report reads them.
+TEST_F(StudyFiles, MultistartTrialRecordsTheBestPointsMetrics) {
+  const LoadedStudy s =
+      LoadStudy(Write("ms.json", {{"kind", "multistart"},
+                                  {"horizon_s", 1.0},
+                                  {"space", Source("studies/spaces/paper_core.json")},
+                                  {"multistart", {{"starts", 1}, {"max_evals", 2}}}}));
+  TrialContext t;
+  t.seed = 7;
+  const nlohmann::json r = s.study.run(t);
+  ASSERT_TRUE(r.contains("metrics")) << r.dump();
+  for (const char* metric : {"ise", "max_abs_s1_tail", "max_abs_u", "tv_u"}) {
+    EXPECT_TRUE(r["metrics"][metric].is_number()) << metric << ": " << r["metrics"].dump();
+  }
+  EXPECT_EQ(r["metrics"]["ise"], r["parts"]["ise"]);
+}
+
 // The multistart summary keeps feasible and infeasible trials apart: the cost spread is over
 // the feasible ones (an infeasible 1431.85 among costs near 0.005 must not reach their mean or
 // q95), the infeasible ones are counted and spread beside them, a failed trial is in neither,

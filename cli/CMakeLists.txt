@@ -1,12 +1,14 @@
 # The `fotune` command line: a thin layer over the libraries.
 add_executable(fotune
   check_command.cc
+  html_page.cc
   main.cc
   merge_command.cc
   mpi_job.cc
   output.cc
   plots.cc
   report_command.cc
+  report_sections.cc
   simulate_command.cc
   study_command.cc
   tune_command.cc

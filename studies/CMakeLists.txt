@@ -17,6 +17,7 @@ add_library(fotune_study_kinds
   kinds/study_file.cc
   kinds/registry.cc
   kinds/multistart.cc
+  kinds/multistart_report.cc
   kinds/sweep.cc
   kinds/montecarlo.cc
   kinds/compare.cc
@@ -24,6 +25,7 @@ add_library(fotune_study_kinds
   kinds/pareto_front.cc
   kinds/sampling.cc
   kinds/stats.cc
+  kinds/report_util.cc
   kinds/gnuplot_script.cc
 )
 target_link_libraries(fotune_study_kinds PUBLIC fotune_studies fotune_tuning)

@@ -1,12 +1,14 @@
 // The compare kind: every trial is one draw of the uncertain case run with every variant (a gain
 // set and/or filter); the summary is the montecarlo summary per variant, the figure the
-// variants' S_1 envelopes with the pass bounds.
+// variants' S_1 envelopes with the pass bounds; the report shows them and gives each nonlinear
+// variant's yield to the gain-set table's row of the same gain file.
 #include <fmt/format.h>
 
 #include "sim/io/gain_file.h"
 #include "sim/model/metrics.h"
 #include "studies/kinds/gnuplot_script.h"
 #include "studies/kinds/kind.h"
+#include "studies/kinds/report_util.h"
 #include "studies/kinds/sampling.h"
 
 namespace fotune::studies {
@@ -163,6 +165,42 @@ LoadedStudy LoadCompare(const StudyInputs& c, const io::JsonReader& in) {
     return EnvelopesFigure(curves, pass, horizon);
   };
   return s;
+}
+
+ReportPart ReportCompare(const StudyReportInput& in) {
+  ReportPart part;
+  const json result = report::Obj(in.summary, "result");
+  const json& definition = in.header["definition"];
+  const json section = report::Obj(definition["study"], "compare");
+  const auto pass = report::PassOf(section);
+  const json& inputs = definition["inputs"];
+  const json variants = section.value("variants", json::array());
+  std::vector<std::pair<std::string, json>> rows;
+  std::vector<EnvelopeCurve> curves;
+  for (size_t k = 0; k < variants.size(); ++k) {
+    const std::string name = variants.at(k).value("name", std::string());
+    if (!result.contains(name)) continue;
+    rows.emplace_back(name, result[name]);
+    if (fs::exists(in.dir / fmt::format("envelope_{}.csv", name))) {
+      curves.push_back({fmt::format("envelope_{}.csv", name), name});
+    }
+    const std::string key = fmt::format("study.compare.variants[{}].gains", k);
+    const json gains = inputs.contains(key) ? inputs[key] : inputs.value("study.gains", json());
+    if (variants[k].value("filter", std::string("nonlinear")) == "nonlinear" && !gains.is_null()) {
+      part.yields.push_back(
+          {gains, report::YieldText(result[name]) + " (" + in.label + ", " + name + ")"});
+    }
+  }
+  ReportSection s{"study: compare", {}};
+  s.Paragraph(report::PassText(pass));
+  s.Table(report::SampleTable(rows));
+  if (!curves.empty()) {
+    s.Figures(EnvelopesFigure(curves, pass, report::Horizon(in.header)),
+              {"S1 envelopes by variant with the pass bounds"});
+  }
+  s.Table(report::StudyProvenance(in.header));
+  part.sections.push_back(std::move(s));
+  return part;
 }
 
 }  // namespace fotune::studies

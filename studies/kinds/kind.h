@@ -4,11 +4,13 @@
 // A kind is a loader: from the parts every study file shares (StudyInputs, read by LoadStudy)
 // and the study file's reader, it reads its own section ("study.<kind>") and returns a
 // LoadedStudy whose functions run a trial, reduce the trials, write the kind's files, give its
-// summary lines and its figures. Adding a kind:
+// summary lines and its figures. A kind also reports its result directories (`fotune report`):
+// from the journal's header and summary.json it returns its sections as data (report_section.h).
+// Adding a kind:
 //   1. kinds/<kind>.cc defining `LoadedStudy Load<Kind>(const StudyInputs&, const
-//   io::JsonReader&)`;
-//   2. its declaration below;
-//   3. one entry {"<kind>", Load<Kind>} in StudyKinds() (registry.cc);
+//   io::JsonReader&)` and `ReportPart Report<Kind>(const StudyReportInput&)`;
+//   2. their declarations below;
+//   3. one entry {"<kind>", Load<Kind>, Report<Kind>} in StudyKinds() (registry.cc);
 //   4. the file in studies/CMakeLists.txt, and a row in docs/studies.md.
 #pragma once
 
@@ -24,6 +26,7 @@
 #include "sim/io/json_reader.h"
 #include "sim/model/closed_loop.h"
 #include "sim/model/gains.h"
+#include "studies/kinds/report_section.h"
 #include "studies/kinds/study_file.h"
 #include "tuning/objective.h"
 #include "tuning/problem.h"
@@ -57,9 +60,15 @@ struct StudyInputs {
 // throws std::invalid_argument naming the JSON path. `study.Finish()` is LoadStudy's job.
 using KindLoader = LoadedStudy (*)(const StudyInputs& inputs, const io::JsonReader& study);
 
+// The sections, gain-set rows and yields of a result directory of the kind (report_section.h).
+// May throw nlohmann::json::exception on a file that is not what fotune writes (StudyReport
+// turns it into std::invalid_argument naming the directory).
+using KindReport = ReportPart (*)(const StudyReportInput& input);
+
 struct StudyKind {
   std::string_view name;  // the "kind" value and the name of the kind's section
   KindLoader load;
+  KindReport report;
 };
 
 // Every kind, in the order error messages list them (registry.cc).
@@ -70,6 +79,19 @@ LoadedStudy LoadSweep(const StudyInputs& inputs, const io::JsonReader& study);
 LoadedStudy LoadMonteCarlo(const StudyInputs& inputs, const io::JsonReader& study);
 LoadedStudy LoadCompare(const StudyInputs& inputs, const io::JsonReader& study);
 LoadedStudy LoadPareto(const StudyInputs& inputs, const io::JsonReader& study);
+
+ReportPart ReportMultistart(const StudyReportInput& input);  // multistart_report.cc
+ReportPart ReportSweep(const StudyReportInput& input);
+ReportPart ReportMonteCarlo(const StudyReportInput& input);
+ReportPart ReportCompare(const StudyReportInput& input);
+ReportPart ReportPareto(const StudyReportInput& input);
+
+// The journal's header and summary.json of a study result directory, the header's "definition"
+// with objects "study" and "inputs"; nullopt when `dir` holds no study journal (trials.jsonl
+// whose first line is a journal header, and summary.json). Throws std::invalid_argument when
+// summary.json is not JSON.
+std::optional<StudyReportInput> ReadStudyReportInput(const std::filesystem::path& dir,
+                                                     const std::string& label);
 
 // Helpers more than one kind uses.
 

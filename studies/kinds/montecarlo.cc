@@ -1,8 +1,11 @@
 // The montecarlo kind: every trial is one draw of the uncertain case run with the study's gains;
-// the summary is the yield with its Wilson interval, metric spreads and the S_1 envelope.
+// the summary is the yield with its Wilson interval, metric spreads and the S_1 envelope; the
+// report shows them with the envelope and the ISE histogram, and gives the yield to the gain-set
+// table's row of the same gain file.
 #include <fmt/format.h>
 
 #include "studies/kinds/kind.h"
+#include "studies/kinds/report_util.h"
 #include "studies/kinds/sampling.h"
 
 namespace fotune::studies {
@@ -47,6 +50,28 @@ LoadedStudy LoadMonteCarlo(const StudyInputs& c, const io::JsonReader& in) {
     return f;
   };
   return s;
+}
+
+ReportPart ReportMonteCarlo(const StudyReportInput& in) {
+  ReportPart part;
+  const json result = report::Obj(in.summary, "result");
+  const json& definition = in.header["definition"];
+  const auto pass = report::PassOf(report::Obj(definition["study"], "montecarlo"));
+  ReportSection s{"study: montecarlo", {}};
+  s.Paragraph(report::PassText(pass));
+  s.Table(report::SampleTable({{"study gains", result}}));
+  GnuplotFigures f =
+      EnvelopesFigure({{"envelope.csv", "samples"}}, pass, report::Horizon(in.header));
+  AddTrialsHistogram(in.dir, "metrics.ise", f);
+  s.Figures(std::move(f),
+            {"S1 envelope over the samples with the pass bounds", "ISE over the samples"});
+  if (definition["inputs"].contains("study.gains")) {
+    part.yields.push_back(
+        {definition["inputs"]["study.gains"], report::YieldText(result) + " (" + in.label + ")"});
+  }
+  s.Table(report::StudyProvenance(in.header));
+  part.sections.push_back(std::move(s));
+  return part;
 }
 
 }  // namespace fotune::studies

@@ -4,7 +4,7 @@
 // of the feasible trials' costs with the infeasible trials counted (and spread) apart, and
 // best_gains.json the best trial's gain set. A trial records its best point's cost, the
 // objective's parts, the margins and, with a nominal objective, every metric over the
-// objective's window (what the report shows of it).
+// objective's window (what the report shows of it: multistart_report.cc).
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 

@@ -11,7 +11,8 @@
 //            "simulation": "batch" a task is a pack of up to 8 points (tuning::Packs), simulated
 //            in one batched pass (TuningProblem::EvaluateMany).
 // Every trial returns the nondominated points of what it evaluated; the front is the
-// nondominated set of all of them (pareto_front.h).
+// nondominated set of all of them (pareto_front.h). The report shows the front's points with
+// their step checks, the front's figure and the parallel coordinates of its gains.
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 #include <oneapi/tbb/enumerable_thread_specific.h>
@@ -23,6 +24,7 @@
 
 #include "studies/kinds/kind.h"
 #include "studies/kinds/pareto_front.h"
+#include "studies/kinds/report_util.h"
 #include "tuning/feasibility.h"
 #include "tuning/nsga2.h"
 #include "tuning/optimizer.h"
@@ -355,6 +357,56 @@ LoadedStudy LoadPareto(const StudyInputs& c, const io::JsonReader& in) {
   p.Finish();
   AddParetoOutputs(s, setup);
   return s;
+}
+
+ReportPart ReportPareto(const StudyReportInput& in) {
+  using report::Num;
+  const json result = report::Obj(in.summary, "result");
+  const report::Csv front = report::ReadCsv(in.dir / "pareto.csv");
+  ReportSection s{"study: pareto", {}};
+  s.Paragraph(
+      fmt::format("{} nondominated feasible points of {} evaluations (method {}); hypervolume {}.",
+                  report::Cell(result.value("front_size", json())),
+                  report::Cell(result.value("evaluations", json())),
+                  report::Cell(result.value("method", json())),
+                  report::Cell(report::Obj(result, "hypervolume").value("value", json()))));
+  ReportTable points{
+      {"point", "ISE", "tail max |S1|", "max |u|", "TV(u)", "step check"}, {}, "", ""};
+  for (size_t k = 0; k < front.rows.size(); ++k) {
+    const std::string point = front.Text(k, front.Column("point"));
+    json step;
+    const fs::path file = in.dir / "front" / fmt::format("point_{}.json", point);
+    if (point.find_first_not_of("0123456789") == std::string::npos && fs::exists(file)) {
+      step = report::Obj(report::ReadJson(file), "provenance").value("step_check", json());
+    }
+    std::vector<ReportText> row = {point};
+    for (const char* metric : {"ise", "max_abs_s1_tail", "max_abs_u", "tv_u"}) {
+      row.push_back(Num(front.Value(k, front.Column(metric))));
+    }
+    row.push_back(report::StepText(step));
+    points.rows.push_back(std::move(row));
+  }
+  s.Heading("Front points");
+  s.Table(std::move(points));
+  s.Figures(ParetoFrontFigure(in.summary), {"Pareto front"});
+  // The gain columns: after the last margin column.
+  size_t first_gain = 0;
+  for (size_t c = 0; c < front.header.size(); ++c) {
+    if (front.header[c].rfind("margin.", 0) == 0) first_gain = c + 1;
+  }
+  if (first_gain > 0) {
+    report::Csv gains = front;
+    for (size_t c = first_gain; c < gains.header.size(); ++c) {
+      gains.header[c] = "gain:" + gains.header[c];
+    }
+    report::AddParallel(
+        gains, "gain:", "ise", /*log_colour=*/false, [](size_t) { return true; },
+        "Parallel coordinates of the front's gains, coloured by ISE", s);
+  }
+  s.Table(report::StudyProvenance(in.header));
+  ReportPart part;
+  part.sections.push_back(std::move(s));
+  return part;
 }
 
 }  // namespace fotune::studies

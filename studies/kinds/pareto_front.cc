@@ -269,9 +269,14 @@ std::vector<std::string> SummaryLines(const json& r) {
 // marked; an axis is logarithmic when every plotted value on it is > 0 and they span 3x or more.
 GnuplotFigures Figures(const json& summary) {
   GnuplotFigures f{kStudyPlotPreamble, {}};
-  const json& r = summary.value("result", json());
-  if (!r.is_object() || !r.contains("front") || r["front"].empty()) return f;
-  const auto names = r["objectives"].get<std::vector<std::string>>();
+  const json r = summary.is_object() ? summary.value("result", json()) : json();
+  if (!r.is_object() || !r.contains("front") || !r["front"].is_array() || r["front"].empty() ||
+      !r.contains("objectives")) {
+    return f;
+  }
+  const auto names = r["objectives"].get<std::vector<std::string>>();  // throws when not names
+  if (names.size() < 2) return f;
+  const json base = r.value("base_gains", json::object());
   const std::vector<std::string> metrics = model::MetricNames();
   const auto column = [&](const std::string& n) {
     return 3 + (std::find(metrics.begin(), metrics.end(), n) - metrics.begin());
@@ -279,12 +284,11 @@ GnuplotFigures Figures(const json& summary) {
   std::string log;
   for (const auto& [axis, name] : {std::pair{"x", names[1]}, std::pair{"y", names[0]}}) {
     double lo = INFINITY, hi = -INFINITY;
-    if (const double base = Number(r["base_gains"].value(name, json())); std::isfinite(base)) {
-      lo = hi = base;
-    }
+    if (const double b = Number(base.value(name, json())); std::isfinite(b)) lo = hi = b;
     for (const json& p : r["front"]) {
-      lo = std::min(lo, Number(p["objectives"][name]));
-      hi = std::max(hi, Number(p["objectives"][name]));
+      const json o = p.value("objectives", json::object());
+      lo = std::min(lo, Number(o.value(name, json())));
+      hi = std::max(hi, Number(o.value(name, json())));
     }
     if (lo > 0 && hi >= 3 * lo) log += fmt::format("set logscale {}\n", axis);
   }
@@ -294,7 +298,7 @@ GnuplotFigures Figures(const json& summary) {
       "plot 'pareto.csv' skip 1 using {}:{} with linespoints pt 7 ps 0.8 title {}, "
       "'base.csv' skip 1 using 2:1 with points pt 5 ps 2 title 'base gains (the study file)'\n",
       GnuplotQuoted(fmt::format("Pareto front ({}): {} nondominated feasible points",
-                                r["method"].get<std::string>(), r["front"].size())),
+                                r.value("method", std::string()), r["front"].size())),
       GnuplotQuoted(names[1]), GnuplotQuoted(names[0]), log, column(names[1]), column(names[0]),
       GnuplotQuoted("front"));
   f.files.push_back("front.png");

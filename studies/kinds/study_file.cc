@@ -101,6 +101,9 @@ LoadedStudy LoadStudy(const std::string& file) {
     }
     if (!s.summary_lines) s.summary_lines = [](const json&) { return std::vector<std::string>{}; };
     if (!s.figures) s.figures = [](const fs::path&, const json&) { return GnuplotFigures{}; };
+    s.report = [](const fs::path& dir, const std::string& label) {
+      return StudyReport(dir, label);
+    };
     return s;
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument(fmt::format("study file '{}': {}", file, e.what()));

@@ -45,7 +45,8 @@
 //
 // Each kind lives in its own file (multistart.cc, sweep.cc, montecarlo.cc, compare.cc; the last
 // two share sampling.h) and is one entry of the registry (kind.h, registry.cc): LoadStudy knows
-// the kinds only through it, and so does the CLI, which writes what LoadedStudy's functions give.
+// the kinds only through it, and so does the CLI, which writes what LoadedStudy's functions give
+// and reports result directories through StudyReport (report_section.h).
 #pragma once
 
 #include <filesystem>
@@ -57,6 +58,7 @@
 
 #include "studies/engine/engine.h"
 #include "studies/kinds/gnuplot_script.h"
+#include "studies/kinds/report_section.h"
 
 namespace fotune::studies {
 
@@ -89,6 +91,10 @@ struct LoadedStudy {
   // feasible, so there is no gain set to deploy), or empty. Optional: unset means never. The CLI
   // prints it and exits 1.
   std::function<std::string(const nlohmann::json& result)> outcome_failure;
+  // The report of an output directory of this study (`fotune report`): the kind's sections as
+  // data, gain-set rows and yields, read from the journal, summary.json and the kind's files
+  // there (StudyReport, report_section.h). Set by LoadStudy.
+  std::function<ReportPart(const std::filesystem::path& out_dir, const std::string& label)> report;
 };
 
 // Reads and validates a study file; throws std::invalid_argument naming the JSON path

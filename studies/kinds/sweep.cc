@@ -1,6 +1,7 @@
 // The sweep kind: every trial is one point of a grid over one or two coordinates of the space
 // (the others at the base gains), with its cost and every condition margin; sweep_grid.csv holds
-// the grid, and the figures are its heatmaps (two axes) or curves (one axis).
+// the grid, and the figures are its heatmaps (two axes) or curves (one axis), in the report too
+// under the summary's scalars.
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
@@ -10,6 +11,7 @@
 
 #include "studies/kinds/gnuplot_script.h"
 #include "studies/kinds/kind.h"
+#include "studies/kinds/report_util.h"
 #include "studies/kinds/stats.h"
 #include "tuning/conditions.h"
 #include "tuning/feasibility.h"
@@ -201,6 +203,28 @@ LoadedStudy LoadSweep(const StudyInputs& c, const io::JsonReader& in) {
     return SweepFigures(axes);
   };
   return s;
+}
+
+ReportPart ReportSweep(const StudyReportInput& in) {
+  const json result = report::Obj(in.summary, "result");
+  ReportTable scalars{{"result", "value"}, {}, "kv", ""};
+  for (const auto& [k, v] : result.items()) {
+    if (!v.is_array()) scalars.rows.push_back({k, report::Cell(v)});
+  }
+  ReportSection s{"study: sweep", {}};
+  s.Table(std::move(scalars));
+  const std::vector<SweepAxis> axes = SweepAxesOf(result);
+  if (!axes.empty() && fs::exists(in.dir / "sweep_grid.csv")) {
+    s.Figures(SweepFigures(axes),
+              axes.size() == 2
+                  ? std::vector<std::string>{"Cost over the grid",
+                                             "Smallest condition margin over the grid"}
+                  : std::vector<std::string>{"Cost and smallest margin along the axis"});
+  }
+  s.Table(report::StudyProvenance(in.header));
+  ReportPart part;
+  part.sections.push_back(std::move(s));
+  return part;
 }
 
 }  // namespace fotune::studies

@@ -185,10 +185,12 @@ TEST_F(ReportCommandTest, ReportsEveryResultOfATreeEscaped) {
   EXPECT_NE(table.find("max |u|"), std::string::npos);
   EXPECT_NE(table.find("TV(u)"), std::string::npos);
   EXPECT_NE(table.find(">paper/tune_nlopt<"), std::string::npos);
-  // The multistart's best trial with its ISE and effort from its objective's part and limits.
-  EXPECT_NE(table.find(">ms (best trial) [ISE: the objective&#39;s part; max |u|, TV(u): from "
-                       "the limits&#39; margins]<"),
-            std::string::npos);
+  // The multistart's best trial with its tracking and effort as its trial recorded them: no
+  // metric of its row is missing.
+  const size_t ms_row = table.find("<tr><td>ms (best trial)</td>");
+  ASSERT_NE(ms_row, std::string::npos);
+  const std::string ms = table.substr(ms_row, table.find("</tr>", ms_row) - ms_row);
+  EXPECT_EQ(ms.find("<span class=\"note\">-</span>"), std::string::npos) << ms;
   EXPECT_NE(table.find("step check"), std::string::npos);
   // Escaped, and nothing loaded from elsewhere.
   EXPECT_EQ(html.find("<img"), std::string::npos);
@@ -292,6 +294,51 @@ TEST_F(ReportCommandTest, ADirectoryWithoutResultsIsRefusedAndNothingIsWritten) 
   EXPECT_EQ(r.code, 2) << r.out << r.err;
   EXPECT_NE(r.err.find("does not hold what fotune writes"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(tmp_ / "odd/report.html"));
+}
+
+// A study directory whose files are not what its kind writes: every kind's report either writes
+// the page (what it can read) or refuses with exit 2 naming the directory; it never crashes.
+TEST_F(ReportCommandTest, AStudyOfMalformedFilesIsReportedOrRefusedNeverACrash) {
+  const std::vector<json> summaries = {
+      json::array({1, 2}),
+      {{"result", 5}},
+      {{"result",
+        {{"best", 3},
+         {"front", {1}},
+         {"objectives", 7},
+         {"axes", "x"},
+         {"hypervolume", 2},
+         {"yield", "y"},
+         {"yield_ci95", {1}},
+         {"v", {{"yield", 1}, {"metrics", 4}}}}}},
+      {{"result", {{"front", {{{"objectives", 1}}}}, {"objectives", {"ise", "max_abs_u"}}}}}};
+  const std::vector<json> definitions = {
+      json::array(),
+      {{"study", 3}},
+      {{"study", {{"compare", {{"variants", "v"}}}}}, {"inputs", 1}}};
+  int k = 0;
+  for (const char* kind : {"multistart", "sweep", "montecarlo", "compare", "pareto", "other"}) {
+    for (const json& summary : summaries) {
+      for (json definition : definitions) {
+        const fs::path dir = tmp_ / ("m" + std::to_string(k++));
+        fs::create_directories(dir);
+        if (definition.is_object() && definition["study"].is_object()) {
+          definition["study"]["kind"] = kind;
+        }
+        std::ofstream(dir / "trials.jsonl")
+            << json({{"fotune_journal", 1}, {"definition", definition}}).dump() << "\n";
+        std::ofstream(dir / "summary.json") << summary.dump();
+        std::ofstream(dir / "trials.csv") << "trial,ok,cost,metrics.ise\n0,true,x,\"1\n";
+        std::ofstream(dir / "best_gains.json") << "[1]";
+        std::ofstream(dir / "pareto.csv") << "point,ise,margin.a\n../x,1,2\n";
+        const Outcome r = Fotune("report " + Quote(dir));
+        EXPECT_TRUE(r.code == 0 || r.code == 2)
+            << kind << " " << summary << " " << definition << ": exit " << r.code << "\n"
+            << r.err;
+        if (r.code == 2) EXPECT_NE(r.err.find(dir.filename().string()), std::string::npos) << r.err;
+      }
+    }
+  }
 }
 
 }  // namespace

@@ -36,7 +36,8 @@
 // "rms_s1_tail", "max_abs_u", "ise", ...); a diverged run never passes.
 //
 // Trial results (JSON) per kind: multistart {optimizer, start_cost, cost, objective, feasible,
-// evaluations, x, parameters, margins, parts; yield and failed_scenarios with a robust objective};
+// evaluations, x, parameters, margins, parts; metrics (every metric over the objective's window)
+// with a nominal objective; yield and failed_scenarios with a robust objective};
 // sweep {coordinates, cost, failed, margins (every condition, normalised), raw margins};
 // montecarlo/compare {sample, metrics, pass, (variants)}. Summaries: multistart best trial and cost
 // spread; sweep the grid; montecarlo the yield with a 95% Wilson interval, metric quantiles and y -
@@ -44,7 +45,8 @@
 //
 // Each kind lives in its own file (multistart.cc, sweep.cc, montecarlo.cc, compare.cc; the last
 // two share sampling.h) and is one entry of the registry (kind.h, registry.cc): LoadStudy knows
-// the kinds only through it, and so does the CLI, which writes what LoadedStudy's functions give.
+// the kinds only through it, and so does the CLI, which writes what LoadedStudy's functions give
+// and reports result directories through StudyReport (report_section.h).
 #pragma once
 
 #include <filesystem>
@@ -56,6 +58,7 @@
 
 #include "studies/engine/engine.h"
 #include "studies/kinds/gnuplot_script.h"
+#include "studies/kinds/report_section.h"
 
 namespace fotune::studies {
 
@@ -88,6 +91,10 @@ struct LoadedStudy {
   // feasible, so there is no gain set to deploy), or empty. Optional: unset means never. The CLI
   // prints it and exits 1.
   std::function<std::string(const nlohmann::json& result)> outcome_failure;
+  // The report of an output directory of this study (`fotune report`): the kind's sections as
+  // data, gain-set rows and yields, read from the journal, summary.json and the kind's files
+  // there (StudyReport, report_section.h). Set by LoadStudy.
+  std::function<ReportPart(const std::filesystem::path& out_dir, const std::string& label)> report;
 };
 
 // Reads and validates a study file; throws std::invalid_argument naming the JSON path

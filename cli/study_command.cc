@@ -15,6 +15,7 @@
 #include "studies/engine/engine.h"
 #include "studies/kinds/study_file.h"
 #include "studies/remote/serve.h"
+#include "util/validation.h"
 
 namespace fotune::cli {
 
@@ -225,6 +226,7 @@ std::function<int()> AddStudyCommand(CLI::App& app) {
   args->threads_option =
       cmd->add_option("--threads", args->threads,
                       "worker threads (0: all cores); under MPI per rank, >= 1, default 1")
+          ->check(CLI::Range(0, util::kMaxThreads))
           ->capture_default_str();
   cmd->add_flag("--resume", args->resume, "continue the journal in the output directory");
   cmd->add_flag("--retry-failed", args->retry_failed, "with --resume: run failed trials again");

@@ -22,6 +22,7 @@
 #include "tuning/problem.h"
 #include "tuning/step_check.h"
 #include "tuning/tuning_run.h"
+#include "util/validation.h"
 
 namespace fotune::cli {
 
@@ -42,6 +43,7 @@ struct TuneArgs {
   unsigned seed = kSettings.seed;
   bool force = false, plot = true;
   CLI::Option* T = nullptr;
+  CLI::Option* penalty_weight_option = nullptr;
   // Flags of optimiser settings by OptimizerSettings field: refused when given to a backend
   // that does not use them.
   std::map<std::string, CLI::Option*> flags;
@@ -99,6 +101,22 @@ std::vector<std::string> PlotTuning(const std::filesystem::path& out,
   return files;
 }
 
+// --conditions, --constraint-mode and --penalty-weight (refused in hard mode: no weight there).
+tuning::ConstraintOptions ConstraintsOf(const TuneArgs& args, int order) {
+  tuning::ConstraintOptions constraints;
+  if (args.conditions != "none") {
+    constraints.conditions = tuning::ParseConditionList(args.conditions, order);
+  }
+  constraints.mode = tuning::ConstraintModeFromName(args.constraint_mode);
+  if (args.penalty_weight_option->count() > 0 &&
+      constraints.mode != tuning::ConstraintMode::kPenalty) {
+    throw UsageError(
+        "--penalty-weight: only with --constraint-mode penalty (hard constraints have no weight)");
+  }
+  constraints.penalty_weight = args.penalty_weight;
+  return constraints;
+}
+
 int RunTune(const TuneArgs& args) {
   io::CaseSpec spec = io::LoadCaseFile(args.case_file);
   if (args.T->count()) {
@@ -114,12 +132,7 @@ int RunTune(const TuneArgs& args) {
   tuning::Objective objective = args.objective_file.empty()
                                     ? tuning::Objective()
                                     : tuning::Objective::Load(args.objective_file);
-  tuning::ConstraintOptions constraints;
-  if (args.conditions != "none") {
-    constraints.conditions = tuning::ParseConditionList(args.conditions, spec.order());
-  }
-  constraints.mode = tuning::ConstraintModeFromName(args.constraint_mode);
-  constraints.penalty_weight = args.penalty_weight;
+  const tuning::ConstraintOptions constraints = ConstraintsOf(args, spec.order());
   tuning::OptimizerSettings settings;
   settings.max_evaluations = args.max_evals;
   settings.max_time_s = args.max_time_s;
@@ -141,6 +154,7 @@ int RunTune(const TuneArgs& args) {
   tuning::TuningRunOptions run_options;
   run_options.case_file = args.case_file;
   run_options.seed = args.seed;
+  run_options.threads = args.threads;
   run_options.step_check.tolerance = args.step_check_tol;
   if (const util::Problems p = run_options.step_check.Validate(); !p.empty()) {
     throw UsageError("--step-check-tol: " + p.OneLine());
@@ -243,18 +257,25 @@ std::function<int()> AddTuneCommand(CLI::App& app) {
   cmd->add_option("--constraint-mode", args->constraint_mode, "hard | penalty")
       ->check(CLI::IsMember({"hard", "penalty"}))
       ->capture_default_str();
-  cmd->add_option("--penalty-weight", args->penalty_weight, "penalty mode weight, > 0")
-      ->capture_default_str();
+  args->penalty_weight_option =
+      cmd->add_option("--penalty-weight", args->penalty_weight, "penalty mode weight, > 0")
+          ->capture_default_str();
   cmd->add_option("--filter", args->filter, "nonlinear | linear")
       ->check(CLI::IsMember({"nonlinear", "linear"}))
       ->capture_default_str();
   cmd->add_option("--max-evals", args->max_evals, "simulation budget")->capture_default_str();
   args->flags["max_time_s"] =
       cmd->add_option("--max-time", args->max_time_s, "time budget [s] (NLopt; 0: none)");
-  args->flags["threads"] =
-      cmd->add_option("--threads", args->threads, "threads for Ceres' Jacobian columns (0: all)");
+  cmd->add_option("--threads", args->threads,
+                  "the most threads the tuning uses: a robust objective's scenarios, Ceres' "
+                  "Jacobian columns (0: all cores)")
+      ->check(CLI::Range(0, util::kMaxThreads))
+      ->capture_default_str();
   args->flags["seed"] =
-      cmd->add_option("--seed", args->seed, "NLopt's random seed")->capture_default_str();
+      cmd->add_option("--seed", args->seed,
+                      "seed of NLopt's stochastic algorithms (GN_ISRES, GN_CRS2_LM); refused by "
+                      "the deterministic ones")
+          ->capture_default_str();
   cmd->add_option("--step-check-tol", args->step_check_tol,
                   "step check of the best gains at h/2: largest relative change, > 0")
       ->capture_default_str();

@@ -197,8 +197,7 @@ Q: None (the set's own), "identity", "diag:q1,...,qn", a file, or an n x n matri
         const std::vector<std::pair<const char*, bool>> given = {
             {"max_time_s", max_time.has_value()},
             {"seed", seed.has_value()},
-            {"local_algorithm", local.has_value()},
-            {"threads", threads.has_value()}};
+            {"local_algorithm", local.has_value()}};
         for (const auto& [setting, is_given] : given) {
           if (is_given && !optimizer->UsesSetting(setting)) {
             throw std::invalid_argument(
@@ -212,6 +211,7 @@ Q: None (the set's own), "identity", "diag:q1,...,qn", a file, or an n x n matri
         tuning::TuningRunOptions options;
         options.case_file = "";
         options.seed = settings.seed;
+        if (threads) options.threads = *threads;
         options.step_check.tolerance = step_check_tol;
         util::ThrowIfProblems(options.step_check.Validate());
         tuning::TuningProblem problem(spec, space, objective, constraints,

@@ -54,7 +54,7 @@ effort=studies/objectives/ise_effort.json
 rm -rf results/paper/tune_nlopt results/paper/tune_ceres results/paper/tuned_nlopt  # fresh runs
 "$fotune" tune --case "$case" --gains "$gains" --space "$space" \
   --objective "$effort" --optimizer nlopt:LN_COBYLA --conditions ab,bb \
-  --constraint-mode hard --max-evals 150 --seed 1 --out results/paper/tune_nlopt
+  --constraint-mode hard --max-evals 150 --out results/paper/tune_nlopt
 # Ceres takes the conditions and limits as penalty residuals; its verdict judges them as hard and
 # is infeasible (exit 1) when one still fails at its best point: said, and the job goes on.
 "$fotune" tune --case "$case" --gains "$gains" --space "$space" \

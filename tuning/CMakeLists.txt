@@ -22,6 +22,7 @@ add_library(fotune_tuning
   robust_problem.cc
   objective.cc
   problem.cc
+  nlopt_algorithms.cc
   nlopt_backend.cc
   export.cc
   step_check.cc

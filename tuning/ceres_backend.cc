@@ -139,7 +139,7 @@ util::Problems CeresOptions::Validate() const {
   if (!(relative_step >= 1e-10 && relative_step <= 0.1)) {
     out.Add("relative_step", fmt::format("{} must be in [1e-10, 0.1]", relative_step));
   }
-  if (threads < 0) out.Add("threads", fmt::format("{} must be >= 0 (0: every core)", threads));
+  util::CheckThreads(out, "threads", threads);
   const auto tolerance = [&](const char* name, double v) {
     if (!(v >= 0.0 && std::isfinite(v))) {
       out.Add(fmt::format("{}", name), fmt::format("{} must be finite and >= 0", v));

@@ -8,6 +8,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include "tuning/nlopt_algorithms.h"
 #include "util/validation.h"
 
 namespace fotune::tuning {
@@ -18,10 +19,8 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 // Weight of the mean negative normalised margin added to the search objective (see the header).
 constexpr double kTieBreak = 1e-3;
 
-const std::vector<std::string> kGlobalAlgorithms = {"GN_ISRES", "GN_DIRECT_L", "GN_DIRECT_L_RAND",
-                                                    "GN_CRS2_LM", "GN_ESCH"};
-const std::vector<std::string> kLocalAlgorithms = {"LN_SBPLX", "LN_BOBYQA", "LN_NELDERMEAD",
-                                                   "LN_COBYLA", "LN_NEWUOA_BOUND"};
+const std::vector<std::string> kGlobalAlgorithms = NloptFeasibilityAlgorithms(true);
+const std::vector<std::string> kLocalAlgorithms = NloptFeasibilityAlgorithms(false);
 
 nlohmann::json Num(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); }
 

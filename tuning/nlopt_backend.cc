@@ -8,42 +8,42 @@
 #include <nlopt.hpp>
 #include <stdexcept>
 
+#include "tuning/nlopt_algorithms.h"
 #include "tuning/nlopt_guard.h"
 #include "util/validation.h"
 
 namespace fotune::tuning {
 
 const std::vector<std::string>& NloptAlgorithmNames() {
-  static const std::vector<std::string> names = {"GN_ISRES", "GN_DIRECT_L",   "GN_CRS2_LM",
-                                                 "GN_MLSL",  "LN_COBYLA",     "LN_BOBYQA",
-                                                 "LN_SBPLX", "LN_NELDERMEAD", "AUGLAG"};
+  static const std::vector<std::string> names = NloptTuneAlgorithms();
   return names;
 }
 
 namespace {
 
-const std::vector<std::string> kLocal = {"LN_COBYLA", "LN_BOBYQA", "LN_SBPLX", "LN_NELDERMEAD"};
-
-// fotune's names are NLopt's, except GN_MLSL: multi-level single linkage with low-discrepancy
-// starts.
+// fotune's names are NLopt's, except GN_MLSL (G_MLSL_LDS): the table's nlopt_name.
 nlopt::algorithm AlgorithmFromName(const std::string& name) {
-  return NloptAlgorithmFromName(name == "GN_MLSL" ? "G_MLSL_LDS" : name);
+  const NloptAlgorithmInfo* info = FindNloptAlgorithm(name);
+  return NloptAlgorithmFromName(info ? info->nlopt_name : name);
 }
 
 }  // namespace
 
 bool NloptTakesConstraints(const std::string& algorithm) {
-  return algorithm == "GN_ISRES" || algorithm == "LN_COBYLA" || algorithm == "AUGLAG";
+  const NloptAlgorithmInfo* info = FindNloptAlgorithm(algorithm);
+  return info && info->takes_constraints;
 }
 
 util::Problems NloptOptions::Validate() const {
   util::Problems out;
   const auto& names = NloptAlgorithmNames();
+  static const std::vector<std::string> kLocal = NloptLocalAlgorithms();
   if (std::find(names.begin(), names.end(), algorithm) == names.end()) {
     out.Add("optimizer", fmt::format("unknown NLopt algorithm '{}' (valid: nlopt:{})", algorithm,
                                      fmt::join(names, ", nlopt:")));
   }
-  if ((algorithm == "GN_MLSL" || algorithm == "AUGLAG") &&
+  const NloptAlgorithmInfo* info = FindNloptAlgorithm(algorithm);
+  if (info && info->needs_local &&
       std::find(kLocal.begin(), kLocal.end(), local_algorithm) == kLocal.end()) {
     out.Add("local_algorithm",
             fmt::format("'{}' is not one of {}", local_algorithm, fmt::join(kLocal, ", ")));

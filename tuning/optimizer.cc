@@ -8,6 +8,7 @@
 #include <stdexcept>
 
 #include "tuning/ceres_backend.h"
+#include "tuning/nlopt_algorithms.h"
 #include "tuning/nlopt_backend.h"
 #include "tuning/objective.h"
 #include "util/validation.h"
@@ -36,10 +37,10 @@ class NloptOptimizer : public Optimizer {
             {"ftol_rel", options_.ftol_rel}};
   }
   bool UsesSetting(const std::string& setting) const override {
-    if (setting == "local_algorithm") {
-      return options_.algorithm == "GN_MLSL" || options_.algorithm == "AUGLAG";
-    }
-    return setting == "max_evaluations" || setting == "max_time_s" || setting == "seed";
+    const NloptAlgorithmInfo* info = FindNloptAlgorithm(options_.algorithm);
+    if (setting == "local_algorithm") return info && info->needs_local;
+    if (setting == "seed") return info && info->random;  // a deterministic search ignores it
+    return setting == "max_evaluations" || setting == "max_time_s";
   }
   void CheckProblem(const TuningProblem& problem) const override {
     if (problem.num_hard_constraints() > 0 && !NloptTakesConstraints(options_.algorithm)) {

@@ -1,8 +1,10 @@
 #include "tuning/tuning_run.h"
 
 #include <fmt/format.h>
+#include <oneapi/tbb/global_control.h>
 
 #include <cmath>
+#include <optional>
 
 #include "sim/model/metrics.h"
 #include "tuning/export.h"
@@ -16,6 +18,14 @@ TuningRun RunTuning(const TuningProblem& problem, const Optimizer& optimizer,
   optimizer.CheckProblem(problem);
   if (const util::Problems p = options.step_check.Validate(); !p.empty()) {
     throw std::invalid_argument("step_check: " + p.OneLine());
+  }
+  util::Problems threads;
+  util::CheckThreads(threads, "threads", options.threads);
+  util::ThrowIfProblems(threads);
+  std::optional<oneapi::tbb::global_control> cap;
+  if (options.threads > 0) {
+    cap.emplace(oneapi::tbb::global_control::max_allowed_parallelism,
+                static_cast<size_t>(options.threads));
   }
   const Space& space = problem.space();
   TuningRun run;

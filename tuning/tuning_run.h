@@ -30,6 +30,9 @@ struct TuningRunOptions {
   std::string case_file;  // for the provenance block only ("" when the case came from memory)
   unsigned seed = 1;      // the optimiser's seed as recorded in provenance (OptimizerSettings)
   StepCheckOptions step_check;
+  // The most threads the run uses (a robust objective's scenarios, Ceres' Jacobian columns),
+  // in [0, util::kMaxThreads]; 0: all cores.
+  int threads = 0;
 };
 
 struct TuningRun {

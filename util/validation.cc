@@ -1,5 +1,7 @@
 #include "util/validation.h"
 
+#include <fmt/format.h>
+
 #include <stdexcept>
 
 namespace fotune::util {
@@ -40,6 +42,12 @@ void ThrowIfProblems(const Problems& problems, const std::string& context) {
   if (problems.empty()) return;
   const std::string joined = problems.OneLine();
   throw std::invalid_argument(context.empty() ? joined : context + ": " + joined);
+}
+
+void CheckThreads(Problems& problems, const std::string& path, int threads) {
+  if (threads < 0 || threads > kMaxThreads) {
+    problems.Add(path, fmt::format("{} must be in [0, {}] (0: all cores)", threads, kMaxThreads));
+  }
 }
 
 }  // namespace fotune::util

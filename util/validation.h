@@ -39,6 +39,12 @@ class Problems {
   std::vector<Problem> list_;
 };
 
+// The largest thread count any option accepts (threads, --threads, a study's threads): more is a
+// mistake (a typo of the core count), refused before anything is allocated.
+inline constexpr int kMaxThreads = 1024;
+// Adds "<path>: N must be in [0, 1024] (0: all cores)" unless 0 <= threads <= kMaxThreads.
+void CheckThreads(Problems& problems, const std::string& path, int threads);
+
 // Throws std::invalid_argument("<context>: <problems.OneLine()>") unless `problems` is empty;
 // without context the message is the joined problems alone.
 void ThrowIfProblems(const Problems& problems, const std::string& context = "");

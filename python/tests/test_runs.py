@@ -13,7 +13,7 @@ from conftest import PAPER_CASE, PAPER_GAINS, PAPER_SPACE, run_cli
 def test_a_short_tuning_improves_on_its_start(fotune, paper):
     case, gains = paper
     result = fotune.tune(case, gains, str(PAPER_SPACE), optimizer="nlopt:LN_COBYLA",
-                         max_evals=8, T=2.0, seed=3)
+                         max_evals=8, T=2.0)
     history = result["history"]
     n = result["summary"]["evaluations"]
     assert n == len(history["cost"]) and history["evaluation"].tolist() == list(range(1, n + 1))

@@ -62,13 +62,33 @@ nlohmann::json ParseJsonText(const std::string& text, const std::string& what) {
 }
 
 nlohmann::json ReadJsonFile(const std::string& path, const std::string& what) {
+  if (path.find('\0') != std::string::npos) {
+    throw std::invalid_argument(fmt::format("{}: the path holds a NUL byte", what));
+  }
   std::error_code ec;
   if (std::filesystem::is_directory(path, ec)) {
     throw std::invalid_argument(fmt::format("{} '{}': is a directory, not a file", what, path));
   }
+  const auto too_large = [&] {
+    return std::invalid_argument(
+        fmt::format("{} '{}': larger than the limit of {} MiB for an "
+                    "input file",
+                    what, path, kMaxInputFileBytes >> 20));
+  };
+  if (std::filesystem::is_regular_file(path, ec) &&
+      std::filesystem::file_size(path, ec) > kMaxInputFileBytes && !ec) {
+    throw too_large();  // refused before reading
+  }
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::invalid_argument(fmt::format("{} '{}': cannot open", what, path));
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  // A bounded read: a pipe or a device (/dev/zero) stops at the limit.
+  std::string text;
+  char chunk[1 << 14];
+  while (in.read(chunk, sizeof chunk) || in.gcount() > 0) {
+    text.append(chunk, static_cast<size_t>(in.gcount()));
+    if (text.size() > kMaxInputFileBytes) throw too_large();
+    if (!in) break;
+  }
   if (in.bad()) throw std::invalid_argument(fmt::format("{} '{}': cannot read", what, path));
   return ParseJsonText(text, fmt::format("{} '{}'", what, path));
 }

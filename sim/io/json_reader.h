@@ -19,12 +19,16 @@ namespace fotune::io {
 
 // Input files nest no deeper than this (a deeper file is refused before it can exhaust a stack).
 inline constexpr int kMaxJsonDepth = 64;
+// Input files are at most this large (64 MiB): a larger file, or a pipe or device that gives more,
+// is refused before it is parsed.
+inline constexpr size_t kMaxInputFileBytes = size_t{64} << 20;
 
 // Reads and parses a JSON file; `what` names it in errors ("case file"). Throws
 // std::invalid_argument, naming the file, when it is missing, a directory or unreadable, and on
 // every way its text can fail to be one clean JSON document: a syntax error (with line and
 // column), invalid UTF-8, a NUL byte, bytes after the document, a number beyond double's range
-// (1e309), a key that appears twice in one object, or nesting deeper than kMaxJsonDepth.
+// (1e309), a key that appears twice in one object, nesting deeper than kMaxJsonDepth, more than
+// kMaxInputFileBytes, or a NUL byte in the path.
 nlohmann::json ReadJsonFile(const std::string& path, const std::string& what);
 // The same checks on text already read; `what` names it in errors.
 nlohmann::json ParseJsonText(const std::string& text, const std::string& what);

@@ -90,7 +90,7 @@ util::Problems Study::Validate() const {
 util::Problems EngineOptions::Validate() const {
   util::Problems out;
   if (out_dir.empty()) out.Add("out_dir", "is required (the study directory)");
-  if (threads < 0) out.Add("threads", fmt::format("{} must be >= 0 (0 = all cores)", threads));
+  util::CheckThreads(out, "threads", threads);
   if (shard.count < 1 || shard.index < 0 || shard.index >= shard.count) {
     out.Add("shard", fmt::format("{} must be i/N with N >= 1 and 0 <= i < N", shard.ToString()));
   }

@@ -179,6 +179,29 @@ TEST_F(CommandTest, MissingGnuplotSkipsTheFiguresWithAWarning) {
   EXPECT_FALSE(fs::exists(out / "fig6_control.png"));
 }
 
+// Inputs too large for their kind are refused before they are read whole: a device that never
+// ends, a file above the 64 MiB limit, a thread count of a billion.
+TEST_F(CommandTest, UnboundedInputsAndThreadCountsAreRefusedWithExitTwo) {
+  std::string err;
+  EXPECT_EQ(Fotune("simulate --case /dev/zero " + Gains() + " --out never", &err), 2);
+  EXPECT_NE(err.find("case file '/dev/zero': larger than the limit of 64 MiB"), std::string::npos)
+      << err;
+  const fs::path big = tmp_ / "big.json";
+  std::ofstream(big) << "{}";
+  fs::resize_file(big, (size_t{64} << 20) + 1);  // sparse: nothing is written to the disk
+  EXPECT_EQ(
+      Fotune("simulate --case " + testing_cli::Quote(big) + " " + Gains() + " --out never", &err),
+      2);
+  EXPECT_NE(err.find("larger than the limit of 64 MiB"), std::string::npos) << err;
+  EXPECT_EQ(Fotune("study " + testing_cli::Quote(source_ / "studies/robustness_mc.json") +
+                       " --threads 1000000000 --out never",
+                   &err),
+            2);
+  EXPECT_NE(err.find("--threads: Value 1000000000 not in range 0 to 1024"), std::string::npos)
+      << err;
+  EXPECT_FALSE(fs::exists(tmp_ / "never"));
+}
+
 TEST_F(CommandTest, BadInputExitsTwoAndWritesNothing) {
   json g = json::parse(ReadFile(source_ / "studies/gains/paper.json"));
   g["r"][2] = "sixty";
@@ -453,8 +476,10 @@ TEST_F(CommandTest, TuneRefusesSettingsTheOptimizerDoesNotUse) {
            {"--optimizer ceres",
             "max_evaluations: 3 is below the 39 simulations of the first Jacobian"},
            {"--optimizer ceres --max-time 5", "--max-time: ceres does not use it"},
-           {"--optimizer nlopt:LN_COBYLA --threads 2",
-            "--threads: nlopt:LN_COBYLA does not use it"},
+           {"--optimizer nlopt:LN_COBYLA --seed 2", "--seed: nlopt:LN_COBYLA does not use it"},
+           {"--optimizer nlopt:LN_COBYLA --constraint-mode hard --penalty-weight 5",
+            "--penalty-weight: only with --constraint-mode penalty"},
+           {"--threads 1000000000", "--threads: Value 1000000000 not in range 0 to 1024"},
            {"--optimizer nlopt:LN_COBYLA --local LN_SBPLX",
             "--local: nlopt:LN_COBYLA does not use it"},
            {"--step-check-tol 0",

@@ -71,9 +71,14 @@ TEST(OptimizerRegistry, EachBackendDeclaresTheSettingsItUses) {
   const auto cobyla = MakeOptimizer("nlopt:LN_COBYLA", settings);
   const auto mlsl = MakeOptimizer("nlopt:GN_MLSL", settings);
   const auto ceres = MakeOptimizer("ceres", settings);
-  for (const char* s : {"max_evaluations", "max_time_s", "seed"}) {
+  const auto isres = MakeOptimizer("nlopt:GN_ISRES", settings);
+  for (const char* s : {"max_evaluations", "max_time_s"}) {
     EXPECT_TRUE(cobyla->UsesSetting(s)) << s;
   }
+  // The seed acts only on the stochastic algorithms (GN_MLSL's starts are a Sobol sequence).
+  EXPECT_FALSE(cobyla->UsesSetting("seed"));
+  EXPECT_FALSE(mlsl->UsesSetting("seed"));
+  EXPECT_TRUE(isres->UsesSetting("seed"));
   EXPECT_FALSE(cobyla->UsesSetting("threads"));
   EXPECT_FALSE(cobyla->UsesSetting("local_algorithm"));
   EXPECT_TRUE(mlsl->UsesSetting("local_algorithm"));

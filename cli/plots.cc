@@ -5,6 +5,7 @@
 #include <spawn.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 #include <fstream>
@@ -165,17 +166,26 @@ std::vector<std::string> DrawFiguresOrWarn(const std::string& command,
   }
 }
 
-studies::GnuplotFigures FreeAttractorFigures() {
+studies::GnuplotFigures FreeAttractorFigures(const std::string& case_name, int n) {
+  // x_1 against each of x_2 .. x_min(n, 3): the phase portraits of the free plant.
+  const int panels = std::max(1, std::min(n, 3) - 1);
   std::string s = kPreamble;
-  s += "set output 'fig1_free_attractor.png'\nset terminal pngcairo size 1200,550\n"
-       "set multiplot layout 1,2 title 'Free FO Chua-Hartley motion (u = d = 0)'\nunset key\n"
-       "set xlabel 'x_1'\nset ylabel 'x_2'\nplot 'trace.csv' every ::1 using 2:3 with lines\n"
-       "set ylabel 'x_3'\nplot 'trace.csv' every ::1 using 2:4 with lines\nunset multiplot\n";
+  s += fmt::format(
+      "set output 'fig1_free_attractor.png'\nset terminal pngcairo size {},550\n"
+      "set multiplot layout 1,{} title {} noenhanced\nunset key\nset xlabel 'x_1'\n",
+      panels == 1 ? 650 : 1200, panels,
+      studies::GnuplotQuoted("Free motion of " + case_name + " (u = d = 0)"));
+  for (int k = 2; k <= panels + 1; ++k) {
+    s += fmt::format("set ylabel 'x_{0}'\nplot 'trace.csv' every ::1 using 2:{1} with lines\n", k,
+                     k + 1);
+  }
+  s += "unset multiplot\n";
   return {s, {"fig1_free_attractor.png"}};
 }
 
-std::vector<std::string> PlotFreeAttractor(const std::filesystem::path& dir) {
-  return RenderFigures(dir, FreeAttractorFigures(), "plots.gp");
+std::vector<std::string> PlotFreeAttractor(const std::filesystem::path& dir,
+                                           const std::string& case_name, int n) {
+  return RenderFigures(dir, FreeAttractorFigures(case_name, n), "plots.gp");
 }
 
 }  // namespace fotune::cli

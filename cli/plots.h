@@ -1,6 +1,6 @@
 // Figures rendered with gnuplot (Debian gnuplot-nox, pngcairo terminal) from a run's trace.csv,
 // one PNG per paper figure, so that a person can hold them next to the paper's.
-//   fig1_free_attractor.png  (--free)  x1-x2 and x1-x3 of the free plant
+//   fig1_free_attractor.png  (--free)  x1-x2 and x1-x3 of the free plant (of its case)
 //   fig2_states.png          x_i with xh_i
 //   fig3_xi_norms.png        ||xi_i||
 //   fig4_bound_estimates.png Mh_k
@@ -23,8 +23,10 @@ namespace fotune::cli {
 std::vector<std::string> PlotClosedLoop(const std::filesystem::path& dir, int n);
 // The scripts behind them (to run in the run's directory, reading trace.csv), for the report.
 studies::GnuplotFigures ClosedLoopFigures(int n);
-studies::GnuplotFigures FreeAttractorFigures();
-std::vector<std::string> PlotFreeAttractor(const std::filesystem::path& dir);
+// The free plant of order n: x_1 against x_2 .. x_min(n, 3), titled with the case's name.
+studies::GnuplotFigures FreeAttractorFigures(const std::string& case_name, int n);
+std::vector<std::string> PlotFreeAttractor(const std::filesystem::path& dir,
+                                           const std::string& case_name, int n);
 
 // Runs gnuplot on `script_name` with `dir` as its working directory, without a shell (an
 // argument vector: no character of a path or name is interpreted); gnuplot's stderr goes to

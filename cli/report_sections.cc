@@ -75,7 +75,10 @@ void AddSimulateFigures(const fs::path& dir, bool free, const json& m, const jso
   if (!fs::exists(dir / "trace.csv")) return;
   const int n = TraceOrder(dir / "trace.csv");
   if (free) {
-    s.Figures(FreeAttractorFigures(), {"Free plant (Figure 1)"});
+    const std::string name = m.is_object() && m.contains("case") && m["case"].is_string()
+                                 ? m["case"].get<std::string>()
+                                 : dir.filename().string();
+    s.Figures(FreeAttractorFigures(name, std::max(n, 2)), {"Free plant (Figure 1)"});
   } else if (n > 0) {
     s.Figures(ClosedLoopFigures(n),
               {"States and observer estimates (Figure 2)", "Norms of the fuzzy weights (Figure 3)",

@@ -108,7 +108,7 @@ nlohmann::json RunOne(const SimulateArgs& args, const io::CaseSpec& spec, const 
   }
   if (args.plot) {
     const std::vector<std::string> figures = DrawFiguresOrWarn("simulate", [&] {
-      if (args.free) return PlotFreeAttractor(out);
+      if (args.free) return PlotFreeAttractor(out, spec.name, spec.order());
       std::vector<std::string> files = PlotClosedLoop(out, spec.order());
       if (compare != nullptr) {
         for (auto& f : PlotOverlay(out, spec.order(), args.gains_file, args.compare_with))

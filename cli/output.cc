@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include <algorithm>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -62,8 +63,13 @@ void ClaimOutputDir(const std::filesystem::path& dir, bool force) {
       owner = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
     }
     if (owner != mine) {
+      // A marker of the wrong shape (edited, or not ours) reads as "not written by fotune".
+      const bool readable = owner.is_object() && owner.contains("command_line") &&
+                            owner["command_line"].is_array() &&
+                            std::all_of(owner["command_line"].begin(), owner["command_line"].end(),
+                                        [](const nlohmann::json& a) { return a.is_string(); });
       const std::string who =
-          owner.is_object() && owner.contains("command_line")
+          readable
               ? fmt::format("written by another command line (fotune {})",
                             fmt::join(owner["command_line"].get<std::vector<std::string>>(), " "))
               : "not written by fotune";

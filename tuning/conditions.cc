@@ -11,6 +11,7 @@
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
+#include "sim/io/json_reader.h"
 #include "util/validation.h"
 
 namespace fotune::tuning {
@@ -94,20 +95,19 @@ Eigen::MatrixXd ParseDiag(std::string_view list, int n) {
 }
 
 Eigen::MatrixXd ParseQFile(const std::string& path, int n) {
-  std::ifstream in(path);
-  if (!in) {
-    std::error_code ec;
-    if (!std::filesystem::exists(path, ec)) {
-      throw std::invalid_argument(
-          fmt::format("--Q '{}': not 'identity' or 'diag:q1,...,qn', and no such file", path));
-    }
-    throw std::invalid_argument(fmt::format("{}: cannot open file", path));
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) {
+    throw std::invalid_argument(
+        fmt::format("--Q '{}': not 'identity' or 'diag:q1,...,qn', and no such file", path));
   }
+  // The checks of every input file: a directory, size, NUL bytes, nesting, duplicate keys.
   nlohmann::json doc;
   try {
-    doc = nlohmann::json::parse(in);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw std::invalid_argument(fmt::format("{}: invalid JSON: {}", path, e.what()));
+    doc = io::ReadJsonFile(path, "--Q file");
+  } catch (const std::invalid_argument& e) {  // "--Q file 'PATH': why" -> "PATH: why"
+    const std::string message = e.what(), prefix = "--Q file '" + path + "': ";
+    throw std::invalid_argument(
+        message.starts_with(prefix) ? path + ": " + message.substr(prefix.size()) : message);
   }
   if (!doc.is_object() || !doc.contains("Q")) {
     throw std::invalid_argument(fmt::format("{}: must be an object with key \"Q\"", path));

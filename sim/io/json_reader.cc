@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <limits>
 #include <set>
 #include <stdexcept>
 #include <vector>
@@ -135,10 +136,21 @@ double JsonReader::Number(const std::string& key, double fallback) const {
   return Has(key) ? Number(key) : fallback;
 }
 
+std::string PositiveProblem(double x) {
+  // Normal, not only > 0: a reciprocal or a margin (bound - v) / bound of a denormal is inf.
+  if (x > 0.0 && std::isnormal(x)) return "";
+  if (x > 0.0) {
+    return fmt::format("must be > 0 and at least {:g} (the smallest normal double), got {}",
+                       std::numeric_limits<double>::min(), x);
+  }
+  return fmt::format("must be > 0, got {}", x);
+}
+
 double JsonReader::Positive(const std::string& key) const {
   const double x = Number(key);
-  if (!(x > 0.0))
-    throw std::invalid_argument(fmt::format("{}: must be > 0, got {}", PathOf(key), x));
+  if (const std::string problem = PositiveProblem(x); !problem.empty()) {
+    throw std::invalid_argument(fmt::format("{}: {}", PathOf(key), problem));
+  }
   return x;
 }
 
@@ -250,9 +262,8 @@ std::vector<double> JsonReader::Numbers(const std::string& key, int size) const 
 std::vector<double> JsonReader::PositiveNumbers(const std::string& key, int size) const {
   std::vector<double> out = Numbers(key, size);
   for (size_t i = 0; i < out.size(); ++i) {
-    if (!(out[i] > 0.0)) {
-      throw std::invalid_argument(
-          fmt::format("{}[{}]: must be > 0, got {}", PathOf(key), i, out[i]));
+    if (const std::string problem = PositiveProblem(out[i]); !problem.empty()) {
+      throw std::invalid_argument(fmt::format("{}[{}]: {}", PathOf(key), i, problem));
     }
   }
   return out;

@@ -33,6 +33,10 @@ nlohmann::json ReadJsonFile(const std::string& path, const std::string& what);
 // The same checks on text already read; `what` names it in errors.
 nlohmann::json ParseJsonText(const std::string& text, const std::string& what);
 
+// "" when x is a positive normal double (> 0 and at least 2.2e-308), else what is wrong: the one
+// rule of every number that must be "> 0" (JsonReader::Positive, PositiveNumbers).
+std::string PositiveProblem(double x);
+
 class JsonReader {
  public:
   // `value` must be an object (else throws "<path>: must be an object").

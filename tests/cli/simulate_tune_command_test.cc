@@ -202,6 +202,34 @@ TEST_F(CommandTest, UnboundedInputsAndThreadCountsAreRefusedWithExitTwo) {
   EXPECT_FALSE(fs::exists(tmp_ / "never"));
 }
 
+// Mistakes that used to end in exit 3 (an internal error): --Q naming a directory, an output
+// directory whose marker has the wrong shape, a limit of a denormal size.
+TEST_F(CommandTest, FormerInternalErrorsAreBadInputNamingThePath) {
+  std::string err;
+  fs::create_directories(tmp_ / "qdir");
+  EXPECT_EQ(Fotune("check " + Gains() + " --Q " + testing_cli::Quote(tmp_ / "qdir"), &err), 2);
+  EXPECT_NE(err.find("qdir: is a directory"), std::string::npos) << err;
+
+  fs::create_directories(tmp_ / "marked");
+  std::ofstream(tmp_ / "marked/.fotune-out.json") << R"({"fotune_out": 1, "command_line": 7})";
+  std::ofstream(tmp_ / "marked/theirs.txt") << "x";
+  EXPECT_EQ(Fotune("simulate " + Case() + " " + Gains() + " --T 0.1 --out marked", &err), 2);
+  EXPECT_NE(err.find("holds files not written by fotune"), std::string::npos) << err;
+
+  std::ofstream(tmp_ / "tiny.json")
+      << R"({"terms": [{"metric": "ise", "weight": 1}], "limits": [{"metric": "max_abs_u", "max": 1e-320}]})";
+  EXPECT_EQ(
+      Fotune("tune " + Case() + " " + Gains() + " --space " +
+                 testing_cli::Quote(source_ / "studies/spaces/paper_core.json") + " --objective " +
+                 testing_cli::Quote(tmp_ / "tiny.json") + " --max-evals 2 --out never",
+             &err),
+      2);
+  EXPECT_NE(err.find("at least 2.22507e-308 (the smallest normal double), got 1e-320"),
+            std::string::npos)
+      << err;
+  EXPECT_FALSE(fs::exists(tmp_ / "never"));
+}
+
 TEST_F(CommandTest, BadInputExitsTwoAndWritesNothing) {
   json g = json::parse(ReadFile(source_ / "studies/gains/paper.json"));
   g["r"][2] = "sixty";

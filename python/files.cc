@@ -12,7 +12,31 @@
 
 namespace fotune::python {
 
-nlohmann::json ToJson(const py::handle& value, const std::string& path) {
+namespace {
+
+// A Python str as UTF-8; a str that has no UTF-8 form (a lone surrogate) is refused at its path.
+std::string Text(const py::handle& value, const std::string& path) {
+  try {
+    return value.cast<std::string>();
+  } catch (const py::error_already_set& e) {
+    throw std::invalid_argument(
+        fmt::format("{}: not valid text (it has no UTF-8 form: a lone surrogate?)", path));
+  } catch (const py::cast_error&) {
+    throw std::invalid_argument(fmt::format("{}: not valid text (no UTF-8 form)", path));
+  }
+}
+
+}  // namespace
+
+namespace {
+
+// ToJson at nesting `depth`: refused past io::kMaxJsonDepth, as input files are, before the
+// recursion can exhaust the stack.
+nlohmann::json ToJsonAt(const py::handle& value, const std::string& path, int depth) {
+  if (depth > io::kMaxJsonDepth) {
+    throw std::invalid_argument(
+        fmt::format("{}: nested deeper than {} levels", path, io::kMaxJsonDepth));
+  }
   if (value.is_none()) return nullptr;
   if (py::isinstance<py::bool_>(value)) return value.cast<bool>();
   if (py::isinstance<py::int_>(value)) {
@@ -23,10 +47,10 @@ nlohmann::json ToJson(const py::handle& value, const std::string& path) {
     }
   }
   if (py::isinstance<py::float_>(value)) return value.cast<double>();
-  if (py::isinstance<py::str>(value)) return value.cast<std::string>();
-  if (py::isinstance<py::array>(value)) return ToJson(value.attr("tolist")(), path);
+  if (py::isinstance<py::str>(value)) return Text(value, path);
+  if (py::isinstance<py::array>(value)) return ToJsonAt(value.attr("tolist")(), path, depth);
   if (py::hasattr(value, "dtype") && py::hasattr(value, "item")) {  // a numpy scalar
-    return ToJson(value.attr("item")(), path);
+    return ToJsonAt(value.attr("item")(), path, depth);
   }
   if (py::isinstance<py::dict>(value)) {
     nlohmann::json object = nlohmann::json::object();
@@ -34,8 +58,8 @@ nlohmann::json ToJson(const py::handle& value, const std::string& path) {
       if (!py::isinstance<py::str>(key)) {
         throw std::invalid_argument(fmt::format("{}: keys must be strings", path));
       }
-      const std::string name = key.cast<std::string>();
-      object[name] = ToJson(item, path + "." + name);
+      const std::string name = Text(key, path);
+      object[name] = ToJsonAt(item, path + "." + name, depth + 1);
     }
     return object;
   }
@@ -43,13 +67,19 @@ nlohmann::json ToJson(const py::handle& value, const std::string& path) {
     nlohmann::json array = nlohmann::json::array();
     size_t i = 0;
     for (const py::handle item : value) {
-      array.push_back(ToJson(item, fmt::format("{}[{}]", path, i++)));
+      array.push_back(ToJsonAt(item, fmt::format("{}[{}]", path, i++), depth + 1));
     }
     return array;
   }
   throw std::invalid_argument(
       fmt::format("{}: must be a number, a string, a list, a dict or a numpy array, got {}", path,
                   py::str(py::type::of(value).attr("__name__")).cast<std::string>()));
+}
+
+}  // namespace
+
+nlohmann::json ToJson(const py::handle& value, const std::string& path) {
+  return ToJsonAt(value, path, 1);
 }
 
 py::object FromJson(const nlohmann::json& json) {
@@ -209,6 +239,10 @@ raises ValueError naming its JSON path (gains.r[2]) and leaves the set unchanged
   gains.def("__copy__", [](const Gains& g) { return g; });
   gains.def("__deepcopy__", [](const Gains& g, const py::object&) { return g; });
   gains.def("__eq__", [](const Gains& a, const Gains& b) { return a.Json() == b.Json(); });
+  // Against anything else: NotImplemented, so that Python answers False (g == 5), not TypeError.
+  gains.def("__eq__", [](const Gains&, const py::object&) {
+    return py::reinterpret_borrow<py::object>(Py_NotImplemented);
+  });
   gains.def("__repr__", [](const Gains& g) {
     return fmt::format("<fotune.Gains n={} c={} r={}>", g.gains.order(),
                        nlohmann::json(g.gains.c).dump(), nlohmann::json(g.gains.r).dump());
@@ -276,6 +310,9 @@ naming its JSON path (case.x0[1]) and leaves the case unchanged.)");
   case_.def("__deepcopy__", [](const Case& c, const py::object&) { return c; });
   case_.def("__eq__", [](const Case& a, const Case& b) {
     return a.json == b.json && a.spec.name == b.spec.name;
+  });
+  case_.def("__eq__", [](const Case&, const py::object&) {
+    return py::reinterpret_borrow<py::object>(Py_NotImplemented);
   });
   case_.def("__repr__", [](const Case& c) {
     return fmt::format("<fotune.Case '{}' n={} alpha={} T={} h={}>", c.spec.name, c.spec.order(),

@@ -157,3 +157,26 @@ def test_case_round_trip(fotune, paper, tmp_path):
     a = fotune.simulate(case, gains, T=0.5, trace=False)["metrics"]
     b = fotune.simulate(loaded, gains, T=0.5, trace=False)["metrics"]
     assert a["ise"] == b["ise"] and a["max_abs_u"] == b["max_abs_u"]
+
+
+def test_nesting_text_and_comparison_are_bounded_and_plain(fotune, paper):
+    """Dicts deeper than the 64 levels of input files are refused before they can exhaust the
+    stack; a str without a UTF-8 form is refused naming its path; == with another type is False."""
+    case, gains = paper
+
+    def deep(levels):
+        top = {}
+        node = top
+        for _ in range(levels):
+            node["a"] = {}
+            node = node["a"]
+        return top
+
+    gains.provenance = deep(10)
+    for levels in (70, 30000):
+        with pytest.raises(ValueError, match="nested deeper than 64 levels"):
+            gains.provenance = deep(levels)
+    with pytest.raises(ValueError, match=r"provenance\.note: not valid text"):
+        gains.provenance = {"note": "\udc80"}
+    assert (gains == 5) is False and (gains != "x") is True
+    assert (case == None) is False  # noqa: E711

@@ -277,7 +277,7 @@ ReportPart TuneReport(const fs::path& dir, const std::string& label) {
            "kv",
            ""});
   AddTuneMetrics(dir, row, s);
-  studies::report::AddMargins(p.value("margins", json()), s);
+  studies::report::AddMargins(p.value("margins", json()), s, p.value("margin_tolerances", json()));
   studies::GnuplotFigures f{studies::kStudyPlotPreamble, {}};
   std::vector<std::string> captions;
   if (fs::exists(dir / "history.csv")) {

@@ -175,6 +175,20 @@ Case Case::FromJsonValue(nlohmann::json json, std::string default_name) {
   return Case{std::move(json), std::move(default_name), std::move(spec)};
 }
 
+namespace {
+
+// __eq__ by `equal` against the same type; against anything else NotImplemented, so that Python
+// answers False (g == 5), not TypeError.
+template <class T, class Equal>
+void DefEquality(py::class_<T>& cls, Equal equal) {
+  cls.def("__eq__", equal);
+  cls.def("__eq__", [](const T&, const py::object&) {
+    return py::reinterpret_borrow<py::object>(Py_NotImplemented);
+  });
+}
+
+}  // namespace
+
 void RegisterFiles(py::module_& m) {
   py::class_<Gains> gains(m, "Gains", R"(A gain set (a gain file, docs/files.md).
 
@@ -238,11 +252,7 @@ raises ValueError naming its JSON path (gains.r[2]) and leaves the set unchanged
   gains.def("copy", [](const Gains& g) { return g; });
   gains.def("__copy__", [](const Gains& g) { return g; });
   gains.def("__deepcopy__", [](const Gains& g, const py::object&) { return g; });
-  gains.def("__eq__", [](const Gains& a, const Gains& b) { return a.Json() == b.Json(); });
-  // Against anything else: NotImplemented, so that Python answers False (g == 5), not TypeError.
-  gains.def("__eq__", [](const Gains&, const py::object&) {
-    return py::reinterpret_borrow<py::object>(Py_NotImplemented);
-  });
+  DefEquality(gains, [](const Gains& a, const Gains& b) { return a.Json() == b.Json(); });
   gains.def("__repr__", [](const Gains& g) {
     return fmt::format("<fotune.Gains n={} c={} r={}>", g.gains.order(),
                        nlohmann::json(g.gains.c).dump(), nlohmann::json(g.gains.r).dump());
@@ -308,11 +318,8 @@ naming its JSON path (case.x0[1]) and leaves the case unchanged.)");
   case_.def("copy", [](const Case& c) { return c; });
   case_.def("__copy__", [](const Case& c) { return c; });
   case_.def("__deepcopy__", [](const Case& c, const py::object&) { return c; });
-  case_.def("__eq__", [](const Case& a, const Case& b) {
+  DefEquality(case_, [](const Case& a, const Case& b) {
     return a.json == b.json && a.spec.name == b.spec.name;
-  });
-  case_.def("__eq__", [](const Case&, const py::object&) {
-    return py::reinterpret_borrow<py::object>(Py_NotImplemented);
   });
   case_.def("__repr__", [](const Case& c) {
     return fmt::format("<fotune.Case '{}' n={} alpha={} T={} h={}>", c.spec.name, c.spec.order(),

@@ -38,6 +38,7 @@ add_dependencies(studies_engine_test study_kill_helper)
 fotune_add_test(studies_remote_test SOURCES studies/remote_test.cc studies/toy_study.cc
                 LIBS fotune_studies)
 fotune_add_test(tuning_test SOURCES tuning/tuning_test.cc tuning/step_check_test.cc
+  tuning/tolerance_test.cc
   tuning/robust_test.cc
   LIBS fotune_tuning)
 fotune_add_test(study_kinds_test SOURCES studies/study_kinds_test.cc LIBS fotune_study_kinds)

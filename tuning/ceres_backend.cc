@@ -29,8 +29,7 @@ std::string Fmt(double v) { return std::isnan(v) ? std::string("n/a") : fmt::for
 
 using internal::DifferenceEvaluator;
 
-// One parameter block of size 1 per coordinate, so that a coordinate held on its bound is a
-// constant block (and Ceres asks for no column there).
+// One parameter block of size 1 per coordinate: one held on its bound is constant (no column).
 class DifferenceCostFunction : public ceres::CostFunction {
  public:
   DifferenceCostFunction(DifferenceEvaluator& evaluator, int dimension, int residuals)
@@ -122,8 +121,9 @@ std::vector<double> ClampStart(const BoxLeastSquares& p, std::vector<double> x) 
 
 std::string Margins(const Evaluation& e) {
   std::string out;
-  for (const auto& [name, m] : e.margins) {
-    out += fmt::format("    {:<14} {:>12}  {}\n", name, Fmt(m), m > 0.0 ? "pass" : "FAIL");
+  for (size_t k = 0; k < e.margins.size(); ++k) {
+    out += fmt::format("    {:<14} {:>12}  {}\n", e.margins[k].first, Fmt(e.margins[k].second),
+                       e.Holds(k) ? "pass" : "FAIL");
   }
   return out;
 }

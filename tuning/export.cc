@@ -64,6 +64,13 @@ nlohmann::json BestGainsJson(const TuningProblem& problem, const Evaluation& bes
       j["provenance"]["robust"]["batched_scenarios"] = best.batched_scenarios;
     }
   }
+  if (!best.margin_tolerances.empty()) {  // only with a limit's tol: other files keep their bytes
+    nlohmann::json tolerances = nlohmann::json::object();
+    for (size_t k = 0; k < best.margins.size(); ++k) {
+      tolerances[best.margins[k].first] = best.margin_tolerances[k];
+    }
+    j["provenance"]["margin_tolerances"] = tolerances;
+  }
   return j;
 }
 

@@ -71,8 +71,9 @@ std::string NloptSummary::FullReport() const {
       algorithm, result, evaluations, wall_time_s, best.cost, best.objective,
       feasible ? "feasible" : "infeasible");
   for (const auto& [name, v] : best.parts) s += fmt::format("  part {:<16} {:.10g}\n", name, v);
-  for (const auto& [name, v] : best.margins) {
-    s += fmt::format("  margin {:<14} {:+.6g} {}\n", name, v, v > 0 ? "holds" : "FAILS");
+  for (size_t k = 0; k < best.margins.size(); ++k) {
+    const auto& [name, v] = best.margins[k];
+    s += fmt::format("  margin {:<14} {:+.6g} {}\n", name, v, best.Holds(k) ? "holds" : "FAILS");
   }
   if (best.failed) s += "  best run failed: " + best.failure + "\n";
   return s;

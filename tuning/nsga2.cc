@@ -154,22 +154,29 @@ json EvaluationToJson(const Evaluation& e) {
   json x = json::array(), constraints = json::array();
   for (const double v : e.x) x.push_back(Real(v));
   for (const double v : e.constraints) constraints.push_back(Real(v));
-  return {{"x", x},
-          {"cost", Real(e.cost)},
-          {"objective", Real(e.objective)},
-          {"parts", Named(e.parts)},
-          {"metrics", Named(e.metrics)},
-          {"margins", Named(e.margins)},
-          {"constraints", constraints},
-          {"feasible", e.feasible},
-          {"failed", e.failed},
-          {"failure", e.failure},
-          {"rhs_evals", e.rhs_evals},
-          {"scenarios", e.scenarios},
-          {"yield", Real(e.yield)},
-          {"failed_scenarios", e.failed_scenarios},
-          {"batched_scenarios", e.batched_scenarios},
-          {"batched", e.batched}};
+  json out = {{"x", x},
+              {"cost", Real(e.cost)},
+              {"objective", Real(e.objective)},
+              {"parts", Named(e.parts)},
+              {"metrics", Named(e.metrics)},
+              {"margins", Named(e.margins)},
+              {"constraints", constraints},
+              {"feasible", e.feasible},
+              {"failed", e.failed},
+              {"failure", e.failure},
+              {"rhs_evals", e.rhs_evals},
+              {"scenarios", e.scenarios},
+              {"yield", Real(e.yield)},
+              {"failed_scenarios", e.failed_scenarios},
+              {"batched_scenarios", e.batched_scenarios},
+              {"batched", e.batched}};
+  // Only when a limit has a tolerance: the bytes of every other evaluation are kept.
+  if (!e.margin_tolerances.empty()) {
+    json t = json::array();
+    for (const double v : e.margin_tolerances) t.push_back(Real(v));
+    out["margin_tolerances"] = t;
+  }
+  return out;
 }
 
 Evaluation EvaluationFromJson(const json& j) {
@@ -180,6 +187,9 @@ Evaluation EvaluationFromJson(const json& j) {
   e.parts = NamedFrom(j, "parts");
   e.metrics = NamedFrom(j, "metrics");
   e.margins = NamedFrom(j, "margins");
+  if (j.is_object() && j.contains("margin_tolerances")) {
+    e.margin_tolerances = RealsFrom(j, "margin_tolerances");
+  }
   e.constraints = RealsFrom(j, "constraints");
   e.feasible = Get<bool>(j, "feasible");
   e.failed = Get<bool>(j, "failed");

@@ -57,7 +57,7 @@ std::vector<ObjectiveLimit> ReadLimits(const nlohmann::json& limits, const std::
   if (limits.is_object()) {
     const io::JsonReader l(limits, path);
     for (const auto& name : ObjectiveLimitNames()) {
-      if (l.Has(name)) out.push_back({name, l.Positive(name), std::nullopt});
+      if (l.Has(name)) out.push_back({name, l.Positive(name), 0.0, std::nullopt});
     }
     l.Finish();
     return out;
@@ -80,7 +80,12 @@ std::vector<ObjectiveLimit> ReadLimits(const nlohmann::json& limits, const std::
                                                 item.PathOf("metric"), name, path, j));
       }
     }
-    ObjectiveLimit limit{name, item.Positive("max"), std::nullopt};
+    ObjectiveLimit limit{name, item.Positive("max"), 0.0, std::nullopt};
+    limit.tol = item.Number("tol", 0.0);
+    if (!(limit.tol >= 0.0)) {
+      throw std::invalid_argument(fmt::format(
+          "{}: {} must be finite and >= 0 (in the metric's units)", item.PathOf("tol"), limit.tol));
+    }
     if (item.Has("aggregate")) {
       if (!robust) {
         throw std::invalid_argument(item.PathOf("aggregate") +
@@ -216,12 +221,15 @@ nlohmann::json Objective::ToJson() const {
   if (end_s_ >= 0) j["window"]["end_s"] = end_s_;
   j["terms"] = nlohmann::json::array();
   for (const auto& t : terms_) j["terms"].push_back({{"metric", t.metric}, {"weight", t.weight}});
-  const bool limit_aggregates = std::any_of(limits_.begin(), limits_.end(),
-                                            [](const ObjectiveLimit& l) { return l.aggregate; });
+  // The list form when a limit has an aggregate or a tolerance (the object form has neither).
+  const bool limit_aggregates =
+      std::any_of(limits_.begin(), limits_.end(),
+                  [](const ObjectiveLimit& l) { return l.aggregate || l.tol > 0; });
   if (limit_aggregates) {
     j["limits"] = nlohmann::json::array();
     for (const auto& l : limits_) {
       nlohmann::json item = {{"metric", l.name}, {"max", l.bound}};
+      if (l.tol > 0) item["tol"] = l.tol;
       if (l.aggregate) item["aggregate"] = l.aggregate->Name();
       j["limits"].push_back(item);
     }

@@ -53,6 +53,9 @@ struct ObjectiveTerm {
 struct ObjectiveLimit {
   std::string name;  // a metric of the table, or "tail_abs_s1"
   double bound = 0;  // > 0: the limit is value <= bound
+  // In the metric's units, >= 0: value <= bound + tol counts as feasible (the margin printed is
+  // still (bound - value) / bound; list form of "limits" only).
+  double tol = 0;
   // Robust objectives: how the limit aggregates its values over the scenarios (unset: the
   // objective's metric aggregate, RobustSpec::MetricAggregate). Never yield.
   std::optional<Aggregate> aggregate;

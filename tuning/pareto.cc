@@ -53,7 +53,14 @@ std::vector<std::pair<std::string, double>> ParetoAxes::FrontMargins(const Evalu
 
 double ParetoAxes::Violation(const Evaluation& e) const {
   double violation = 0.0;
-  for (const auto& [name, m] : FrontMargins(e)) violation += std::max(0.0, -m);
+  for (size_t k = 0; k < e.margins.size(); ++k) {
+    const auto& [name, m] = e.margins[k];
+    if (std::find(level_margins_.begin(), level_margins_.end(), name) != level_margins_.end()) {
+      continue;
+    }
+    const double t = k < e.margin_tolerances.size() ? e.margin_tolerances[k] : 0.0;
+    violation += std::max(0.0, -(m + t));
+  }
   return violation;
 }
 
@@ -62,8 +69,12 @@ bool ParetoAxes::IsPoint(const Evaluation& e) const {
   for (const double v : Values(e)) {
     if (!std::isfinite(v)) return false;
   }
-  for (const auto& [name, m] : FrontMargins(e)) {
-    if (!(m > 0.0)) return false;
+  for (size_t k = 0; k < e.margins.size(); ++k) {
+    const std::string& name = e.margins[k].first;
+    if (std::find(level_margins_.begin(), level_margins_.end(), name) != level_margins_.end()) {
+      continue;
+    }
+    if (!e.Holds(k)) return false;
   }
   return true;
 }

@@ -33,7 +33,8 @@ class ParetoAxes {
   bool IsPoint(const Evaluation& e) const;
   // The margins of `e` that constrain the front (all but the level margins), in e's order.
   std::vector<std::pair<std::string, double>> FrontMargins(const Evaluation& e) const;
-  // The total violation sum_k max(0, -margin_k) over FrontMargins (0 for a feasible point).
+  // The total violation sum_k max(0, -(margin_k + tolerance_k)) over FrontMargins (0 for a
+  // feasible point).
   double Violation(const Evaluation& e) const;
 
   // The fitness an unconstrained multi-objective algorithm minimises, feasibility first:

@@ -154,17 +154,34 @@ void TuningProblem::ScoreNominal(const model::SimulationResult& run, Evaluation&
 }
 
 void TuningProblem::FinishEvaluation(Evaluation& e) const {
+  // A limit's tolerance, normalised as its margin is: tol / bound (conditions have none).
+  e.margin_tolerances.clear();
+  bool any_tolerance = false;
+  for (const auto& [name, m] : e.margins) {
+    double t = 0.0;
+    for (const ObjectiveLimit& l : objective_.limits()) {
+      if (l.name == name) t = l.tol / l.bound;
+    }
+    e.margin_tolerances.push_back(t);
+    any_tolerance = any_tolerance || t > 0;
+  }
+  if (!any_tolerance) e.margin_tolerances.clear();
   e.feasible = !e.failed;
   double penalty = 0.0;
-  for (const auto& [name, m] : e.margins) {
-    if (!(m > 0.0)) e.feasible = false;
+  for (size_t k = 0; k < e.margins.size(); ++k) {
+    if (!e.Holds(k)) e.feasible = false;
+    const double m = e.margins[k].second + (any_tolerance ? e.margin_tolerances[k] : 0.0);
     penalty += std::min(0.0, m) * std::min(0.0, m);
   }
   e.cost = e.objective;
   if (constraints_.mode == ConstraintMode::kPenalty) {
     e.cost += constraints_.penalty_weight * penalty;
   } else {
-    for (const auto& [name, m] : e.margins) e.constraints.push_back(-m);
+    // The optimiser's constraint c = -(margin + tolerance) <= 0: the tolerance is its slack.
+    for (size_t k = 0; k < e.margins.size(); ++k) {
+      e.constraints.push_back(
+          -(e.margins[k].second + (any_tolerance ? e.margin_tolerances[k] : 0.0)));
+    }
   }
 }
 

@@ -55,8 +55,11 @@ struct Evaluation {
   // order; NaN when the run failed.
   std::vector<std::pair<std::string, double>> metrics;
   std::vector<std::pair<std::string, double>> margins;  // chosen conditions and limits, normalised
+  // Per margin, how far below 0 it may be and still hold: a limit's tol / bound (conditions: 0);
+  // empty when every one is 0. Holds(k) is the one rule.
+  std::vector<double> margin_tolerances;
   std::vector<double> constraints;  // hard constraints c_k <= 0 (empty in penalty mode)
-  bool feasible = true;             // every chosen margin > 0 and the run finished
+  bool feasible = true;             // every chosen margin holds and the run finished
   bool failed = false;              // the run diverged or failed
   std::string failure;
   long rhs_evals = 0;
@@ -72,6 +75,12 @@ struct Evaluation {
   // A nominal objective's evaluation whose simulation ran as a lane of a batched pass
   // (TuningProblem::EvaluateMany); false when it ran alone (Evaluate, or a refused batch).
   bool batched = false;
+
+  // Whether margin k holds: > 0, or >= -tolerance when the margin has a tolerance.
+  bool Holds(size_t k) const {
+    const double t = k < margin_tolerances.size() ? margin_tolerances[k] : 0.0;
+    return t > 0 ? margins[k].second >= -t : margins[k].second > 0.0;
+  }
 };
 
 // Points per batched pass of TuningProblem::EvaluateMany (docs/performance.md, "Batched

@@ -74,8 +74,9 @@ TuningRun RunTuning(const TuningProblem& problem, const Optimizer& optimizer,
                  {"brief", run.optimizer.brief},
                  {"report", run.optimizer.full},
                  {"provenance", run.best_gains["provenance"]}};
-  for (const auto& [name, margin] : run.best.margins) {
-    if (!(margin > 0)) run.failing.push_back(fmt::format("{} {:.3g}", name, margin));
+  for (size_t k = 0; k < run.best.margins.size(); ++k) {
+    const auto& [name, margin] = run.best.margins[k];
+    if (!run.best.Holds(k)) run.failing.push_back(fmt::format("{} {:.3g}", name, margin));
   }
   run.summary["failing_constraints"] = run.failing;
   const std::vector<std::string>& conditions = problem.constraints().conditions;

@@ -87,7 +87,7 @@ void AddBestGainSet(const StudyReportInput& in, const json& result, ReportPart& 
             {"training yield", row.training_yield.empty() ? "-" : row.training_yield}},
            "kv",
            ""});
-  report::AddMargins(p.value("margins", json()), s);
+  report::AddMargins(p.value("margins", json()), s, p.value("margin_tolerances", json()));
   part.gain_sets.push_back(std::move(row));
 }
 

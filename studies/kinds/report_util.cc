@@ -147,14 +147,21 @@ const std::vector<std::pair<std::string, std::string>>& KeyMetrics() {
   return m;
 }
 
-void AddMargins(const json& margins, ReportSection& section) {
+void AddMargins(const json& margins, ReportSection& section, const json& tolerances) {
   if (!margins.is_object() || margins.empty()) return;
   ReportTable t{{"condition or limit", "margin", "verdict"}, {}, "", ""};
+  bool any_tolerance = false;
   for (const auto& [name, v] : margins.items()) {
     const double m = v.is_number() ? v.get<double>() : NAN;
-    t.rows.push_back({name, Num(m), Verdict(m)});
+    const double tol =
+        tolerances.is_object() && tolerances.contains(name) && tolerances[name].is_number()
+            ? tolerances[name].get<double>()
+            : 0.0;
+    any_tolerance = any_tolerance || tol > 0;
+    t.rows.push_back({name, Num(m), tol > 0 ? Verdict(m >= -tol ? 1.0 : -1.0) : Verdict(m)});
   }
-  section.Heading("Margins (normalised; > 0 holds)");
+  section.Heading(any_tolerance ? "Margins (normalised; > 0 holds, or >= -tol/bound with a tol)"
+                                : "Margins (normalised; > 0 holds)");
   section.Table(std::move(t));
 }
 

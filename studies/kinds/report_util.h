@@ -59,7 +59,10 @@ const std::vector<std::pair<std::string, std::string>>& KeyMetrics();
 // ---- shared blocks
 
 // "Margins (normalised; > 0 holds)" and a row per margin; nothing when there is none.
-void AddMargins(const nlohmann::json& margins, ReportSection& section);
+// `tolerances` (provenance.margin_tolerances, optional): how far below 0 each margin may be and
+// still hold (a limit's tol / bound).
+void AddMargins(const nlohmann::json& margins, ReportSection& section,
+                const nlohmann::json& tolerances = nlohmann::json());
 // The study's provenance (folded): the journal header's name, fingerprint, seed and trial count,
 // and the study file's kind, description and input files.
 ReportTable StudyProvenance(const nlohmann::json& header);

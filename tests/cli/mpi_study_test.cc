@@ -157,6 +157,15 @@ TEST_F(MpiStudyTest, TwoAndThreeRanksWriteTheBytesOfOneProcess) {
 }
 
 // Process ids of the children of `parent` (from /proc/*/stat).
+// Whether `pid` still runs: /proc/PID/stat exists and its state is not Z (a zombie has ended).
+bool Alive(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
+  std::string stat;
+  if (!std::getline(in, stat)) return false;
+  const size_t close = stat.rfind(')');
+  return close != std::string::npos && close + 2 < stat.size() && stat[close + 2] != 'Z';
+}
+
 std::vector<pid_t> Children(pid_t parent) {
   std::vector<pid_t> out;
   for (const auto& entry : fs::directory_iterator("/proc")) {
@@ -204,12 +213,21 @@ TEST_F(MpiStudyTest, KillingAWorkerEndsTheJobAndResumeOnOneRankGivesTheSameBytes
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
   int killed = 0;
-  for (const pid_t child : Children(mpirun)) {
+  const std::vector<pid_t> ranks = Children(mpirun);
+  for (const pid_t child : ranks) {
     if (IsRank(child, 1) && kill(child, SIGKILL) == 0) ++killed;
   }
   const int at_kill = JournalRecords(journal);
   int status = 0;
   ASSERT_EQ(waitpid(mpirun, &status, 0), mpirun);
+  // mpirun can return while rank 0 is still being torn down (on a loaded machine it appended one
+  // more record after mpirun ended): count the journal once every rank is gone (bounded wait).
+  const auto gone_by = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  for (const pid_t rank : ranks) {
+    while (Alive(rank) && std::chrono::steady_clock::now() < gone_by) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+  }
   ASSERT_EQ(killed, 1) << "rank 1 not found among mpirun's children";
   EXPECT_FALSE(WIFEXITED(status) && WEXITSTATUS(status) == 0)
       << "mpirun ended normally after a rank was killed";
@@ -307,12 +325,21 @@ TEST_F(MpiStudyTest, KillingAWorkerMidParetoEndsTheJobAndResumeKeepsTheGeneratio
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
   int killed = 0;
-  for (const pid_t child : Children(mpirun)) {
+  const std::vector<pid_t> ranks = Children(mpirun);
+  for (const pid_t child : ranks) {
     if (IsRank(child, 1) && kill(child, SIGKILL) == 0) ++killed;
   }
   const int at_kill = JournalRecords(journal);
   int status = 0;
   ASSERT_EQ(waitpid(mpirun, &status, 0), mpirun);
+  // mpirun can return while rank 0 is still being torn down (on a loaded machine it appended one
+  // more record after mpirun ended): count the journal once every rank is gone (bounded wait).
+  const auto gone_by = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  for (const pid_t rank : ranks) {
+    while (Alive(rank) && std::chrono::steady_clock::now() < gone_by) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+  }
   ASSERT_EQ(killed, 1) << "rank 1 not found among mpirun's children";
   EXPECT_FALSE(WIFEXITED(status) && WEXITSTATUS(status) == 0)
       << "mpirun ended normally after a rank was killed";

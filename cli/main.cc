@@ -14,6 +14,7 @@
 #include "cli/study_command.h"
 #include "cli/tune_command.h"
 #include "cli/verify_command.h"
+#include "tuning/export.h"
 #include "util/atomic_file.h"
 #include "util/heap.h"
 
@@ -26,7 +27,7 @@ int main(int argc, char** argv) {
       "condition fails; tune: the verdict is infeasible or failed; study: trials failed),\n"
       "2 bad input (nothing written), 3 internal error (a bug in fotune)."};
   app.require_subcommand(1);
-  app.set_version_flag("--version", "fotune 0.1.0");
+  app.set_version_flag("--version", std::string("fotune ") + fotune::tuning::FotuneVersion());
   std::vector<std::function<int()>> commands;
   commands.push_back(AddVerifyCommand(app));
   commands.push_back(AddSimulateCommand(app));

@@ -18,6 +18,7 @@
 #include "cli/report_sections.h"
 #include "studies/kinds/report_section.h"
 #include "studies/kinds/report_util.h"
+#include "tuning/export.h"
 
 namespace fotune::cli {
 
@@ -170,9 +171,9 @@ int RunReport(const std::string& dir_arg) {
         dir_arg));
   }
   std::string body = fmt::format(
-      "<p>{} results, {} figures. Written by fotune report (fotune 0.1.0) from the "
+      "<p>{} results, {} figures. Written by fotune report (fotune {}) from the "
       "files in this directory; figures drawn by gnuplot (svg terminal).</p>\n",
-      r.sections, r.figures.drawn());
+      r.sections, r.figures.drawn(), tuning::FotuneVersion());
   body += "<nav><h2>Contents</h2><ul>\n";
   if (!r.gain_sets.empty()) body += "<li><a href=\"#tuned\">Gain sets</a></li>\n";
   body += r.toc + "</ul></nav>\n";

@@ -7,8 +7,9 @@
 
 #include "sim/io/gain_file.h"
 
+// The one version: CMakeLists.txt's project(VERSION), given by tuning/CMakeLists.txt.
 #ifndef FOTUNE_VERSION
-#define FOTUNE_VERSION "0.1.0"
+#error "FOTUNE_VERSION must come from CMake's PROJECT_VERSION"
 #endif
 namespace fotune::tuning {
 

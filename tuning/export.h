@@ -22,8 +22,9 @@
 
 namespace fotune::tuning {
 
-// "0.1.0" and the git commit the binary was built from, stamped at every build: 12 hex digits,
-// "-dirty" appended when tracked files differed from it, "unknown" outside a checkout.
+// The project version (CMakeLists.txt's project(VERSION), the only place it is written) and the
+// git commit the binary was built from, stamped at every build: 12 hex digits, "-dirty" appended
+// when tracked files differed from it, "unknown" outside a checkout.
 const char* FotuneVersion();
 const char* FotuneGitCommit();
 

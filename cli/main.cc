@@ -21,11 +21,8 @@
 int main(int argc, char** argv) {
   using namespace fotune::cli;
   fotune::util::KeepLargeFreedBlocksInHeap();
-  CLI::App app{
-      "fotune: simulate, check and tune fractional-order adaptive fuzzy controllers.\n"
-      "Exit codes: 0 done (check: all conditions hold), 1 a run diverged or failed (check: a\n"
-      "condition fails; tune: the verdict is infeasible or failed; study: trials failed),\n"
-      "2 bad input (nothing written), 3 internal error (a bug in fotune)."};
+  CLI::App app{"fotune: simulate, check and tune fractional-order adaptive fuzzy controllers.\n" +
+               ExitCodesHelp()};
   app.require_subcommand(1);
   app.set_version_flag("--version", std::string("fotune ") + fotune::tuning::FotuneVersion());
   std::vector<std::function<int()>> commands;

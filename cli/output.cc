@@ -26,6 +26,26 @@ constexpr const char* kMarker = ".fotune-out.json";
 
 }  // namespace
 
+std::string ExitCodesHelp() {
+  std::string text = "Exit codes:", line;
+  for (const ExitCodeInfo& e : kExitCodes) {
+    text +=
+        fmt::format("{} {} {}", &e == kExitCodes ? "" : ",", static_cast<int>(e.code), e.meaning);
+  }
+  text += ".";
+  // Wrapped at word boundaries.
+  std::string out;
+  std::istringstream words(text);
+  for (std::string word; words >> word;) {
+    if (!line.empty() && line.size() + 1 + word.size() > 100) {
+      out += line + "\n";
+      line.clear();
+    }
+    line += (line.empty() ? "" : " ") + word;
+  }
+  return out + line;
+}
+
 void SetCommandLine(int argc, char** argv) {
   CommandLine().clear();
   for (int i = 1; i < argc; ++i) {

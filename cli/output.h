@@ -9,13 +9,28 @@
 
 namespace fotune::cli {
 
-// Exit codes of every subcommand (documented in `fotune --help` and the README).
+// Exit codes of every subcommand; kExitCodes says what each means, and `fotune --help` prints
+// that table (ExitCodesHelp). The README quotes it.
 enum ExitCode : int {
-  kExitOk = 0,          // done; for `check`: every condition holds
-  kExitResultFail = 1,  // a run diverged or failed, or (check) a condition fails
-  kExitBadInput = 2,    // bad command line, file or value; nothing was written
-  kExitInternal = 3,    // an unexpected exception: a bug in fotune
+  kExitOk = 0,
+  kExitResultFail = 1,
+  kExitBadInput = 2,
+  kExitInternal = 3,
 };
+struct ExitCodeInfo {
+  ExitCode code;
+  const char* meaning;
+};
+inline constexpr ExitCodeInfo kExitCodes[] = {
+    {kExitOk, "done (check: all conditions hold)"},
+    {kExitResultFail,
+     "a run diverged or failed (check: a condition fails; tune: the verdict is infeasible or "
+     "failed; study: trials failed)"},
+    {kExitBadInput, "bad input: a command line, file or value (nothing written)"},
+    {kExitInternal, "internal error (a bug in fotune)"},
+};
+// "Exit codes: 0 done (...), 1 ..., 2 ..., 3 ...", wrapped at 100 columns.
+std::string ExitCodesHelp();
 
 // Bad input from the user: the message names the field and what is allowed.
 class UsageError : public std::runtime_error {

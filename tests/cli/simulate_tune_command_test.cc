@@ -1,6 +1,7 @@
 // Runs the built `fotune simulate` and `fotune tune` (FOTUNE_BINARY) end to end.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -177,6 +178,18 @@ TEST_F(CommandTest, MissingGnuplotSkipsTheFiguresWithAWarning) {
   EXPECT_TRUE(fs::exists(out / "metrics.json"));
   EXPECT_TRUE(fs::exists(out / "trace.csv"));
   EXPECT_FALSE(fs::exists(out / "fig6_control.png"));
+}
+
+// --help states every exit code, from the one table (cli/output.h: kExitCodes).
+TEST_F(CommandTest, HelpListsEveryExitCode) {
+  const testing_cli::Outcome r = FotuneTest::Fotune("--help");
+  EXPECT_EQ(r.code, 0);
+  std::string flat = r.out;
+  std::replace(flat.begin(), flat.end(), '\n', ' ');
+  for (const char* code : {"0 done (check: all conditions hold)", "1 a run diverged or failed",
+                           "2 bad input:", "3 internal error (a bug in fotune)"}) {
+    EXPECT_NE(flat.find(code), std::string::npos) << code << "\n" << r.out;
+  }
 }
 
 // Inputs too large for their kind are refused before they are read whole: a device that never

@@ -42,11 +42,14 @@ std::vector<double> ParetoAxes::Values(const Evaluation& e) const {
   return values;
 }
 
+bool ParetoAxes::IsLevel(const std::string& margin) const {
+  return std::find(level_margins_.begin(), level_margins_.end(), margin) != level_margins_.end();
+}
+
 std::vector<std::pair<std::string, double>> ParetoAxes::FrontMargins(const Evaluation& e) const {
   std::vector<std::pair<std::string, double>> out;
   for (const auto& m : e.margins) {
-    if (std::find(level_margins_.begin(), level_margins_.end(), m.first) == level_margins_.end())
-      out.push_back(m);
+    if (!IsLevel(m.first)) out.push_back(m);
   }
   return out;
 }
@@ -54,12 +57,9 @@ std::vector<std::pair<std::string, double>> ParetoAxes::FrontMargins(const Evalu
 double ParetoAxes::Violation(const Evaluation& e) const {
   double violation = 0.0;
   for (size_t k = 0; k < e.margins.size(); ++k) {
-    const auto& [name, m] = e.margins[k];
-    if (std::find(level_margins_.begin(), level_margins_.end(), name) != level_margins_.end()) {
-      continue;
+    if (!IsLevel(e.margins[k].first)) {
+      violation += std::max(0.0, -(e.margins[k].second + e.Tolerance(k)));
     }
-    const double t = k < e.margin_tolerances.size() ? e.margin_tolerances[k] : 0.0;
-    violation += std::max(0.0, -(m + t));
   }
   return violation;
 }
@@ -70,11 +70,7 @@ bool ParetoAxes::IsPoint(const Evaluation& e) const {
     if (!std::isfinite(v)) return false;
   }
   for (size_t k = 0; k < e.margins.size(); ++k) {
-    const std::string& name = e.margins[k].first;
-    if (std::find(level_margins_.begin(), level_margins_.end(), name) != level_margins_.end()) {
-      continue;
-    }
-    if (!e.Holds(k)) return false;
+    if (!IsLevel(e.margins[k].first) && !e.Holds(k)) return false;
   }
   return true;
 }

@@ -49,6 +49,8 @@ class ParetoAxes {
  private:
   std::vector<std::string> metrics_;
   std::vector<std::string> level_margins_;
+  // Whether `margin` is a level margin (it sets the front's level; not judged as a limit).
+  bool IsLevel(const std::string& margin) const;
 };
 
 // Whether a dominates b (minimisation): a <= b in every component and < in one.

@@ -170,7 +170,7 @@ void TuningProblem::FinishEvaluation(Evaluation& e) const {
   double penalty = 0.0;
   for (size_t k = 0; k < e.margins.size(); ++k) {
     if (!e.Holds(k)) e.feasible = false;
-    const double m = e.margins[k].second + (any_tolerance ? e.margin_tolerances[k] : 0.0);
+    const double m = e.margins[k].second + e.Tolerance(k);
     penalty += std::min(0.0, m) * std::min(0.0, m);
   }
   e.cost = e.objective;
@@ -179,8 +179,7 @@ void TuningProblem::FinishEvaluation(Evaluation& e) const {
   } else {
     // The optimiser's constraint c = -(margin + tolerance) <= 0: the tolerance is its slack.
     for (size_t k = 0; k < e.margins.size(); ++k) {
-      e.constraints.push_back(
-          -(e.margins[k].second + (any_tolerance ? e.margin_tolerances[k] : 0.0)));
+      e.constraints.push_back(-(e.margins[k].second + e.Tolerance(k)));
     }
   }
 }

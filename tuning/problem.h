@@ -76,9 +76,13 @@ struct Evaluation {
   // (TuningProblem::EvaluateMany); false when it ran alone (Evaluate, or a refused batch).
   bool batched = false;
 
+  // Margin k's tolerance (0 when none).
+  double Tolerance(size_t k) const {
+    return k < margin_tolerances.size() ? margin_tolerances[k] : 0.0;
+  }
   // Whether margin k holds: > 0, or >= -tolerance when the margin has a tolerance.
   bool Holds(size_t k) const {
-    const double t = k < margin_tolerances.size() ? margin_tolerances[k] : 0.0;
+    const double t = Tolerance(k);
     return t > 0 ? margins[k].second >= -t : margins[k].second > 0.0;
   }
 };

@@ -5,6 +5,7 @@
 #   results/paper/free/   the free plant (Figure 1)
 #   results/paper/        both filters: nonlinear/, linear/ (trace, metrics, figures 2-6),
 #                         comparison.md and comparison.json
+#   results/genesio_tesi/ a plant of the user's own (FO Genesio-Tesi, expression reference)
 #   results/paper/check.* the stability conditions of the paper's gains, and the search showing
 #                         that all of them cannot hold (docs/model.md section 7)
 #   results/paper/tune_*/ short tunings (NLopt and Ceres) at the paper's control effort
@@ -40,6 +41,10 @@ echo "== 2. the paper's case: free plant, then both filters"
 "$fotune" simulate --case "$case" --out results/paper/free --free --T 100 --plot
 "$fotune" simulate --case "$case" --gains "$gains" --out results/paper --filter both --plot
 cat results/paper/comparison.md
+
+echo "== 2b. a plant of the user's own: FO Genesio-Tesi tracking the expression reference 0.5 sin(t)"
+"$fotune" simulate --case studies/cases/genesio_tesi.json --gains "$gains" \
+  --out results/genesio_tesi --plot
 
 echo "== 3. stability conditions of the paper's gains (exit 1 expected: they do not hold)"
 "$fotune" check --gains "$gains" | tee results/paper/check.txt || true

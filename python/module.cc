@@ -17,6 +17,7 @@ PYBIND11_MODULE(fotune, m) {
   fotune::python::RegisterRuns(m);
   m.def("metric_names", &fotune::model::MetricNames,
         "the metrics of metrics.json and objectives, in table order");
-  m.def("trace_columns", &fotune::model::TraceColumns, py::arg("n"),
-        "the columns of a closed-loop trace for order n (trace.csv's header)");
+  m.def("trace_columns", &fotune::model::TraceColumns, py::arg("n"), py::arg("applied") = false,
+        "the columns of a closed-loop trace for order n (trace.csv's header); applied: with the "
+        "u_applied column of a saturating actuator");
 }

@@ -17,6 +17,7 @@ add_library(fotune_sim
   model/reference.cc
   model/expression_reference.cc
   model/expression_names.cc
+  model/actuator.cc
   model/plant.cc
   model/closed_loop.cc
   model/metrics.cc

@@ -18,7 +18,7 @@ fotune_add_test(closed_loop_test SOURCES sim/closed_loop_test.cc sim/batch_plan_
 fotune_add_test(reference_metrics_test SOURCES sim/reference_test.cc sim/metrics_test.cc
                 sim/caputo_quadrature_test.cc
                 LIBS fotune_sim)
-fotune_add_test(case_files_test SOURCES sim/case_files_test.cc LIBS fotune_sim)
+fotune_add_test(case_files_test SOURCES sim/case_files_test.cc sim/actuator_test.cc LIBS fotune_sim)
 fotune_add_test(trace_file_test SOURCES sim/trace_file_test.cc LIBS fotune_sim)
 fotune_add_test(space_test SOURCES tuning/space_test.cc LIBS fotune_tuning)
 fotune_add_test(feasibility_test SOURCES tuning/feasibility_test.cc LIBS fotune_tuning)
@@ -46,6 +46,10 @@ fotune_add_test(simulate_tune_command_test SOURCES cli/simulate_tune_command_tes
                 LIBS nlohmann_json::nlohmann_json)
 target_compile_definitions(simulate_tune_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
 add_dependencies(simulate_tune_command_test fotune)
+fotune_add_test(actuator_command_test SOURCES cli/actuator_command_test.cc
+                LIBS nlohmann_json::nlohmann_json)
+target_compile_definitions(actuator_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
+add_dependencies(actuator_command_test fotune)
 fotune_add_test(optimizer_test SOURCES tuning/optimizer_test.cc LIBS fotune_tuning)
 fotune_add_test(batch_test SOURCES tuning/batch_test.cc LIBS fotune_tuning)
 fotune_add_test(point_batch_test SOURCES tuning/point_batch_test.cc LIBS fotune_tuning)

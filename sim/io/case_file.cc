@@ -121,6 +121,54 @@ model::Reference ReadReference(const JsonReader& ref) {
   return reference;
 }
 
+// "actuator": {"saturation": [lo, hi], "observer_input": "commanded" | "applied"}.
+model::Actuator ReadActuator(const JsonReader& in) {
+  model::Actuator actuator;
+  const std::vector<double> bounds = in.Numbers("saturation", 2);
+  if (!(bounds[0] < bounds[1])) {
+    throw std::invalid_argument(fmt::format("{}: [{}, {}] must have lo < hi",
+                                            in.PathOf("saturation"), bounds[0], bounds[1]));
+  }
+  actuator.lo = bounds[0];
+  actuator.hi = bounds[1];
+  actuator.observer_input = model::ObserverInputFromName(
+      in.Choice("observer_input", {"commanded", "applied"}, "commanded"));
+  in.Finish();
+  return actuator;
+}
+
+// The solver options: alpha, "horizon_s", "step_s" and the optional "solver" object, validated
+// with each problem named by its case-file path.
+fde::FdeOptions ReadSolver(const JsonReader& in, double alpha) {
+  fde::FdeOptions solver;
+  solver.alpha = alpha;
+  solver.final_time_s = in.Number("horizon_s");
+  solver.step_s = in.Number("step_s");
+  solver.divergence_bound = 1e6;
+  if (in.Has("solver")) {
+    const JsonReader s(in.Raw("solver"), in.PathOf("solver"));
+    solver.method = fde::MethodFromName(s.Choice("method", fde::MethodNames(), "pece"));
+    solver.history =
+        fde::HistoryAlgorithmFromName(s.Choice("history", fde::HistoryAlgorithmNames(), "soe"));
+    solver.corrector_passes = s.Integer("corrector_passes", 1, 1, 100);
+    solver.divergence_bound = s.Number("divergence_bound", 1e6);
+    s.Finish();
+  }
+  if (const util::Problems problems = solver.Validate(); !problems.empty()) {
+    // The options' fields by their names in the case file.
+    util::Problems named;
+    for (const util::Problem& p : problems.list()) {
+      const std::string path = p.path == "T"       ? "case.horizon_s"
+                               : p.path == "h"     ? "case.step_s"
+                               : p.path == "alpha" ? "case.alpha"
+                                                   : "case.solver." + p.path;
+      named.Add(path, p.message);
+    }
+    throw std::invalid_argument(named.Lines());
+  }
+  return solver;
+}
+
 }  // namespace
 
 CaseSpec CaseSpecFromJson(const nlohmann::json& json, const std::string& name,
@@ -191,38 +239,16 @@ CaseSpec CaseSpecFromJson(const nlohmann::json& json, const std::string& name,
   };
   model::Plant built = build_plant();
   plant.Finish();
+  if (in.Has("actuator")) {
+    built.set_actuator(ReadActuator(JsonReader(in.Raw("actuator"), in.PathOf("actuator"))));
+  }
 
   const model::Reference reference =
       in.Has("reference") ? ReadReference(JsonReader(in.Raw("reference"), in.PathOf("reference")))
                           : model::Reference{};
 
-  fde::FdeOptions solver;
-  solver.alpha = alpha;
-  solver.final_time_s = in.Number("horizon_s");
-  solver.step_s = in.Number("step_s");
-  solver.divergence_bound = 1e6;
-  if (in.Has("solver")) {
-    const JsonReader s(in.Raw("solver"), in.PathOf("solver"));
-    solver.method = fde::MethodFromName(s.Choice("method", fde::MethodNames(), "pece"));
-    solver.history =
-        fde::HistoryAlgorithmFromName(s.Choice("history", fde::HistoryAlgorithmNames(), "soe"));
-    solver.corrector_passes = s.Integer("corrector_passes", 1, 1, 100);
-    solver.divergence_bound = s.Number("divergence_bound", 1e6);
-    s.Finish();
-  }
+  const fde::FdeOptions solver = ReadSolver(in, alpha);
   in.Finish();
-  if (const util::Problems problems = solver.Validate(); !problems.empty()) {
-    // The options' fields by their names in the case file.
-    util::Problems named;
-    for (const util::Problem& p : problems.list()) {
-      const std::string path = p.path == "T"       ? "case.horizon_s"
-                               : p.path == "h"     ? "case.step_s"
-                               : p.path == "alpha" ? "case.alpha"
-                                                   : "case.solver." + p.path;
-      named.Add(path, p.message);
-    }
-    throw std::invalid_argument(named.Lines());
-  }
 
   CaseSpec spec{case_name,
                 description,

@@ -16,6 +16,10 @@
 //                      , ...],                   n entries: d_i = A sin(w t + p) + offset
 //     "reference": {"amplitude": 1, "frequency_rad_s": 2, "phase_rad": 0, "offset": 0,
 //                   "derivative": "weyl" | "caputo"},     y_d = A cos(w t + p) + offset
+//     "actuator": {"saturation": [-20, 20],               optional: the plant gets clamp(u, lo,
+//     hi),
+//                  "observer_input": "commanded"},         lo < hi; the observers see u (default)
+//                                                          or "applied" (sim/model/actuator.h)
 //     "horizon_s": 20, "step_s": 0.001,
 //     "solver": {"method": "pece", "history": "soe", "corrector_passes": 1,
 //                "divergence_bound": 1e6}                 optional, these defaults

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <stdexcept>
 
 namespace fotune::model::internal {
 
@@ -35,6 +36,17 @@ void GatherCoefficients(const std::vector<LoopCoefficients<double>>& lane, int p
     k.coefficients.inv_width[q] = c.inv_width;
     k.coefficients.omega[q] = c.omega;
     k.coefficients.tau1_gain[q] = c.tau1_gain;
+    k.coefficients.u_lo[q] = c.u_lo;
+    k.coefficients.u_hi[q] = c.u_hi;
+  }
+  // One observer input per pack (the lanes of a batch come from one case).
+  k.coefficients.observer_applied = lane[static_cast<size_t>(p * kLanePack)].observer_applied;
+  for (int q = 1; q < kLanePack; ++q) {
+    if (lane[static_cast<size_t>(p * kLanePack + q)].observer_applied !=
+        k.coefficients.observer_applied) {
+      throw std::invalid_argument(
+          "actuator.observer_input: the loops of one batch must share the observer input");
+    }
   }
 }
 
@@ -52,6 +64,7 @@ FOTUNE_LANE_INLINE void PackRhsWith(const Layout& L, FilterKind filter, Pack& k,
       },
       exp, k.dX.data(), k.scratch);
   k.u = point.u;
+  k.u_applied = point.u_applied;
   k.s1 = k.scratch.S[0];
 }
 
@@ -75,7 +88,8 @@ Packs MakePacks(const BatchLanes& lanes, const std::vector<Eigen::VectorXd>& x0,
     const Eigen::VectorXd X = loop.InitialState(x0[static_cast<size_t>(lanes.source(lane))]);
     const int p = lane / kLanePack, q = lane % kLanePack;
     for (int c = 0; c < D; ++c) X0[p * kLanePack * D + c * kLanePack + q] = X[c];
-    FillCoefficients(loop.gains(), coefficients[static_cast<size_t>(lane)]);
+    FillCoefficients(loop.gains(), loop.plant().actuator(),
+                     coefficients[static_cast<size_t>(lane)]);
   }
   Packs packs(static_cast<size_t>(lanes.packs));
   for (int p = 0; p < lanes.packs; ++p) {

@@ -19,7 +19,7 @@ struct Pack {
   LaneVector<LanePack> X, dX;  // aligned copies of the pack's part of the batch vector
   LanePack y_d{}, dy_d{};
   LaneVector<LanePack> d;
-  LanePack u{}, s1{};  // at the last evaluation
+  LanePack u{}, u_applied{}, s1{};  // at the last evaluation
 };
 using Packs = std::vector<Pack, LaneAllocator<Pack>>;
 

@@ -175,7 +175,11 @@ std::vector<SimulationResult> BatchSimulator::Simulate(const std::vector<const C
   const int N = solver_options.NumSteps();
   const fde::LaneLayout layout{lanes.lanes, D, kLanePack};
   std::vector<SimulationResult> results(static_cast<size_t>(K));
-  for (SimulationResult& r : results) r.series.Reserve(n, static_cast<size_t>(N) + 1);
+  for (int lane = 0; lane < K; ++lane) {
+    GridSeries& s = results[static_cast<size_t>(lane)].series;
+    s.Reserve(n, static_cast<size_t>(N) + 1,
+              loops[static_cast<size_t>(lane)]->plant().actuator().saturates());
+  }
   auto observe = [&](int step, double t, const Eigen::VectorXd& X,
                      const std::vector<char>& active) {
     if (step % util::kCancelPollSteps == 0) util::ThrowIfCancelled(options.cancel);
@@ -187,6 +191,7 @@ std::vector<SimulationResult> BatchSimulator::Simulate(const std::vector<const C
       s.t.push_back(t);
       s.s1.push_back(k.s1[q]);
       s.u.push_back(k.u[q]);
+      if (s.records_applied) s.u_applied.push_back(k.u_applied[q]);
       s.y_d.push_back(k.y_d[q]);
       for (int i = 0; i < n; ++i) {
         s.observer_error[static_cast<size_t>(i)].push_back(X[layout.At(lane, L.x + i)] -

@@ -24,7 +24,7 @@ const char* FilterKindName(FilterKind kind) {
 namespace internal {
 
 // docs/model.md (24): tau_1's S_1 gain beyond c_1 is 1/(2 b11) + (b14 + b15 + b16 (1 + a1))/2.
-void FillCoefficients(const GainSet& g, LoopCoefficients<double>& out) {
+void FillCoefficients(const GainSet& g, const Actuator& actuator, LoopCoefficients<double>& out) {
   const int n = g.order();
   out.centres.assign(g.fuzzy.centres.begin(), g.fuzzy.centres.end());
   out.inv_width = 1.0 / g.fuzzy.width;
@@ -37,6 +37,9 @@ void FillCoefficients(const GainSet& g, LoopCoefficients<double>& out) {
   out.etab.assign(g.etab.begin(), g.etab.end());
   out.omega = g.omega;
   out.tau1_gain = 1.0 / (2.0 * g.b1[0]) + (g.b4[0] + g.b15 + g.b16 * (1.0 + g.a[0])) / 2.0;
+  out.u_lo = actuator.lo;
+  out.u_hi = actuator.hi;
+  out.observer_applied = actuator.observer_input == ObserverInput::kApplied;
   out.tau_s_gain.resize(static_cast<size_t>(n));
   out.xi_gain.resize(static_cast<size_t>(n));
   for (int i = 0; i < n; ++i) {
@@ -105,7 +108,9 @@ void ClosedLoop::UseGrid(double h, int N) const {
   last_.valid = false;
 }
 
-void ClosedLoop::SetDerivedGains() { internal::FillCoefficients(gains_, *coefficients_); }
+void ClosedLoop::SetDerivedGains() {
+  internal::FillCoefficients(gains_, plant_.actuator(), *coefficients_);
+}
 
 const ClosedLoop::TimeTerms& ClosedLoop::TimeTermsAt(double t) const {
   if (!time_.valid || time_.t != t) {
@@ -128,6 +133,7 @@ void ClosedLoop::Compute(double t, const double* X, double* dX, Signals* out) co
       [](double v) { return internal::LaneExp(v); }, dX, *scratch_);
   const double u = point.u;
   const double ey = point.ey;
+  last_.u_applied = point.u_applied;
   const Layout& L = layout_;
 
   // Remember the point and its scalars: the scratch vectors now hold its signals.
@@ -148,6 +154,7 @@ void ClosedLoop::FillSignals(double t, const double* X, Signals* out) const {
   out->y_d = last_.y_d;
   out->dy_d = last_.dy_d;
   out->u = last_.u;
+  out->u_applied = last_.u_applied;
   out->ey = last_.ey;
   out->S.assign(scratch_->S.begin(), scratch_->S.end());
   out->tau.assign(scratch_->tau.begin(), scratch_->tau.end());
@@ -208,7 +215,7 @@ void ClosedLoop::Evaluate(double t, const Eigen::VectorXd& X, Signals& signals) 
 
 ClosedLoop::StepSignals ClosedLoop::EvaluateStep(double t, const Eigen::VectorXd& X) const {
   if (!IsLastPoint(t, X)) Compute(t, X.data(), nullptr, nullptr);
-  return {scratch_->S[0], last_.u, last_.y_d};
+  return {scratch_->S[0], last_.u, last_.y_d, last_.u_applied};
 }
 
 fde::FdeSystem ClosedLoop::AsSystem() const {

@@ -57,6 +57,7 @@ struct Layout {
 // Every named signal at one instant (the trace's columns).
 struct Signals {
   double t = 0.0, y_d = 0.0, dy_d = 0.0, u = 0.0, ey = 0.0;
+  double u_applied = 0.0;  // the plant's input clamp(u) (actuator.h); u without an actuator
   std::vector<double> S, tau, vt, dtheta, Dh, fh, d, xi_norm;
 };
 
@@ -90,10 +91,10 @@ class ClosedLoop {
   // The signals at (t, X); `signals` vectors are resized on first use only.
   void Evaluate(double t, const Eigen::VectorXd& X, Signals& signals) const;
 
-  // S_1, u and y_d at (t, X): the values Evaluate gives, without filling every signal (what a
-  // run's per-step series needs). Reuses the last rhs evaluation like Evaluate.
+  // S_1, u, y_d and the applied u at (t, X): the values Evaluate gives, without filling every
+  // signal (what a run's per-step series needs). Reuses the last rhs evaluation like Evaluate.
   struct StepSignals {
-    double s1 = 0.0, u = 0.0, y_d = 0.0;
+    double s1 = 0.0, u = 0.0, y_d = 0.0, u_applied = 0.0;
   };
   StepSignals EvaluateStep(double t, const Eigen::VectorXd& X) const;
 
@@ -135,7 +136,7 @@ class ClosedLoop {
   // The point of the last Compute and its scalar signals (Evaluate reuses them).
   struct LastPoint {
     bool valid = false;
-    double t = 0.0, y_d = 0.0, dy_d = 0.0, u = 0.0, ey = 0.0;
+    double t = 0.0, y_d = 0.0, dy_d = 0.0, u = 0.0, ey = 0.0, u_applied = 0.0;
     std::vector<double> X;
   };
   mutable LastPoint last_;

@@ -151,10 +151,15 @@ struct LoopCoefficients {
   LaneVector<V> zeta, zeta1, zetab1;        // n - 1
   LaneVector<V> etab, tau_s_gain, xi_gain;  // n
   V omega{}, tau1_gain{};
+  // The actuator (actuator.h): u_a = clamp(u, u_lo, u_hi), -inf/+inf without saturation; whether
+  // the observers (11) and (28) see u_a instead of u.
+  V u_lo{}, u_hi{};
+  bool observer_applied = false;
 };
 
-// The coefficients of one gain set (closed_loop.cc).
-void FillCoefficients(const GainSet& gains, LoopCoefficients<double>& out);
+// The coefficients of one gain set and actuator (closed_loop.cc).
+void FillCoefficients(const GainSet& gains, const Actuator& actuator,
+                      LoopCoefficients<double>& out);
 
 // Scratch for one evaluation (sized by Resize).
 template <class V>
@@ -173,8 +178,16 @@ struct LoopScratch {
 // What ComputeLoop yields besides dX.
 template <class V>
 struct LoopPoint {
-  V u{}, ey{};
+  V u{}, ey{}, u_applied{};  // the commanded u = tau_n and the applied clamp(u, u_lo, u_hi)
 };
+
+// clamp(u, lo, hi) lane by lane, as Actuator::Apply: NaN stays NaN, and infinite bounds give u
+// bit for bit.
+template <class V>
+FOTUNE_LANE_INLINE V LaneClamp(V u, V lo, V hi) {
+  const V low = u < lo ? lo : u;
+  return low > hi ? hi : low;
+}
 
 // The signals and (dX not null) the right-hand side at X, given the time terms y_d, D^a y_d and
 // d (n values) at t. `nonlinearities(x, f)` writes the plant's f_i(x). docs/model.md 3's order.
@@ -251,13 +264,16 @@ FOTUNE_LANE_INLINE LoopPoint<V> ComputeLoop(const Layout& L, FilterKind filter_k
     }
   }
   const V u = s.tau[n - 1];  // docs/model.md (24): u = tau_n
+  // docs/model.md 3.7: the plant receives the applied input; the observers see u or u_a.
+  const V u_applied = LaneClamp(u, g.u_lo, g.u_hi);
+  const V u_observed = g.observer_applied ? u_applied : u;
 
   if (dX != nullptr) {
     // docs/model.md (8) and 3.6: the right-hand sides.
     nonlinearities(x, s.f.data());
     for (int i = 0; i < n; ++i) {
-      const V next_x = i + 1 < n ? x[i + 1] : u;
-      const V next_xh = i + 1 < n ? xh[i + 1] : u;
+      const V next_x = i + 1 < n ? x[i + 1] : u_applied;
+      const V next_xh = i + 1 < n ? xh[i + 1] : u_observed;
       dX[L.x + i] = next_x + s.f[i] + d[i];                                     // (8)
       dX[L.xh + i] = next_xh + s.fh[i] + s.Dh[i] + g.r[i] * ey;                 // (11)
       dX[L.phi + i] = -g.a[i] * (next_xh + s.fh[i] + phi[i] + g.a[i] * xh[i]);  // (28)
@@ -271,7 +287,7 @@ FOTUNE_LANE_INLINE LoopPoint<V> ComputeLoop(const Layout& L, FilterKind filter_k
       dX[L.Mh + i] = g.zeta1[i] * LaneAbs(s.vt[i]) - g.zetab1[i] * Mh[i];  // (21)
     }
   }
-  return {u, ey};
+  return {u, ey, u_applied};
 }
 
 }  // namespace fotune::model::internal

@@ -10,11 +10,11 @@
 
 namespace fotune::model {
 
-void GridSeries::Reserve(int blocks, size_t points) {
-  for (std::vector<double>* v : {&t, &s1, &u, &y_d}) {
-    v->clear();
-    v->reserve(points);
-  }
+void GridSeries::Reserve(int blocks, size_t points, bool applied) {
+  for (std::vector<double>* v : {&t, &s1, &u, &y_d, &u_applied}) v->clear();
+  for (std::vector<double>* v : {&t, &s1, &u, &y_d}) v->reserve(points);
+  records_applied = applied;
+  if (applied) u_applied.reserve(points);
   observer_error.assign(static_cast<size_t>(blocks), {});
   for (auto& v : observer_error) v.reserve(points);
 }
@@ -74,6 +74,12 @@ nlohmann::json Metrics::ToJson() const {
   nlohmann::json j;
   for (const MetricInfo& m : MetricTable()) j[m.name] = this->*m.member;
   j["max_obs_err_tail"] = max_obs_err_tail;
+  if (actuator) {
+    j["actuator"] = {{"max_abs_u_applied", actuator->max_abs_u_applied},
+                     {"tv_u_applied", actuator->tv_u_applied},
+                     {"control_energy_applied", actuator->control_energy_applied},
+                     {"saturated_fraction", actuator->saturated_fraction}};
+  }
   j["diverged"] = diverged;
   j["diverged_at"] = diverged ? nlohmann::json(diverged_at) : nlohmann::json(nullptr);
   j["status"] = status;
@@ -83,6 +89,30 @@ nlohmann::json Metrics::ToJson() const {
   j["rhs_evals"] = rhs_evals;
   return j;
 }
+
+namespace {
+
+ActuatorMetrics ComputeActuatorMetrics(const GridSeries& s) {
+  if (s.u_applied.size() != s.t.size()) {
+    throw std::invalid_argument(fmt::format("GridSeries: u_applied has {} points, t has {}",
+                                            s.u_applied.size(), s.t.size()));
+  }
+  ActuatorMetrics a;
+  size_t saturated = 0;
+  for (size_t k = 0; k < s.t.size(); ++k) {
+    const double ua = s.u_applied[k];
+    a.max_abs_u_applied = std::max(a.max_abs_u_applied, std::abs(ua));
+    if (ua != s.u[k]) ++saturated;
+    if (k == 0) continue;
+    const double ua0 = s.u_applied[k - 1];
+    a.control_energy_applied += 0.5 * (s.t[k] - s.t[k - 1]) * (ua0 * ua0 + ua * ua);
+    a.tv_u_applied += std::abs(ua - ua0);
+  }
+  if (!s.t.empty()) a.saturated_fraction = static_cast<double>(saturated) / s.t.size();
+  return a;
+}
+
+}  // namespace
 
 Metrics ComputeMetrics(const GridSeries& s, double horizon_s, const MetricOptions& options) {
   util::ThrowIfProblems(options.Validate(), "metric options");
@@ -147,6 +177,7 @@ Metrics ComputeMetrics(const GridSeries& s, double horizon_s, const MetricOption
     m.rms_s1_tail = std::sqrt(tail_s1 / tail_length);
     m.rms_u_tail = std::sqrt(tail_u / tail_length);
   }
+  if (s.records_applied) m.actuator = ComputeActuatorMetrics(s);
   return m;
 }
 

@@ -12,6 +12,7 @@
 #pragma once
 
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -25,10 +26,13 @@ struct GridSeries {
   // The reference y_d(t_n), so that y = s1 + y_d (overshoot). Empty is read as y_d = 0.
   std::vector<double> y_d;
   std::vector<std::vector<double>> observer_error;  // per block i: x_i - xh_i
+  // The applied input clamp(u) (actuator.h), recorded when the loop's actuator saturates.
+  bool records_applied = false;
+  std::vector<double> u_applied;
 
   // Empties the series and reserves `points` grid points in each, with `blocks` observer-error
-  // series (the plant's order).
-  void Reserve(int blocks, size_t points);
+  // series (the plant's order) and, with `applied`, the applied-input series.
+  void Reserve(int blocks, size_t points, bool applied = false);
 };
 
 // What the settling metrics measure against. Plain value type; defaults are the ones of
@@ -41,6 +45,13 @@ struct MetricOptions {
   // Every problem (util/validation.h: field, value and allowed range); empty when valid.
   util::Problems Validate() const;
   bool operator==(const MetricOptions&) const = default;
+};
+
+// The actuator's side of a run (a saturating actuator only): the applied input u_a = clamp(u).
+struct ActuatorMetrics {
+  double max_abs_u_applied = 0, tv_u_applied = 0, control_energy_applied = 0;
+  // Fraction of grid points at which u_a differs from u (the actuator saturated).
+  double saturated_fraction = 0;
 };
 
 struct Metrics {
@@ -61,6 +72,9 @@ struct Metrics {
   // Over the tail [T/2, T].
   double rms_s1_tail = 0, max_abs_s1_tail = 0, rms_u_tail = 0;
   std::vector<double> max_obs_err_tail;  // per block, max |x_i - xh_i|
+  // Set when the series records the applied input (GridSeries::records_applied). The table's
+  // u metrics above are of the commanded u.
+  std::optional<ActuatorMetrics> actuator;
   // The run's status (set by Simulate, not by ComputeMetrics).
   bool diverged = false;
   double diverged_at = 0;  // s; 0 when not diverged
@@ -70,7 +84,8 @@ struct Metrics {
   int steps = 0;
   long rhs_evals = 0;
 
-  // Every metric of the table, max_obs_err_tail and the status fields.
+  // Every metric of the table, max_obs_err_tail, "actuator" (when set: its fields by name) and
+  // the status fields.
   nlohmann::json ToJson() const;
 };
 

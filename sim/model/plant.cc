@@ -184,6 +184,7 @@ Plant::Plant(const Plant& other)
       parameter_names_(other.parameter_names_),
       f_expressions_(other.f_expressions_),
       disturbances_(other.disturbances_),
+      actuator_(other.actuator_),
       path_(other.path_) {
   if (other.compiled_) Compile(path_);
 }

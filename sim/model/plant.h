@@ -12,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include "sim/model/actuator.h"
+
 namespace fotune::model {
 
 // d_i(t) = amplitude sin(frequency t + phase) + offset, or amplitude * expression(t).
@@ -66,6 +68,9 @@ class Plant {
   const std::vector<std::string>& f_expressions() const { return f_expressions_; }
   const std::vector<DisturbanceTerm>& disturbances() const { return disturbances_; }
   std::vector<DisturbanceTerm>& mutable_disturbances() { return disturbances_; }
+  // The actuator in front of the plant's input (actuator.h; default: none, u_a = u).
+  const Actuator& actuator() const { return actuator_; }
+  void set_actuator(const Actuator& actuator) { actuator_ = actuator; }
 
   // f_i(x_1..x_i) for i = 1..n into f[0..n).
   void Nonlinearities(const double* x, double* f) const;
@@ -82,6 +87,7 @@ class Plant {
   std::vector<std::string> parameter_names_;
   std::vector<std::string> f_expressions_;
   std::vector<DisturbanceTerm> disturbances_;
+  Actuator actuator_;
   std::string path_ = "case.plant";
   std::unique_ptr<Expressions> compiled_;
 };

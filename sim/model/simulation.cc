@@ -7,7 +7,7 @@
 
 namespace fotune::model {
 
-std::vector<std::string> TraceColumns(int n) {
+std::vector<std::string> TraceColumns(int n, bool applied) {
   std::vector<std::string> c = {"t"};
   for (int i = 1; i <= n; ++i) c.push_back(fmt::format("x{}", i));
   for (int i = 1; i <= n; ++i) c.push_back(fmt::format("xh{}", i));
@@ -18,6 +18,7 @@ std::vector<std::string> TraceColumns(int n) {
   for (int i = 1; i < n; ++i) c.push_back(fmt::format("Mh{}", i));
   for (int i = 1; i <= n; ++i) c.push_back(fmt::format("Dh{}", i));
   for (int i = 1; i <= n; ++i) c.push_back(fmt::format("xi_norm{}", i));
+  if (applied) c.push_back("u_applied");
   return c;
 }
 
@@ -82,8 +83,9 @@ SimulationResult Simulate(const ClosedLoop& loop, const Eigen::VectorXd& x0,
   const int n = loop.order();
   const Layout& L = loop.layout();
   SimulationResult r;
-  r.series.Reserve(n, static_cast<size_t>(solver_options.NumSteps()) + 1);
-  if (options.record_trace) r.trace_columns = TraceColumns(n);
+  const bool applied = loop.plant().actuator().saturates();
+  r.series.Reserve(n, static_cast<size_t>(solver_options.NumSteps()) + 1, applied);
+  if (options.record_trace) r.trace_columns = TraceColumns(n, applied);
 
   Signals s;
   const Eigen::VectorXd X0 = loop.InitialState(x0);
@@ -94,7 +96,7 @@ SimulationResult Simulate(const ClosedLoop& loop, const Eigen::VectorXd& x0,
     ClosedLoop::StepSignals step_signals;
     if (trace_row) {
       loop.Evaluate(t, X, s);
-      step_signals = {s.S[0], s.u, s.y_d};
+      step_signals = {s.S[0], s.u, s.y_d, s.u_applied};
     } else {
       step_signals = loop.EvaluateStep(t, X);
     }
@@ -102,6 +104,7 @@ SimulationResult Simulate(const ClosedLoop& loop, const Eigen::VectorXd& x0,
     r.series.s1.push_back(step_signals.s1);
     r.series.u.push_back(step_signals.u);
     r.series.y_d.push_back(step_signals.y_d);
+    if (applied) r.series.u_applied.push_back(step_signals.u_applied);
     for (int i = 0; i < n; ++i) {
       r.series.observer_error[static_cast<size_t>(i)].push_back(X[L.x + i] - X[L.xh + i]);
     }
@@ -118,6 +121,7 @@ SimulationResult Simulate(const ClosedLoop& loop, const Eigen::VectorXd& x0,
     for (int i = 0; i < n - 1; ++i) row.push_back(X[L.Mh + i]);
     for (int i = 0; i < n; ++i) row.push_back(s.Dh[static_cast<size_t>(i)]);
     for (int i = 0; i < n; ++i) row.push_back(s.xi_norm[static_cast<size_t>(i)]);
+    if (applied) row.push_back(s.u_applied);
     r.trace.push_back(std::move(row));
   });
   internal::FinishRun(r, solver_options.final_time_s);

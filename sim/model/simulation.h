@@ -30,8 +30,9 @@ struct SimulationResult {
 };
 
 // Header of trace.csv for order n: t,x1..xn,xh1..xhn,y_d,u,S1..Sn,theta1..theta{n-1},
-// Mh1..Mh{n-1},Dh1..Dhn,xi_norm1..xi_norm{n}.
-std::vector<std::string> TraceColumns(int n);
+// Mh1..Mh{n-1},Dh1..Dhn,xi_norm1..xi_norm{n}, then u_applied with `applied` (a saturating
+// actuator, actuator.h).
+std::vector<std::string> TraceColumns(int n, bool applied = false);
 
 // Runs the closed loop from plant state x0. `solver` (optional) is reused when its options and
 // dimension match: tuning keeps one per thread. Throws std::invalid_argument on bad options.

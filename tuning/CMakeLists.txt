@@ -17,6 +17,7 @@ add_library(fotune_tuning
   nlopt_guard.cc
   space.cc
   space_reader.cc
+  plant_draws.cc
   uncertainty.cc
   robust.cc
   robust_problem.cc

@@ -151,6 +151,10 @@ nlohmann::json RobustSpec::ToJson() const {
                         {"reference_amplitude_pct", u.reference_amplitude_pct},
                         {"reference_frequency_pct", u.reference_frequency_pct}};
   if (u.has_alpha) unc["alpha"] = {u.alpha_lo, u.alpha_hi};
+  if (!u.plant_parameters.empty()) {  // the form it was read from (both keys are refused)
+    unc.erase("plant_parameters_pct");
+    unc["plant_parameters"] = ParameterDrawsToJson(u.plant_parameters);
+  }
   nlohmann::json pass_json = nlohmann::json::object();
   for (const auto& [name, bound] : pass) pass_json[name] = bound;
   nlohmann::json j = {{"samples", samples},

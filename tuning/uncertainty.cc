@@ -41,6 +41,9 @@ bool IsZeroText(const std::string& text) {
 void CheckUncertaintyApplies(const Uncertainty& u, const io::CaseSpec& base,
                              const std::string& path) {
   const auto& p = base.plant.parameters();
+  if (!u.plant_parameters.empty()) {
+    CheckParameterDraws(u.plant_parameters, base.plant, path + ".plant_parameters");
+  }
   RequireTarget(path, "plant_parameters_pct", u.plant_pct,
                 std::any_of(p.begin(), p.end(), [](double v) { return v != 0; }),
                 p.empty() ? "the expression plant declares no parameters (case.plant.parameters: "
@@ -79,6 +82,16 @@ Uncertainty ReadUncertainty(const io::JsonReader& parent) {
     return v;
   };
   u.plant_pct = nonneg("plant_parameters_pct");
+  if (r.Has("plant_parameters")) {
+    if (r.Has("plant_parameters_pct")) {
+      throw std::invalid_argument(fmt::format(
+          "{}: give either plant_parameters_pct (every parameter alike) or plant_parameters (per "
+          "parameter), not both",
+          r.PathOf("plant_parameters")));
+    }
+    u.plant_parameters =
+        ReadParameterDraws(r.Raw("plant_parameters"), r.PathOf("plant_parameters"));
+  }
   u.amplitude_pct = nonneg("disturbance_amplitude_pct");
   u.frequency_pct = nonneg("disturbance_frequency_pct");
   u.phase_rad = nonneg("disturbance_phase_rad");
@@ -137,7 +150,16 @@ io::CaseSpec Perturb(const io::CaseSpec& base, const Uncertainty& u, uint64_t se
     term.phase_rad += u.phase_rad * unit(rng);
   }
   std::vector<double> p = base.plant.parameters();
-  for (double& v : p) v *= 1 + u.plant_pct / 100 * unit(rng);
+  if (u.plant_parameters.empty()) {
+    for (double& v : p) v *= 1 + u.plant_pct / 100 * unit(rng);
+  } else {
+    const std::vector<const ParameterDraw*> by =
+        DrawsByParameter(u.plant_parameters, base.plant, "uncertainty.plant_parameters");
+    for (size_t k = 0; k < p.size(); ++k) {
+      const double x = unit(rng);  // drawn for every parameter: the later draws do not move
+      if (by[k]) p[k] = DrawParameter(*by[k], p[k], x);
+    }
+  }
   s.plant.SetParameters(p);
   s.plant.mutable_disturbances() = d;
   for (int i = 0; i < s.x0.size(); ++i) s.x0[i] += u.x0_abs * unit(rng);

@@ -7,6 +7,11 @@
 //                   "disturbance_frequency_pct": 10, "disturbance_phase_rad": 3.14159,
 //                   "x0_abs": 0.2, "alpha": [0.95, 1.0],
 //                   "reference_amplitude_pct": 0, "reference_frequency_pct": 0}
+//   "uncertainty": {"plant_parameters": {"p0": {"pct": 20}, "p1": {"range": [9, 11]},
+//                                        "p2": {"normal": {"sd_pct": 5}},
+//                                        "p3": {"log_uniform": [10, 20]}}, "x0_abs": 0.2}
+//                   per-parameter draws (plant_draws.h) instead of plant_parameters_pct; the
+//                   parameters not named stay nominal; giving both keys is an error
 //   "pass": {"max_abs_s1_tail": 0.3, "max_abs_u": 150}      upper bounds on metric-table names
 #pragma once
 
@@ -18,14 +23,18 @@
 
 #include "sim/io/case_file.h"
 #include "sim/io/json_reader.h"
+#include "tuning/plant_draws.h"
 
 namespace fotune::tuning {
 
 // Uniform relative (pct) or absolute (+- range) perturbations of the case; 0 = none. Each
 // perturbed quantity gets its own draw.
 struct Uncertainty {
-  double plant_pct = 0;      // plant parameters times 1 +- p/100: the built-in plant's p0..p3
-                             // or an expression plant's named parameters
+  double plant_pct = 0;  // plant parameters times 1 +- p/100: the built-in plant's p0..p3
+                         // or an expression plant's named parameters
+  // "plant_parameters": one distribution per named parameter (non-empty when given; then
+  // plant_pct is 0 and the parameters not named stay nominal).
+  std::vector<ParameterDraw> plant_parameters;
   double amplitude_pct = 0;  // each disturbance term's amplitude (sinusoid or expression)
   double frequency_pct = 0;  // each sinusoidal term's frequency [rad/s]
   double phase_rad = 0;      // each sinusoidal term's phase +- this [rad]
@@ -41,15 +50,17 @@ struct Uncertainty {
 using PassSpec = std::vector<std::pair<std::string, double>>;
 
 // Reads parent."uncertainty" (absent: no uncertainty; every entry >= 0, alpha [lo, hi] with
-// 0 < lo <= hi <= 1). Throws std::invalid_argument naming the JSON path.
+// 0 < lo <= hi <= 1, plant_parameters by ReadParameterDraws and not with plant_parameters_pct).
+// Throws std::invalid_argument naming the JSON path.
 Uncertainty ReadUncertainty(const io::JsonReader& parent);
 
 // Throws std::invalid_argument naming `path`.<entry> for an uncertainty entry that cannot apply
 // to `base` (it would change nothing): plant_parameters_pct on a plant without parameters or with
-// all of them 0, disturbance_frequency_pct / disturbance_phase_rad without a sinusoidal term of
-// nonzero amplitude, disturbance_amplitude_pct without a term of nonzero amplitude,
-// reference_*_pct with a reference amplitude of 0. `path` is the uncertainty object's JSON path
-// ("study.montecarlo.uncertainty").
+// all of them 0, a plant_parameters name the plant does not have or a draw of it that changes
+// nothing (CheckParameterDraws), disturbance_frequency_pct / disturbance_phase_rad without a
+// sinusoidal term of nonzero amplitude, disturbance_amplitude_pct without a term of nonzero
+// amplitude, reference_*_pct with a reference amplitude of 0. `path` is the uncertainty object's
+// JSON path ("study.montecarlo.uncertainty").
 void CheckUncertaintyApplies(const Uncertainty& u, const io::CaseSpec& base,
                              const std::string& path);
 
@@ -71,8 +82,9 @@ double PassMargin(const PassSpec& pass, const std::vector<std::pair<std::string,
 //   reference          {amplitude, frequency_rad_s}
 //   x0 [n], alpha
 // Draw order (fixed, so that adding an entry does not move the others' draws): per disturbance
-// term amplitude, frequency, phase (an expression term: amplitude only); the plant parameters;
-// x0; alpha (when drawn); the reference's amplitude and frequency.
+// term amplitude, frequency, phase (an expression term: amplitude only); the plant parameters
+// (one uniform number each, named in plant_parameters or not, mapped by DrawParameter); x0;
+// alpha (when drawn); the reference's amplitude and frequency.
 io::CaseSpec Perturb(const io::CaseSpec& base, const Uncertainty& u, uint64_t seed,
                      nlohmann::json& desc);
 

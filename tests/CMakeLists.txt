@@ -66,6 +66,11 @@ fotune_add_test(study_command_test SOURCES cli/study_command_test.cc
 target_compile_definitions(study_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>"
                            FOTUNE_HAVE_MPI=$<BOOL:${FOTUNE_HAVE_MPI}>)
 add_dependencies(study_command_test fotune)
+# Per-parameter plant uncertainty through `fotune study`: draws in trials.csv, exit 2 on bad entries.
+fotune_add_test(uncertainty_command_test SOURCES cli/uncertainty_command_test.cc
+                LIBS nlohmann_json::nlohmann_json)
+target_compile_definitions(uncertainty_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
+add_dependencies(uncertainty_command_test fotune)
 fotune_add_test(validation_test SOURCES util/validation_test.cc util/atomic_file_test.cc
                 LIBS fotune_util)
 fotune_add_test(files_doc_test SOURCES docs/files_doc_test.cc LIBS fotune_study_kinds)

@@ -74,6 +74,27 @@ def test_run_study_writes_what_fotune_study_writes(fotune, tmp_path):
         fotune.run_study(str(path), str(tmp_path / "file"))
 
 
+def test_run_study_draws_per_parameter_plant_uncertainty(fotune, tmp_path):
+    # The uncertainty object reaches the C++ reader as written: p1 within its range, p0 nominal.
+    study = {"name": "py_mc", "kind": "montecarlo", "seed": 3,
+             "case": str(PAPER_CASE), "gains": str(PAPER_GAINS), "horizon_s": 0.2,
+             "montecarlo": {"samples": 4,
+                            "uncertainty": {"plant_parameters": {"p1": {"range": [9, 11]}}}}}
+    path = tmp_path / "mc.json"
+    path.write_text(json.dumps(study))
+    result = fotune.run_study(str(path), str(tmp_path / "mc"), threads=1)
+    assert (result["ran"], result["failed"]) == (4, 0)
+    records = [json.loads(line) for line in
+               (tmp_path / "mc" / "trials.jsonl").read_text().splitlines()[1:]]
+    drawn = [r["result"]["sample"]["plant_parameters"] for r in records]
+    assert all(9 <= p[1] <= 11 and p[0] == 10 / 7 for p in drawn) and len(drawn) == 4
+    study["montecarlo"]["uncertainty"]["plant_parameters"] = {"p9": {"pct": 5}}
+    path.write_text(json.dumps(study))
+    with pytest.raises(ValueError, match=r"plant_parameters\.p9: unknown plant parameter"):
+        fotune.run_study(str(path), str(tmp_path / "bad"))
+    assert not (tmp_path / "bad").exists()
+
+
 def interrupt_after(seconds):
     """Sends this process SIGINT (Ctrl-C) from another thread after `seconds`."""
     timer = threading.Timer(seconds, lambda: os.kill(os.getpid(), signal.SIGINT))

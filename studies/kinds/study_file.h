@@ -26,12 +26,13 @@
 //                "epsilon": {"levels": 8, "bounds": [[40, 400]], "starts": 2, ...},
 //                "nsga2": {"population": 32, "generations": 20, ...}}     (pareto.cc)
 //   }
-// Uncertainty (every entry optional, uniform draws; tuning/uncertainty.h): "plant_parameters_pct"
-// (the plant's parameters times 1 +- p/100: built-in p0..p3 or an expression plant's named ones),
-// "disturbance_amplitude_pct" (sinusoid and expression terms), "disturbance_frequency_pct",
-// "disturbance_phase_rad" (+- range; sinusoidal terms), "x0_abs" (+- range on each x_i(0)),
-// "alpha": [lo, hi], "reference_amplitude_pct", "reference_frequency_pct". An entry that cannot
-// change the case is an error naming its path.
+// Uncertainty (every entry optional, uniform draws unless named; tuning/uncertainty.h):
+// "plant_parameters_pct" (the plant's parameters times 1 +- p/100: built-in p0..p3 or an
+// expression plant's named ones) or "plant_parameters" ({"p1": {"range": [9, 11]}, ...}: per
+// parameter; tuning/plant_draws.h), "disturbance_amplitude_pct" (sinusoid and expression terms),
+// "disturbance_frequency_pct", "disturbance_phase_rad" (+- range; sinusoidal terms), "x0_abs"
+// (+- range on each x_i(0)), "alpha": [lo, hi], "reference_amplitude_pct",
+// "reference_frequency_pct". An entry that cannot change the case is an error naming its path.
 // Pass spec (every entry optional): upper bounds on metrics.json keys ("max_abs_s1_tail",
 // "rms_s1_tail", "max_abs_u", "ise", ...); a diverged run never passes.
 //

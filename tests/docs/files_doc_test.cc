@@ -134,10 +134,19 @@ TEST_F(DocsFiles, EveryExampleLoadsAndEveryAcceptedKeyIsDocumented) {
       // Every object of the example, with its documentation prefix.
       std::function<void(const json&, const json::json_pointer&, const std::string&)> visit =
           [&](const json& node, const json::json_pointer& at, const std::string& prefix) {
-            // An object whose keys are the user's names (plant parameters) has no allowed list.
-            const bool free_keys = documented.count(prefix + ".<name>") > 0;
+            // An object whose keys are the user's names (plant parameters) has no allowed list;
+            // its values are documented under prefix.<name>.
+            bool free_keys = false;
+            for (const std::string& row : documented) {
+              if (Documents(row, prefix, "<name>")) {
+                free_keys = true;
+                accepted_rows.insert(row);
+              }
+            }
             if (free_keys) {
-              accepted_rows.insert(prefix + ".<name>");
+              for (const auto& [key, value] : node.items()) {
+                visit(value, at / key, prefix + ".<name>");
+              }
             } else if (node.is_object()) {
               json bad = example;
               bad[at]["zz_unknown"] = 1;

@@ -207,10 +207,10 @@ double DrawParameter(const ParameterDraw& d, double nominal, double u) {
     case DrawKind::kPct:
       return nominal * (1 + d.a / 100 * u);
     case DrawKind::kRange:
-      return std::clamp(d.a + (d.b - d.a) * q, d.a, d.b);
+      return std::clamp(d.a * (1 - q) + d.b * q, d.a, d.b);  // no overflow of hi - lo
     case DrawKind::kLogUniform: {
       const double la = std::log(d.a), lb = std::log(d.b);
-      return std::clamp(std::exp(la + (lb - la) * q), d.a, d.b);
+      return std::clamp(d.a * std::exp((lb - la) * q), d.a, d.b);  // q = 0: lo exactly
     }
     case DrawKind::kNormal:
       return nominal * (1 + d.a / 100 * TruncatedNormalQuantile(q));

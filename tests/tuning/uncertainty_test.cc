@@ -171,6 +171,20 @@ TEST(PlantUncertainty, RangeAndLogUniformDrawsStayInBoundsAndSpreadUniformly) {
   EXPECT_NEAR(a_below_mid, n / 2, 179);
 }
 
+// The widest finite bounds give finite draws within them (no overflow of hi - lo); u = -1 gives lo.
+TEST(PlantUncertainty, ExtremeBoundsGiveFiniteDrawsWithinThem) {
+  const ParameterDraw range{"p1", DrawKind::kRange, -1e308, 1e308};
+  const ParameterDraw log{"p1", DrawKind::kLogUniform, 1e-300, 1e300};
+  for (const double u : {-1.0, -0.5, 0.0, 0.5, 0.9999999999999999}) {
+    for (const ParameterDraw& d : {range, log}) {
+      const double v = DrawParameter(d, 10, u);
+      EXPECT_TRUE(std::isfinite(v) && v >= d.a && v <= d.b) << u << " " << v;
+    }
+  }
+  EXPECT_EQ(DrawParameter(range, 10, -1.0), -1e308);
+  EXPECT_EQ(DrawParameter(log, 10, -1.0), 1e-300);
+}
+
 // Every bad entry is refused with its JSON path and what is allowed.
 TEST(PlantUncertainty, BadEntriesAreRefusedWithTheirJsonPath) {
   const std::string at = "study.montecarlo.uncertainty.plant_parameters";

@@ -150,5 +150,30 @@ TEST_F(UncertaintyCommandTest, BadEntriesExitWithCode2AndTheirJsonPath) {
   }
 }
 
+// A robust objective checks its plant_parameters against the case before any trial.
+TEST_F(UncertaintyCommandTest, RobustObjectiveWithAnUnknownParameterExitsWithCode2) {
+  const json objective = {
+      {"terms", {{{"metric", "ise"}}}},
+      {"robust",
+       {{"samples", 2}, {"uncertainty", {{"plant_parameters", {{"k3", {{"pct", 10}}}}}}}}}};
+  std::ofstream(tmp_ / "objective.json") << objective.dump(2);
+  const json study = {{"name", "robust"},
+                      {"kind", "multistart"},
+                      {"case", (source_ / "studies/cases/paper_chua.json").string()},
+                      {"gains", (source_ / "studies/gains/paper.json").string()},
+                      {"space", (source_ / "studies/spaces/paper_core.json").string()},
+                      {"objective", (tmp_ / "objective.json").string()},
+                      {"horizon_s", 0.3},
+                      {"multistart", {{"starts", 1}, {"max_evals", 2}}}};
+  std::ofstream(tmp_ / "robust.json") << study.dump(2);
+  const Outcome r = Study(Quote(tmp_ / "robust.json"), "robust");
+  EXPECT_EQ(r.code, 2) << r.out << r.err;
+  EXPECT_NE(r.err.find("objective.robust.uncertainty.plant_parameters.k3: unknown plant parameter "
+                       "(allowed: p0, p1, p2, p3)"),
+            std::string::npos)
+      << r.err;
+  EXPECT_FALSE(fs::exists(tmp_ / "robust"));
+}
+
 }  // namespace
 }  // namespace fotune

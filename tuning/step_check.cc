@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <stdexcept>
 
 #include "util/validation.h"
@@ -27,6 +28,50 @@ double RelativeChange(double at_h, double at_h_half) {
   const double scale =
       at_h_half != 0 ? std::abs(at_h_half) : std::max(std::abs(at_h), std::abs(at_h_half));
   return diff / scale;
+}
+
+// The value of `name` in (name, value) pairs, or nullopt.
+std::optional<double> Find(const std::vector<std::pair<std::string, double>>& pairs,
+                           const std::string& name) {
+  for (const auto& [key, value] : pairs) {
+    if (key == name) return value;
+  }
+  return std::nullopt;
+}
+
+// c.metrics (judged) and c.reported from the two runs' objective values; c.resolved cleared when
+// a judged change exceeds the tolerance.
+void AddMetrics(const Objective& objective, const ObjectiveValue& v_h, const ObjectiveValue& v_half,
+                StepCheck& c) {
+  auto listed = [&c](const std::string& name) {
+    return std::any_of(c.metrics.begin(), c.metrics.end(),
+                       [&](const StepCheckMetric& m) { return m.name == name; });
+  };
+  auto add = [&](const std::string& name, double at_h, double at_h_half, bool judged) {
+    StepCheckMetric m{name, at_h, at_h_half, RelativeChange(at_h, at_h_half)};
+    if (judged && !(m.rel_change <= c.tolerance)) c.resolved = false;
+    (judged ? c.metrics : c.reported).push_back(m);
+  };
+  for (size_t k = 0; k < v_h.parts.size() && k < v_half.parts.size(); ++k) {
+    if (!listed(v_h.parts[k].first)) {
+      add(v_h.parts[k].first, v_h.parts[k].second, v_half.parts[k].second, true);
+    }
+  }
+  const auto& limits = objective.limits();
+  for (size_t k = 0; k < limits.size(); ++k) {
+    if (listed(limits[k].name) || k >= v_h.limit_values.size() || k >= v_half.limit_values.size()) {
+      continue;
+    }
+    add(limits[k].name, v_h.limit_values[k], v_half.limit_values[k], true);
+  }
+  for (const char* effort : {"max_abs_u", "tv_u"}) {
+    const auto a = Find(v_h.metrics, effort), b = Find(v_half.metrics, effort);
+    if (a && b && !listed(effort)) add(effort, *a, *b, true);
+  }
+  for (const auto& [name, at_h] : v_h.metrics) {
+    const auto at_half = Find(v_half.metrics, name);
+    if (at_half && !listed(name)) add(name, at_h, *at_half, false);
+  }
 }
 
 }  // namespace
@@ -53,12 +98,7 @@ StepCheck CheckStep(const TuningProblem& problem, const std::vector<double>& x,
   c.resolved = !v_h.failed && !v_half.failed;
   if (v_h.failed) c.failure = "at h: " + v_h.failure;
   if (v_half.failed) c.failure += (c.failure.empty() ? "" : "; ") + ("at h/2: " + v_half.failure);
-  for (size_t k = 0; k < v_h.parts.size() && k < v_half.parts.size(); ++k) {
-    StepCheckMetric m{v_h.parts[k].first, v_h.parts[k].second, v_half.parts[k].second, 0.0};
-    m.rel_change = RelativeChange(m.at_h, m.at_h_half);
-    if (!(m.rel_change <= c.tolerance)) c.resolved = false;
-    c.metrics.push_back(m);
-  }
+  AddMetrics(problem.objective(), v_h, v_half, c);
   const std::vector<double>&u_h = run_h.series.u, &u_half = run_half.series.u;
   const size_t common = std::min(u_h.size(), (u_half.size() + 1) / 2);
   double peak_diff = 0.0, peak_u = 0.0;
@@ -72,13 +112,17 @@ StepCheck CheckStep(const TuningProblem& problem, const std::vector<double>& x,
 }
 
 nlohmann::json StepCheck::ToJson() const {
-  nlohmann::json m = nlohmann::json::object();
-  for (const auto& metric : metrics) {
-    m[metric.name] = {metric.at_h, metric.at_h_half, metric.rel_change};
-  }
+  auto table = [](const std::vector<StepCheckMetric>& list) {
+    nlohmann::json m = nlohmann::json::object();
+    for (const auto& metric : list) {
+      m[metric.name] = {metric.at_h, metric.at_h_half, metric.rel_change};
+    }
+    return m;
+  };
   nlohmann::json j = {{"h", h},
                       {"h_half", h_half},
-                      {"metrics", m},
+                      {"metrics", table(metrics)},
+                      {"reported", table(reported)},
                       {"u_peak_rel_diff", u_peak_rel_diff},
                       {"tolerance", tolerance},
                       {"resolved", resolved}};

@@ -5,10 +5,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <iterator>
 #include <string>
+#include <vector>
 
 #include "sim/io/case_file.h"
 #include "sim/io/gain_file.h"
+#include "sim/model/metrics.h"
 #include "sim/model/simulation.h"
 #include "tests/source_path.h"
 #include "tuning/export.h"
@@ -61,18 +64,31 @@ void ExpectRecordMatchesDirectRuns(const PaperRun& s, const StepCheck& c) {
   EXPECT_EQ(c.h_half, h / 2);
   const model::SimulationResult a = Direct(s.problem, s.gains, h);
   const model::SimulationResult b = Direct(s.problem, s.gains, h / 2);
-  ASSERT_EQ(c.metrics.size(), 2u);
-  EXPECT_EQ(c.metrics[0].name, "ise");
-  EXPECT_EQ(c.metrics[1].name, "control_energy");
-  const double direct[2][2] = {{a.metrics.ise, b.metrics.ise},
-                               {a.metrics.control_energy, b.metrics.control_energy}};
-  for (int k = 0; k < 2; ++k) {
+  // Judged: the two terms, then the effort a cost is quoted with.
+  ASSERT_EQ(c.metrics.size(), 4u);
+  const char* names[4] = {"ise", "control_energy", "max_abs_u", "tv_u"};
+  const double direct[4][2] = {{a.metrics.ise, b.metrics.ise},
+                               {a.metrics.control_energy, b.metrics.control_energy},
+                               {a.metrics.max_abs_u, b.metrics.max_abs_u},
+                               {a.metrics.tv_u, b.metrics.tv_u}};
+  for (int k = 0; k < 4; ++k) {
+    EXPECT_EQ(c.metrics[k].name, names[k]);
     EXPECT_NEAR(c.metrics[k].at_h, direct[k][0], 1e-12 * direct[k][0]) << k;
     EXPECT_NEAR(c.metrics[k].at_h_half, direct[k][1], 1e-12 * direct[k][1]) << k;
     EXPECT_NEAR(c.metrics[k].rel_change, std::abs(direct[k][0] - direct[k][1]) / direct[k][1],
                 1e-9 * c.metrics[k].rel_change + 1e-15)
         << k;
   }
+  // Reported: every other metric of the table, once, in table order.
+  std::vector<std::string> expected;
+  for (const model::MetricInfo& m : model::MetricTable()) {
+    if (std::find(std::begin(names), std::end(names), std::string(m.name)) == std::end(names)) {
+      expected.push_back(m.name);
+    }
+  }
+  std::vector<std::string> reported;
+  for (const StepCheckMetric& m : c.reported) reported.push_back(m.name);
+  EXPECT_EQ(reported, expected);
   ASSERT_EQ(b.series.u.size(), 2 * a.series.u.size() - 1);
   double diff = 0, peak = 0;
   for (size_t k = 0; k < a.series.u.size(); ++k) {
@@ -115,6 +131,30 @@ TEST(StepCheck, AStiffFilterIsUnresolvedAtTheCaseStep) {
   ExpectRecordMatchesDirectRuns(s, c);
   EXPECT_FALSE(c.resolved) << c.Summary();
   EXPECT_GT(c.u_peak_rel_diff, 0.1);
+}
+
+// The peak slope of u sits in the first step and grows as h shrinks (u' behaves like t^(a-1) at
+// 0): reported, never judged, unless a limit names it; then the paper's gains are unresolved.
+TEST(StepCheck, TheSlopeOfUIsJudgedOnlyWhenALimitNamesIt) {
+  const PaperRun s = PaperSetup(1.0, 1e-3);
+  const StepCheck c = CheckStep(s.problem, s.x);
+  EXPECT_TRUE(c.resolved) << c.Summary();
+  const auto slope =
+      std::find_if(c.reported.begin(), c.reported.end(),
+                   [](const StepCheckMetric& m) { return m.name == "max_abs_du_dt"; });
+  ASSERT_NE(slope, c.reported.end());
+  EXPECT_GT(slope->at_h_half, slope->at_h);
+  EXPECT_GT(slope->rel_change, c.tolerance);
+  const Objective limited = Objective::FromJson(nlohmann::json::parse(
+      R"({"terms": [{"metric": "ise"}], "limits": [{"metric": "max_abs_du_dt", "max": 1e5}]})"));
+  const TuningProblem problem(s.problem.spec(), s.problem.space(), limited, ConstraintOptions{});
+  const StepCheck judged = CheckStep(problem, s.x);
+  EXPECT_FALSE(judged.resolved) << judged.Summary();
+  ASSERT_EQ(judged.metrics.size(), 4u);
+  EXPECT_EQ(judged.metrics[1].name, "max_abs_du_dt");
+  EXPECT_EQ(judged.metrics[1].rel_change, slope->rel_change);
+  EXPECT_NE(judged.Summary().find("max_abs_du_dt changes by"), std::string::npos)
+      << judged.Summary();
 }
 
 TEST(StepCheck, BadToleranceIsRefusedNamingTheField) {

@@ -38,6 +38,8 @@ struct TuneArgs {
               filter = model::FilterKindName(model::FilterKind::kNonlinear), out_dir;
   std::string local = kSettings.local_algorithm;
   int max_evals = kSettings.max_evaluations, threads = kSettings.threads;
+  int population = kSettings.population, generations = kSettings.generations;
+  std::vector<std::string> algorithm_options;  // NAME=VALUE
   double max_time_s = kSettings.max_time_s, final_time_s = 0,
          penalty_weight = kConstraints.penalty_weight, step_check_tol = kStepCheck.tolerance;
   unsigned seed = kSettings.seed;
@@ -117,6 +119,63 @@ tuning::ConstraintOptions ConstraintsOf(const TuneArgs& args, int order) {
   return constraints;
 }
 
+// --algorithm-option NAME=VALUE, repeatable: the knobs by name (checked by the optimiser).
+std::map<std::string, double> AlgorithmOptions(const std::vector<std::string>& given) {
+  std::map<std::string, double> out;
+  for (const std::string& item : given) {
+    const size_t eq = item.find('=');
+    double value = 0.0;
+    size_t used = 0;
+    bool ok = eq != std::string::npos && eq > 0 && eq + 1 < item.size();
+    if (ok) {
+      try {
+        value = std::stod(item.substr(eq + 1), &used);
+      } catch (const std::exception&) {
+        ok = false;
+      }
+    }
+    if (!ok || used != item.size() - eq - 1 || !std::isfinite(value)) {
+      throw UsageError(fmt::format(
+          "--algorithm-option: '{}' must be NAME=NUMBER (a knob of a pagmo: optimizer)", item));
+    }
+    if (!out.emplace(item.substr(0, eq), value).second) {
+      throw UsageError(fmt::format("--algorithm-option: '{}' is given twice", item.substr(0, eq)));
+    }
+  }
+  return out;
+}
+
+// The optimiser of --optimizer with the settings of the flags; a flag it does not use is refused.
+std::unique_ptr<tuning::Optimizer> MakeTuneOptimizer(const TuneArgs& args) {
+  tuning::OptimizerSettings settings;
+  settings.max_evaluations = args.max_evals;
+  settings.max_time_s = args.max_time_s;
+  settings.seed = args.seed;
+  settings.local_algorithm = args.local;
+  settings.threads = args.threads;
+  settings.population = args.population;
+  settings.generations = args.generations;
+  settings.algorithm_options = AlgorithmOptions(args.algorithm_options);
+  std::unique_ptr<tuning::Optimizer> optimizer;
+  try {
+    optimizer = tuning::MakeOptimizer(args.optimizer, settings);
+  } catch (const std::invalid_argument& e) {
+    // A knob's path names the flag that set it: "--algorithm-option sigma0: ...".
+    std::string m = e.what();
+    for (size_t at; (at = m.find("algorithm_options.")) != std::string::npos;) {
+      m.replace(at, 18, "algorithm-option ");
+    }
+    throw UsageError("--" + m);
+  }
+  for (const auto& [setting, flag] : args.flags) {
+    if (flag->count() > 0 && !optimizer->UsesSetting(setting)) {
+      throw UsageError(fmt::format("{}: {} does not use it (remove the flag)", flag->get_name(),
+                                   args.optimizer));
+    }
+  }
+  return optimizer;
+}
+
 int RunTune(const TuneArgs& args) {
   io::CaseSpec spec = io::LoadCaseFile(args.case_file);
   if (args.T->count()) {
@@ -133,24 +192,7 @@ int RunTune(const TuneArgs& args) {
                                     ? tuning::Objective()
                                     : tuning::Objective::Load(args.objective_file);
   const tuning::ConstraintOptions constraints = ConstraintsOf(args, spec.order());
-  tuning::OptimizerSettings settings;
-  settings.max_evaluations = args.max_evals;
-  settings.max_time_s = args.max_time_s;
-  settings.seed = args.seed;
-  settings.local_algorithm = args.local;
-  settings.threads = args.threads;
-  std::unique_ptr<tuning::Optimizer> optimizer;
-  try {
-    optimizer = tuning::MakeOptimizer(args.optimizer, settings);
-  } catch (const std::invalid_argument& e) {
-    throw UsageError(fmt::format("--{}", e.what()));
-  }
-  for (const auto& [setting, flag] : args.flags) {
-    if (flag->count() > 0 && !optimizer->UsesSetting(setting)) {
-      throw UsageError(fmt::format("{}: {} does not use it (remove the flag)", flag->get_name(),
-                                   args.optimizer));
-    }
-  }
+  const std::unique_ptr<tuning::Optimizer> optimizer = MakeTuneOptimizer(args);
   tuning::TuningRunOptions run_options;
   run_options.case_file = args.case_file;
   run_options.seed = args.seed;
@@ -243,12 +285,26 @@ std::function<int()> AddTuneCommand(CLI::App& app) {
   auto args = std::make_shared<TuneArgs>();
   CLI::App* cmd = app.add_subcommand(
       "tune",
-      "Tune gains over a space with NLopt or Ceres (exit 1 when the verdict is infeasible)");
+      "Tune gains over a space with NLopt, Ceres or pagmo2 (exit 1 when the verdict is "
+      "infeasible)");
   cmd->add_option("--case", args->case_file, "case file (JSON)")->required();
   cmd->add_option("--gains", args->gains_file, "base gain file (JSON)")->required();
   cmd->add_option("--space", args->space_file, "parameter space file (JSON)")->required();
   cmd->add_option("--objective", args->objective_file, "objective file (default: ISE over [0, T])");
-  cmd->add_option("--optimizer", args->optimizer, "nlopt:NAME or ceres")->capture_default_str();
+  cmd->add_option("--optimizer", args->optimizer,
+                  fmt::format("{} (a wrong name lists every name)",
+                              fmt::join(tuning::OptimizerNamePatterns(), ", ")))
+      ->capture_default_str();
+  args->flags["population"] =
+      cmd->add_option("--population", args->population, "pagmo: points per generation")
+          ->capture_default_str();
+  args->flags["generations"] =
+      cmd->add_option("--generations", args->generations,
+                      "pagmo: generations (0: as many as --max-evals allows)")
+          ->capture_default_str();
+  args->flags["algorithm_options"] = cmd->add_option(
+      "--algorithm-option", args->algorithm_options,
+      "pagmo: a knob of the algorithm, NAME=VALUE (repeatable; docs/tuning.md lists them)");
   args->flags["local_algorithm"] =
       cmd->add_option("--local", args->local, "local NLopt algorithm for GN_MLSL and AUGLAG")
           ->capture_default_str();
@@ -273,8 +329,8 @@ std::function<int()> AddTuneCommand(CLI::App& app) {
       ->capture_default_str();
   args->flags["seed"] =
       cmd->add_option("--seed", args->seed,
-                      "seed of NLopt's stochastic algorithms (GN_ISRES, GN_CRS2_LM); refused by "
-                      "the deterministic ones")
+                      "seed of NLopt's stochastic algorithms (GN_ISRES, GN_CRS2_LM) and of the "
+                      "pagmo: ones; refused by the deterministic ones")
           ->capture_default_str();
   cmd->add_option("--step-check-tol", args->step_check_tol,
                   "step check of the best gains at h/2: largest relative change, > 0")

@@ -3,12 +3,12 @@
 find_package(NLopt REQUIRED CONFIG NAMES nlopt_cxx CONFIGS NLoptConfig.cmake)
 find_package(Ceres REQUIRED)
 find_package(TBB REQUIRED)
-# pagmo2 (libpagmo-dev): NSGA-II and the hypervolume of Pareto fronts; config pagmo-config.cmake,
+# pagmo2 (libpagmo-dev): NSGA-II, the hypervolume of Pareto fronts and the pagmo: optimizers; config pagmo-config.cmake,
 # target Pagmo::pagmo. Linked only into the module libfotune_pagmo.so, which fotune_tuning loads
 # with dlopen on first use (tuning/internal/pagmo_module.h: libpagmo's static initialisers cost
 # about 50 ms at every process start).
 find_package(Pagmo REQUIRED CONFIG)
-add_library(fotune_pagmo MODULE pagmo/pagmo_module.cc)
+add_library(fotune_pagmo MODULE pagmo/pagmo_module.cc pagmo/pagmo_single.cc)
 target_include_directories(fotune_pagmo PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(fotune_pagmo PRIVATE Pagmo::pagmo)
 add_library(fotune_tuning
@@ -31,6 +31,8 @@ add_library(fotune_tuning
   optimizer.cc
   pareto.cc
   nsga2.cc
+  pagmo_algorithms.cc
+  pagmo_backend.cc
   pagmo_loader.cc
 )
 target_link_libraries(fotune_tuning

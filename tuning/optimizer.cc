@@ -11,6 +11,7 @@
 #include "tuning/nlopt_algorithms.h"
 #include "tuning/nlopt_backend.h"
 #include "tuning/objective.h"
+#include "tuning/pagmo_backend.h"
 #include "util/validation.h"
 
 namespace fotune::tuning {
@@ -105,6 +106,49 @@ class CeresOptimizer : public Optimizer {
   CeresOptions options_;
 };
 
+class PagmoOptimizer : public Optimizer {
+ public:
+  PagmoOptimizer(std::string name, const OptimizerSettings& settings) : name_(std::move(name)) {
+    options_.algorithm = name_.substr(6);
+    options_.population = settings.population;
+    options_.generations = settings.generations;
+    options_.max_evaluations = settings.max_evaluations;
+    options_.seed = settings.seed;
+    options_.knobs = settings.algorithm_options;
+    util::ThrowIfProblems(options_.Validate());
+  }
+  const std::string& name() const override { return name_; }
+  nlohmann::json SettingsJson() const override {
+    nlohmann::json knobs = nlohmann::json::object();
+    for (const auto& [k, v] : options_.ResolvedKnobs()) knobs[k] = v;
+    return {{"algorithm", options_.algorithm},
+            {"population", options_.population},
+            {"generations", options_.Generations()},
+            {"max_evaluations", options_.max_evaluations},
+            {"seed", options_.seed},
+            {"algorithm_options", knobs},
+            {"evaluation", "one batch per population, in parallel, by index"},
+            {"constraints", FindPagmoAlgorithm(options_.algorithm)->takes_constraints
+                                ? "pagmo's inequality constraints"
+                                : "feasibility-first fitness"}};
+  }
+  bool UsesSetting(const std::string& setting) const override {
+    return setting == "max_evaluations" || setting == "seed" || setting == "population" ||
+           setting == "generations" || setting == "algorithm_options";
+  }
+  void CheckProblem(const TuningProblem&) const override {}  // every problem (see pagmo_backend.h)
+  OptimizerSummary Run(const TuningProblem& problem, const std::vector<double>& x0,
+                       Tracker& tracker) const override {
+    const PagmoSummary s = RunPagmo(problem, x0, options_, tracker);
+    return {name_,  s.termination, s.evaluations,   s.wall_time_s,
+            s.best, s.feasible,    s.BriefReport(), s.FullReport()};
+  }
+
+ private:
+  std::string name_;
+  PagmoOptions options_;
+};
+
 // The registry: a name pattern, whether a name matches it, and the factory.
 struct Backend {
   const char* pattern;
@@ -122,6 +166,10 @@ const std::vector<Backend>& Backends() {
        [](const std::string&, const OptimizerSettings& s) -> std::unique_ptr<Optimizer> {
          return std::make_unique<CeresOptimizer>(s);
        }},
+      {"pagmo:NAME", [](const std::string& n) { return n.starts_with("pagmo:"); },
+       [](const std::string& n, const OptimizerSettings& s) -> std::unique_ptr<Optimizer> {
+         return std::make_unique<PagmoOptimizer>(n, s);
+       }},
   };
   return backends;
 }
@@ -134,8 +182,9 @@ const Backend* FindBackend(const std::string& name) {
 }
 
 std::string ValidNames() {
-  return fmt::format("ceres or nlopt:NAME with NAME one of {}",
-                     fmt::join(NloptAlgorithmNames(), ", "));
+  return fmt::format("ceres or nlopt:NAME with NAME one of {} or pagmo:NAME with NAME one of {}",
+                     fmt::join(NloptAlgorithmNames(), ", "),
+                     fmt::join(PagmoAlgorithmNames(), ", "));
 }
 
 }  // namespace
@@ -154,6 +203,9 @@ std::string OptimizerNameProblem(const std::string& name) {
     if (std::find(names.begin(), names.end(), name.substr(6)) == names.end()) {
       return fmt::format("'{}' must be {}", name, ValidNames());
     }
+  }
+  if (name.starts_with("pagmo:") && FindPagmoAlgorithm(name.substr(6)) == nullptr) {
+    return fmt::format("'{}' must be {}", name, ValidNames());
   }
   return "";
 }

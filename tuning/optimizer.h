@@ -8,13 +8,16 @@
 //   OptimizerSummary s = optimizer->Run(problem, x0, tracker);
 //   Verdict v = JudgeTuning(problem, s.best);
 //
-// Names: "nlopt:NAME" for every NAME of NloptAlgorithmNames() (nlopt_backend.h) and "ceres"
-// (ceres_backend.h). A new backend is one entry in optimizer.cc's registry plus its adapter.
+// Names: "nlopt:NAME" for every NAME of NloptAlgorithmNames() (nlopt_backend.h), "ceres"
+// (ceres_backend.h) and "pagmo:NAME" for every NAME of PagmoAlgorithmNames() (pagmo_backend.h).
+// A new backend is one entry in optimizer.cc's registry plus its adapter; OptimizerNameProblem's
+// message is the one list of names every front end shows.
 //
 // Thread safety: an Optimizer is immutable after construction; Run() is const and may be called
 // from several threads at once with distinct trackers (each run owns its workspaces).
 #pragma once
 
+#include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -31,6 +34,11 @@ struct OptimizerSettings {
   unsigned seed = 1;                          // NLopt's random seed; Ceres is deterministic
   std::string local_algorithm = "LN_BOBYQA";  // NLopt GN_MLSL and AUGLAG: the local optimiser
   int threads = 0;  // Ceres: threads for the Jacobian columns (0: every core); NLopt: unused
+  // pagmo only (pagmo_algorithms.h): points per generation, generations (0: from
+  // max_evaluations) and the algorithm's knobs by name (unknown names are refused).
+  int population = 16;
+  int generations = 0;
+  std::map<std::string, double> algorithm_options;
 };
 
 // What one run of an optimiser did.
@@ -57,8 +65,9 @@ class Optimizer {
   // The settings that take effect, as written to provenance and summaries.
   virtual nlohmann::json SettingsJson() const = 0;
   // Whether the OptimizerSettings field `setting` ("max_evaluations", "max_time_s", "seed",
-  // "local_algorithm", "threads") takes effect with this backend; front ends refuse a setting
-  // given explicitly that does not (no silent no-op).
+  // "local_algorithm", "threads", "population", "generations", "algorithm_options") takes effect
+  // with this backend; front ends refuse a setting given explicitly that does not (no silent
+  // no-op).
   virtual bool UsesSetting(const std::string& setting) const = 0;
   // Throws std::invalid_argument when this backend cannot run `problem` (hard constraints with an
   // NLopt algorithm that takes none; a non-least-squares objective for Ceres), before any
@@ -70,7 +79,7 @@ class Optimizer {
                                Tracker& tracker) const = 0;
 };
 
-// Every registered name pattern, for messages and help: "nlopt:NAME", "ceres".
+// Every registered name pattern, for messages and help: "nlopt:NAME", "ceres", "pagmo:NAME".
 std::vector<std::string> OptimizerNamePatterns();
 // Empty when `name` names a registered optimiser, else why not (listing the valid names).
 std::string OptimizerNameProblem(const std::string& name);

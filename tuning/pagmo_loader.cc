@@ -54,13 +54,14 @@ const PagmoApi* Load() {
     using Entry = const PagmoApi* (*)();
     auto entry = reinterpret_cast<Entry>(dlsym(handle, kPagmoApiSymbol));
     const PagmoApi* api = entry != nullptr ? entry() : nullptr;
-    if (api != nullptr && api->version == 1) return api;  // the handle stays open
-    tried += fmt::format("\n  {}: no {} of version 1", path, kPagmoApiSymbol);
+    if (api != nullptr && api->version == 2) return api;  // the handle stays open
+    tried += fmt::format("\n  {}: no {} of version 2", path, kPagmoApiSymbol);
     dlclose(handle);
   }
-  throw std::runtime_error(fmt::format(
-      "cannot load fotune's pagmo2 module ({}; NSGA-II and hypervolumes need it), tried:{}",
-      kModuleName, tried));
+  throw std::runtime_error(
+      fmt::format("cannot load fotune's pagmo2 module ({}; NSGA-II, hypervolumes and the pagmo: "
+                  "optimizers need it), tried:{}",
+                  kModuleName, tried));
 }
 
 }  // namespace

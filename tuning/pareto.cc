@@ -75,23 +75,38 @@ bool ParetoAxes::IsPoint(const Evaluation& e) const {
   return true;
 }
 
+double FeasibilityFirstTier(double value, bool point, bool failed, double violation,
+                            double objective, double divergence_penalty) {
+  if (failed) {
+    const double level = std::clamp(objective / divergence_penalty, 1.0, 2.0);
+    return std::isfinite(level) ? 1e200 * level : 2e200;
+  }
+  if (!point) return std::isfinite(violation) ? std::min(1e100 * (1.0 + violation), 1e150) : 1e150;
+  return std::min(value, 1e99);
+}
+
 std::vector<double> ParetoAxes::RankedFitness(const Evaluation& e,
                                               double divergence_penalty) const {
   std::vector<double> f = Values(e);
   bool finite = true;
   for (const double v : f) finite = finite && std::isfinite(v);
-  if (e.failed || !finite) {
-    const double level = std::clamp(e.objective / divergence_penalty, 1.0, 2.0);
-    std::fill(f.begin(), f.end(), std::isfinite(level) ? 1e200 * level : 2e200);
-    return f;
+  const bool failed = e.failed || !finite;
+  const bool point = !failed && IsPoint(e);
+  const double violation = failed || point ? 0.0 : Violation(e);
+  for (double& v : f) {
+    v = FeasibilityFirstTier(v, point, failed, violation, e.objective, divergence_penalty);
   }
-  if (!IsPoint(e)) {
-    const double v = Violation(e);
-    std::fill(f.begin(), f.end(), std::isfinite(v) ? std::min(1e100 * (1.0 + v), 1e150) : 1e150);
-    return f;
-  }
-  for (double& v : f) v = std::min(v, 1e99);
   return f;
+}
+
+double FeasibilityFirstCost(const Evaluation& e, double divergence_penalty) {
+  double violation = 0.0;
+  for (size_t k = 0; k < e.margins.size(); ++k) {
+    violation += std::max(0.0, -(e.margins[k].second + e.Tolerance(k)));
+  }
+  const bool failed = e.failed || !std::isfinite(e.cost);
+  return FeasibilityFirstTier(e.cost, !failed && e.feasible, failed, violation, e.objective,
+                              divergence_penalty);
 }
 
 bool Dominates(const std::vector<double>& a, const std::vector<double>& b) {

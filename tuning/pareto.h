@@ -53,6 +53,17 @@ class ParetoAxes {
   bool IsLevel(const std::string& margin) const;
 };
 
+// RankedFitness's tiers for one value: `value` (capped at 1e99) when `point`; 1e100 (1 +
+// violation) (capped at 1e150) when not a point but finished; 1e200 * clamp(objective /
+// divergence_penalty, 1, 2) when `failed`.
+double FeasibilityFirstTier(double value, bool point, bool failed, double violation,
+                            double objective, double divergence_penalty);
+
+// The single-objective fitness of the same rule (the pagmo: optimizers with hard constraints):
+// FeasibilityFirstTier of e.cost, a point when e.feasible, the violation summed over every margin
+// (beyond its tolerance), failed when e.failed or the cost is not finite.
+double FeasibilityFirstCost(const Evaluation& e, double divergence_penalty);
+
 // Whether a dominates b (minimisation): a <= b in every component and < in one.
 bool Dominates(const std::vector<double>& a, const std::vector<double>& b);
 

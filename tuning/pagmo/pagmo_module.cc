@@ -1,5 +1,6 @@
-// libfotune_pagmo.so: pagmo2's NSGA-II generation and hypervolume behind the table of
-// tuning/internal/pagmo_module.h, loaded by fotune with dlopen on first use.
+// libfotune_pagmo.so: pagmo2's NSGA-II generation, hypervolume and single-objective evolutions
+// (pagmo_single.cc) behind the table of tuning/internal/pagmo_module.h, loaded by fotune with
+// dlopen on first use.
 #include "tuning/internal/pagmo_module.h"
 
 #include <pagmo/algorithms/nsga2.hpp>
@@ -7,6 +8,8 @@
 #include <pagmo/population.hpp>
 #include <pagmo/problem.hpp>
 #include <pagmo/utils/hypervolume.hpp>
+
+#include "tuning/pagmo/pagmo_single.h"
 
 namespace {
 
@@ -59,7 +62,8 @@ double Hypervolume(const std::vector<std::vector<double>>& points,
 
 }  // namespace
 
-extern "C" __attribute__((visibility("default"))) const PagmoApi* fotune_pagmo_api_v1() {
-  static const PagmoApi api{1, &Nsga2Generation, &Hypervolume};
+extern "C" __attribute__((visibility("default"))) const PagmoApi* fotune_pagmo_api_v2() {
+  static const PagmoApi api{2, &Nsga2Generation, &Hypervolume,
+                            &fotune::tuning::internal::EvolveSingle};
   return &api;
 }

@@ -22,6 +22,7 @@ add_library(fotune_study_kinds
   kinds/study_file.cc
   kinds/registry.cc
   kinds/multistart.cc
+  kinds/optimizer_settings.cc
   kinds/multistart_report.cc
   kinds/sweep.cc
   kinds/montecarlo.cc

@@ -47,6 +47,7 @@ fotune_add_test(simulate_tune_command_test SOURCES cli/simulate_tune_command_tes
 target_compile_definitions(simulate_tune_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
 add_dependencies(simulate_tune_command_test fotune)
 fotune_add_test(optimizer_test SOURCES tuning/optimizer_test.cc LIBS fotune_tuning)
+fotune_add_test(pagmo_optimizer_test SOURCES tuning/pagmo_optimizer_test.cc LIBS fotune_tuning)
 fotune_add_test(batch_test SOURCES tuning/batch_test.cc LIBS fotune_tuning)
 fotune_add_test(point_batch_test SOURCES tuning/point_batch_test.cc LIBS fotune_tuning)
 # The include direction cli -> studies -> tuning -> sim -> util (nothing below includes above).

@@ -1,4 +1,4 @@
-// The multistart kind: every trial is one tuning (NLopt or Ceres, optimizers[i % k]) from a
+// The multistart kind: every trial is one tuning (NLopt, Ceres or pagmo, optimizers[i % k]) from a
 // random start drawn with the trial's seed (trial 0 from the base gains with base_start); the
 // summary is the best feasible trial, the spread
 // of the feasible trials' costs with the infeasible trials counted (and spread) apart, and
@@ -13,6 +13,7 @@
 #include <stdexcept>
 
 #include "studies/kinds/kind.h"
+#include "studies/kinds/optimizer_settings.h"
 #include "studies/kinds/stats.h"
 #include "tuning/export.h"
 #include "tuning/feasibility.h"
@@ -77,13 +78,14 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
     constraints.conditions = tuning::ParseConditionList(conditions, c.spec().order());
   constraints.mode =
       tuning::ConstraintModeFromName(m.Choice("constraint_mode", {"hard", "penalty"}, "hard"));
+  tuning::OptimizerSettings settings;
+  settings.max_evaluations = max_evals;
+  settings.threads = 1;
+  ReadOptimizerSettings(m, optimizers, m.PathOf("optimizers"), settings);
   m.Finish();
   auto problem = std::make_shared<tuning::TuningProblem>(MakeProblem(c, c.spec(), constraints));
   // Every optimiser can run this problem (hard constraints, a least-squares objective), checked
   // before any trial. Trials run in parallel already: Ceres' Jacobian uses one thread.
-  tuning::OptimizerSettings settings;
-  settings.max_evaluations = max_evals;
-  settings.threads = 1;
   for (size_t k = 0; k < optimizers.size(); ++k) {
     try {
       tuning::MakeOptimizer(optimizers[k], settings)->CheckProblem(*problem);

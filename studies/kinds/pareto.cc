@@ -23,6 +23,7 @@
 #include <stdexcept>
 
 #include "studies/kinds/kind.h"
+#include "studies/kinds/optimizer_settings.h"
 #include "studies/kinds/pareto_front.h"
 #include "studies/kinds/report_util.h"
 #include "tuning/feasibility.h"
@@ -113,6 +114,7 @@ void LoadEpsilon(const StudyInputs& c, const io::JsonReader& p, const json& base
   tuning::OptimizerSettings settings;
   settings.max_evaluations = e.Integer("max_evals", 100, 1, 10000000);
   settings.threads = 1;
+  ReadOptimizerSettings(e, {optimizer}, e.PathOf("optimizer"), settings);
   const auto& axes = setup.axes.metrics();
   const json& bounds = e.Raw("bounds");
   if (!bounds.is_array() || bounds.size() != axes.size() - 1) {

@@ -710,6 +710,27 @@ TEST_F(StudyFiles, MalformedStudiesAreRejectedWithTheirJsonPath) {
                  {"space", Source("studies/spaces/paper_core.json")},
                  {"multistart", {{"optimizers", {"nlopt:FOO"}}}}},
                 "study.multistart.optimizers[0]: 'nlopt:FOO' must be ceres or nlopt:NAME");
+  // The pagmo: settings: refused unless every optimizer uses them, checked against the algorithm.
+  const auto pagmo = [&](const nlohmann::json& settings) {
+    nlohmann::json m = {{"optimizers", {"pagmo:sade", "pagmo:cmaes"}}, {"max_evals", 64}};
+    m.update(settings);
+    return nlohmann::json{{"kind", "multistart"},
+                          {"space", Source("studies/spaces/paper_core.json")},
+                          {"multistart", m}};
+  };
+  ExpectRefused(pagmo({{"population", 6}}),
+                "study.multistart.population: 6 must be in [7, 100000] (pagmo:sade needs >= 7)");
+  ExpectRefused(pagmo({{"algorithm_options", {{"variant", 3}}}}),
+                "study.multistart.algorithm_options.variant: pagmo:cmaes has no such option "
+                "(allowed: sigma0, cc, cs, c1, cmu)");
+  ExpectRefused(pagmo({{"algorithm_options", {{"variant", "x"}}}}),
+                "study.multistart.algorithm_options.variant: \"x\" must be a number");
+  ExpectRefused(pagmo({{"optimizers", {"pagmo:sade", "nlopt:LN_COBYLA"}}, {"generations", 2}}),
+                "study.multistart.generations: nlopt:LN_COBYLA (study.multistart.optimizers[1]) "
+                "does not use it");
+  ExpectRefused(pagmo({{"max_evals", 20}}),
+                "study.multistart.max_evals: 1 generation(s) of 16 after a first population of "
+                "16 need 32 evaluations, max_evals is 20");
   ExpectRefused(
       {{"kind", "montecarlo"}, {"case", "missing.json"}, {"montecarlo", {{"samples", 2}}}},
       "study.case: file");

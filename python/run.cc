@@ -158,7 +158,9 @@ Q: None (the set's own), "identity", "diag:q1,...,qn", a file, or an n x n matri
          const std::string& conditions, const std::string& constraint_mode, double penalty_weight,
          const std::string& filter, int max_evals, std::optional<double> max_time,
          std::optional<unsigned> seed, std::optional<std::string> local, std::optional<int> threads,
-         double step_check_tol, std::optional<double> T) {
+         double step_check_tol, std::optional<double> T, std::optional<int> population,
+         std::optional<int> generations,
+         std::optional<std::map<std::string, double>> algorithm_options) {
         io::CaseSpec spec = c.spec;
         if (T) {
           spec.solver.final_time_s = *T;
@@ -192,12 +194,18 @@ Q: None (the set's own), "identity", "diag:q1,...,qn", a file, or an n x n matri
         if (seed) settings.seed = *seed;
         if (local) settings.local_algorithm = *local;
         if (threads) settings.threads = *threads;
+        if (population) settings.population = *population;
+        if (generations) settings.generations = *generations;
+        if (algorithm_options) settings.algorithm_options = *algorithm_options;
         const std::unique_ptr<tuning::Optimizer> optimizer =
             tuning::MakeOptimizer(optimizer_name, settings);
         const std::vector<std::pair<const char*, bool>> given = {
             {"max_time_s", max_time.has_value()},
             {"seed", seed.has_value()},
-            {"local_algorithm", local.has_value()}};
+            {"local_algorithm", local.has_value()},
+            {"population", population.has_value()},
+            {"generations", generations.has_value()},
+            {"algorithm_options", algorithm_options.has_value()}};
         for (const auto& [setting, is_given] : given) {
           if (is_given && !optimizer->UsesSetting(setting)) {
             throw std::invalid_argument(
@@ -239,11 +247,15 @@ Q: None (the set's own), "identity", "diag:q1,...,qn", a file, or an n x n matri
       py::arg("max_time") = py::none(), py::arg("seed") = py::none(), py::arg("local") = py::none(),
       py::arg("threads") = py::none(),
       py::arg("step_check_tol") = tuning::StepCheckOptions{}.tolerance, py::arg("T") = py::none(),
+      py::arg("population") = py::none(), py::arg("generations") = py::none(),
+      py::arg("algorithm_options") = py::none(),
       R"(Tunes `gains` over `space` (as `fotune tune`): space and objective are file paths or
 dicts of their JSON (objective None: ISE over [0, T]). Returns {"gains": the best Gains (with
 provenance), "evaluation": the best point's evaluation (cost, objective, margins, metrics, ...),
 "start": the start's, "history": {column: numpy array} (the columns of history.csv), "verdict",
-"summary": summary.json's content}. Releases the GIL; Ctrl-C stops it (KeyboardInterrupt).)");
+"summary": summary.json's content}. population, generations and algorithm_options ({knob:
+value}) are the pagmo: optimizers' (docs/tuning.md), refused by the others. Releases the GIL;
+Ctrl-C stops it (KeyboardInterrupt).)");
 
   m.def(
       "run_study",

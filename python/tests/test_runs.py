@@ -29,6 +29,22 @@ def test_a_short_tuning_improves_on_its_start(fotune, paper):
     assert again["ise"] == best["objective"]
 
 
+def test_a_pagmo_tuning_takes_its_settings_and_refuses_them_elsewhere(fotune, paper):
+    case, gains = paper
+    result = fotune.tune(case, gains, str(PAPER_SPACE), optimizer="pagmo:cmaes", max_evals=24,
+                         population=8, algorithm_options={"sigma0": 0.3}, seed=3, T=2.0)
+    assert result["summary"]["evaluations"] == 1 + 8 * 3  # the start, 8, 2 generations of 8
+    settings = result["gains"].provenance["optimizer"]["settings"]
+    assert settings["population"] == 8 and settings["generations"] == 2
+    assert settings["algorithm_options"]["sigma0"] == 0.3 and settings["seed"] == 3
+    assert result["evaluation"]["cost"] < result["start"]["cost"]
+    with pytest.raises(ValueError, match="population: nlopt:LN_COBYLA does not use it"):
+        fotune.tune(case, gains, str(PAPER_SPACE), population=8, max_evals=4, T=1.0)
+    with pytest.raises(ValueError, match=r"algorithm_options.eta1: pagmo:cmaes has no such"):
+        fotune.tune(case, gains, str(PAPER_SPACE), optimizer="pagmo:cmaes",
+                    algorithm_options={"eta1": 1.0}, T=1.0)
+
+
 def test_tuning_with_conditions_dict_inputs(fotune, paper):
     case, gains = paper
     space = json.loads(PAPER_SPACE.read_text())

@@ -87,6 +87,24 @@ struct SimulateRun {
   nlohmann::json metrics;
 };
 
+// The optimiser `name` made with `settings`; a setting given (by its OptimizerSettings name) that
+// it does not use is refused, named as fotune.tune's keyword.
+std::unique_ptr<tuning::Optimizer> MakeTuneOptimizer(
+    const std::string& name, const tuning::OptimizerSettings& settings,
+    const std::vector<std::pair<std::string, bool>>& given) {
+  std::unique_ptr<tuning::Optimizer> optimizer = tuning::MakeOptimizer(name, settings);
+  for (const auto& [setting, is_given] : given) {
+    if (is_given && !optimizer->UsesSetting(setting)) {
+      throw std::invalid_argument(fmt::format("{}: {} does not use it (leave it out)",
+                                              setting == "max_time_s"        ? "max_time"
+                                              : setting == "local_algorithm" ? "local"
+                                                                             : setting,
+                                              name));
+    }
+  }
+  return optimizer;
+}
+
 }  // namespace
 
 void RegisterRuns(py::module_& m) {
@@ -179,9 +197,8 @@ Q: None (the set's own), "identity", "diag:q1,...,qn", a file, or an n x n matri
                       [](const std::string& f) { return tuning::Objective::Load(f); },
                       [](const nlohmann::json& j) { return tuning::Objective::FromJson(j); });
         tuning::ConstraintOptions constraints;
-        if (conditions != "none") {
+        if (conditions != "none")
           constraints.conditions = tuning::ParseConditionList(conditions, spec.order());
-        }
         if (constraint_mode != "hard" && constraint_mode != "penalty") {
           throw std::invalid_argument(fmt::format(
               "constraint_mode: must be \"hard\" or \"penalty\", got \"{}\"", constraint_mode));
@@ -198,24 +215,13 @@ Q: None (the set's own), "identity", "diag:q1,...,qn", a file, or an n x n matri
         if (generations) settings.generations = *generations;
         if (algorithm_options) settings.algorithm_options = *algorithm_options;
         const std::unique_ptr<tuning::Optimizer> optimizer =
-            tuning::MakeOptimizer(optimizer_name, settings);
-        const std::vector<std::pair<const char*, bool>> given = {
-            {"max_time_s", max_time.has_value()},
-            {"seed", seed.has_value()},
-            {"local_algorithm", local.has_value()},
-            {"population", population.has_value()},
-            {"generations", generations.has_value()},
-            {"algorithm_options", algorithm_options.has_value()}};
-        for (const auto& [setting, is_given] : given) {
-          if (is_given && !optimizer->UsesSetting(setting)) {
-            throw std::invalid_argument(
-                fmt::format("{}: {} does not use it (leave it out)",
-                            setting == std::string("max_time_s")        ? "max_time"
-                            : setting == std::string("local_algorithm") ? "local"
-                                                                        : setting,
-                            optimizer_name));
-          }
-        }
+            MakeTuneOptimizer(optimizer_name, settings,
+                              {{"max_time_s", max_time.has_value()},
+                               {"seed", seed.has_value()},
+                               {"local_algorithm", local.has_value()},
+                               {"population", population.has_value()},
+                               {"generations", generations.has_value()},
+                               {"algorithm_options", algorithm_options.has_value()}});
         tuning::TuningRunOptions options;
         options.case_file = "";
         options.seed = settings.seed;

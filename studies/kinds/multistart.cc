@@ -63,7 +63,8 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
   const io::JsonReader m(in.Raw("multistart"), in.PathOf("multistart"));
   const int starts = m.Integer("starts", 8, 1, 100000);
   const std::vector<std::string> optimizers = ReadOptimizers(m);
-  const int max_evals = m.Integer("max_evals", 100, 1, 10000000);
+  tuning::OptimizerSettings settings;
+  settings.max_evaluations = m.Integer("max_evals", 100, 1, 10000000);
   // Starts uniform in the box shrunk by start_spread around the base point (optimiser
   // coordinates): 1 is the whole box.
   const double spread = m.Number("start_spread", 1.0);
@@ -78,8 +79,6 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
     constraints.conditions = tuning::ParseConditionList(conditions, c.spec().order());
   constraints.mode =
       tuning::ConstraintModeFromName(m.Choice("constraint_mode", {"hard", "penalty"}, "hard"));
-  tuning::OptimizerSettings settings;
-  settings.max_evaluations = max_evals;
   settings.threads = 1;
   ReadOptimizerSettings(m, optimizers, m.PathOf("optimizers"), settings);
   m.Finish();

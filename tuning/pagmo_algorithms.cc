@@ -37,10 +37,11 @@ constexpr std::array<PagmoKnob, 7> kPsoGen = {{
     {"max_vel", 0.5, 0.0, 1.0, true, false, false, "largest velocity, a fraction of the box"},
     {"variant", 5, 1, 6, false, true, false, "update rule (5: constriction)"},
     {"neighb_type", 2, 1, 4, false, true, false, "topology: gbest, lbest, von Neumann, random"},
-    {"neighb_param", 4, 1, 100000, false, true, false, "neighbourhood size"},
+    {"neighb_param", 4, 1, 100000, false, true, false,
+     "neighbourhood size (lbest: 2 to population)"},
 }};
 constexpr std::array<PagmoKnob, 7> kGaco = {{
-    {"ker", -1, 1, 100000, false, true, true, "archive size, <= population (-1: min(63, it))"},
+    {"ker", -1, 2, 100000, false, true, true, "archive size, <= population (-1: min(63, it))"},
     {"q", 1.0, 0.0, kBig, false, false, false, "convergence speed (smaller: faster)"},
     {"oracle", 0.0, 0.0, kBig, false, false, false, "oracle of the penalty method"},
     {"acc", 0.01, 0.0, kBig, false, false, false, "accuracy of the penalty values"},
@@ -54,8 +55,8 @@ const std::array<PagmoAlgorithmInfo, 5> kTable = {{
     {"cmaes", 5, false, kCmaes},
     {"xnes", 4, false, kXnes},
     {"sade", 7, false, kSade},
-    {"pso_gen", 1, false, kPsoGen},
-    {"gaco", 1, true, kGaco},
+    {"pso_gen", 2, false, kPsoGen},
+    {"gaco", 2, true, kGaco},
 }};
 
 std::string Range(const PagmoKnob& k) {
@@ -146,10 +147,20 @@ util::Problems PagmoOptions::Validate() const {
     }
   }
   if (!out.empty()) return out;
-  for (const auto& [name, value] : ResolvedKnobs()) {
+  const std::vector<std::pair<std::string, double>> resolved = ResolvedKnobs();
+  const bool lbest = algorithm == "pso_gen" &&
+                     std::find(resolved.begin(), resolved.end(),
+                               std::pair<std::string, double>("neighb_type", 2)) != resolved.end();
+  for (const auto& [name, value] : resolved) {
     if (name == "ker" && value > population) {
       out.Add("algorithm_options.ker",
               fmt::format("{} must be <= population {} (pagmo:gaco's archive)", value, population));
+    }
+    // pagmo's lbest ring crashes with fewer than 2 neighbours or more than the swarm (measured).
+    if (name == "neighb_param" && lbest && (value < 2 || value > population)) {
+      out.Add("algorithm_options.neighb_param",
+              fmt::format("{} must be in [2, population {}] with neighb_type 2 (lbest)", value,
+                          population));
     }
     if (name == "threshold" && value > Generations()) {
       out.Add("algorithm_options.threshold",

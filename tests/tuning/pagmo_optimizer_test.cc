@@ -176,7 +176,7 @@ TEST(PagmoOptimizers, BadSettingsNameTheFieldAndTheAllowedValues) {
             std::string::npos);
   EXPECT_NE(OptimizerNameProblem("pagmo:"), "");
   const std::vector<std::pair<std::string, int>> minimum = {
-      {"cmaes", 5}, {"xnes", 4}, {"sade", 7}, {"pso_gen", 1}};
+      {"cmaes", 5}, {"xnes", 4}, {"sade", 7}, {"pso_gen", 2}, {"gaco", 2}};
   for (const auto& [a, least] : minimum) {
     OptimizerSettings s = Small();
     s.population = least - 1;
@@ -185,6 +185,7 @@ TEST(PagmoOptimizers, BadSettingsNameTheFieldAndTheAllowedValues) {
                           least - 1, least, a, least));
     s.population = least;
     s.max_evaluations = 100;
+    if (a == "pso_gen") s.algorithm_options = {{"neighb_param", 2}};
     EXPECT_NO_THROW(MakeOptimizer("pagmo:" + a, s)) << a;
   }
   OptimizerSettings s = Small();
@@ -201,6 +202,17 @@ TEST(PagmoOptimizers, BadSettingsNameTheFieldAndTheAllowedValues) {
   s.algorithm_options = {{"ker", 9}};
   EXPECT_EQ(MessageOf([&] { MakeOptimizer("pagmo:gaco", s); }),
             "algorithm_options.ker: 9 must be <= population 8 (pagmo:gaco's archive)");
+  // Values pagmo accepts and then crashes on (measured): an archive of 1, an lbest ring of fewer
+  // than 2 neighbours or more than the swarm.
+  s.algorithm_options = {{"ker", 1}};
+  EXPECT_EQ(MessageOf([&] { MakeOptimizer("pagmo:gaco", s); }),
+            "algorithm_options.ker: 1 must be in [2, 100000], a whole number, or -1 (automatic)");
+  s.algorithm_options = {{"neighb_param", 9}};
+  EXPECT_EQ(MessageOf([&] { MakeOptimizer("pagmo:pso_gen", s); }),
+            "algorithm_options.neighb_param: 9 must be in [2, population 8] with neighb_type 2 "
+            "(lbest)");
+  s.algorithm_options = {{"neighb_param", 9}, {"neighb_type", 3}};
+  EXPECT_NO_THROW(MakeOptimizer("pagmo:pso_gen", s));
   s.algorithm_options = {{"threshold", 5}};
   EXPECT_EQ(MessageOf([&] { MakeOptimizer("pagmo:gaco", s); }),
             "algorithm_options.threshold: 5 must be <= the generations, 4");

@@ -524,7 +524,24 @@ TEST_F(CommandTest, TuneRefusesSettingsTheOptimizerDoesNotUse) {
            {"--optimizer nlopt:LN_COBYLA --local LN_SBPLX",
             "--local: nlopt:LN_COBYLA does not use it"},
            {"--step-check-tol 0",
-            "--step-check-tol: step_check.tolerance: 0 must be finite and > 0"}}) {
+            "--step-check-tol: step_check.tolerance: 0 must be finite and > 0"},
+           {"--optimizer nlopt:LN_COBYLA --population 8",
+            "--population: nlopt:LN_COBYLA does not use it"},
+           {"--optimizer ceres --algorithm-option sigma0=0.3",
+            "--algorithm-option: ceres does not use it"},
+           {"--optimizer pagmo:sade --population 6",
+            "--population: 6 must be in [7, 100000] (pagmo:sade needs >= 7)"},
+           {"--optimizer pagmo:cmaes --population 5 --algorithm-option variant=2",
+            "algorithm-option variant: pagmo:cmaes has no such option (allowed: sigma0, cc, "
+            "cs, c1, cmu)"},
+           {"--optimizer pagmo:cmaes --population 5 --algorithm-option sigma0",
+            "--algorithm-option: 'sigma0' must be NAME=NUMBER"},
+           {"--optimizer pagmo:xnes --population 4",
+            "--max_evaluations: 1 generation(s) of 4 after a first population of 4 need 8 "
+            "evaluations, max_evaluations is 3"},
+           {"--optimizer pagmo:nsga2",
+            "or pagmo:NAME with NAME one of cmaes, xnes, sade, "
+            "pso_gen, gaco"}}) {
     std::string err;
     EXPECT_EQ(Fotune("tune " + Case() + " " + Gains() + space + " " + flags +
                          " --max-evals 3 --out " + testing_cli::Quote(out),

@@ -1,4 +1,5 @@
-// `fotune tune`: search a space of gains for the case's best objective, with NLopt or Ceres.
+// `fotune tune`: search a space of gains for the case's best objective, with NLopt, Ceres or
+// pagmo2.
 #pragma once
 
 #include <CLI/CLI.hpp>

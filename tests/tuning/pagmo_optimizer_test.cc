@@ -5,8 +5,10 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cmath>
 #include <string>
+#include <thread>
 
 #include "sim/io/case_file.h"
 #include "sim/io/gain_file.h"
@@ -17,6 +19,7 @@
 #include "tuning/pagmo_backend.h"
 #include "tuning/pareto.h"
 #include "tuning/tuning_run.h"
+#include "util/cancel.h"
 
 namespace fotune::tuning {
 namespace {
@@ -139,6 +142,32 @@ TEST(PagmoOptimizers, HardConstraintsRankFeasibleFirstOrGoToGacoNatively) {
   // A constrained run ends on a feasible point (the paper's gains are one).
   const TuningRun run = Tune(problem, "pagmo:gaco", Small());
   EXPECT_TRUE(run.best.feasible) << run.optimizer.full;
+}
+
+// A cancel flag set while pagmo evolves (after the first population) ends the run with
+// util::Cancelled, thrown through pagmo's evolve: from a probed generation (cmaes) and from a
+// bfe batch (gaco).
+TEST(PagmoOptimizers, ACancelDuringTheGenerationsEndsTheRunWithCancelled) {
+  TuningProblem problem = CoreProblem();
+  for (const char* name : {"pagmo:cmaes", "pagmo:gaco"}) {
+    OptimizerSettings settings = Small();
+    settings.max_evaluations = 8 * 10001;  // far more than the run gets to
+    const std::unique_ptr<Optimizer> optimizer = MakeOptimizer(name, settings);
+    util::CancelFlag cancel;
+    problem.set_cancel(&cancel);
+    Tracker tracker;
+    std::atomic<bool> done = false;
+    std::thread watcher([&] {
+      while (!done && tracker.count() <= 8) std::this_thread::yield();
+      cancel.Cancel();
+    });
+    const std::vector<double> x0 = problem.space().Clamp(problem.space().FromGains(Base()));
+    EXPECT_THROW(optimizer->Run(problem, x0, tracker), util::Cancelled) << name;
+    done = true;
+    watcher.join();
+    EXPECT_GT(tracker.count(), 8) << name;
+    problem.set_cancel(nullptr);
+  }
 }
 
 TEST(PagmoOptimizers, SettingsAreReportedWithPagmosDefaults) {

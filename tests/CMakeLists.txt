@@ -53,6 +53,7 @@ add_dependencies(actuator_command_test fotune)
 fotune_add_test(optimizer_test SOURCES tuning/optimizer_test.cc LIBS fotune_tuning)
 # Per-parameter plant uncertainty: pinned scalar draws, distribution bounds and spread, refusals.
 fotune_add_test(uncertainty_test SOURCES tuning/uncertainty_test.cc LIBS fotune_tuning)
+fotune_add_test(pagmo_optimizer_test SOURCES tuning/pagmo_optimizer_test.cc LIBS fotune_tuning)
 fotune_add_test(batch_test SOURCES tuning/batch_test.cc LIBS fotune_tuning)
 fotune_add_test(point_batch_test SOURCES tuning/point_batch_test.cc LIBS fotune_tuning)
 # The include direction cli -> studies -> tuning -> sim -> util (nothing below includes above).

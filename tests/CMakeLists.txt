@@ -40,6 +40,7 @@ fotune_add_test(studies_remote_test SOURCES studies/remote_test.cc studies/toy_s
 fotune_add_test(tuning_test SOURCES tuning/tuning_test.cc tuning/step_check_test.cc
   tuning/tolerance_test.cc
   tuning/robust_test.cc
+  tuning/scenario_bound_test.cc
   LIBS fotune_tuning)
 fotune_add_test(study_kinds_test SOURCES studies/study_kinds_test.cc LIBS fotune_study_kinds)
 fotune_add_test(simulate_tune_command_test SOURCES cli/simulate_tune_command_test.cc

@@ -19,6 +19,7 @@ add_library(fotune_tuning
   space_reader.cc
   uncertainty.cc
   robust.cc
+  scenario_bound.cc
   robust_problem.cc
   objective.cc
   problem.cc

@@ -6,6 +6,7 @@
 #include <ctime>
 
 #include "sim/io/gain_file.h"
+#include "tuning/scenario_bound.h"
 
 // The one version: CMakeLists.txt's project(VERSION), given by tuning/CMakeLists.txt.
 #ifndef FOTUNE_VERSION
@@ -17,6 +18,23 @@ extern const char* const kGitCommit;  // git_commit.cc, generated at build time
 
 const char* FotuneVersion() { return FOTUNE_VERSION; }
 const char* FotuneGitCommit() { return kGitCommit; }
+
+namespace {
+
+// {scenarios N, coordinates d, violated k, beta, epsilon} of `best` (robust.h); epsilon 1 when
+// k + d > N (no bound).
+nlohmann::json ScenarioBoundJson(const TuningProblem& problem, const Evaluation& best) {
+  const RobustSpec& robust = *problem.objective().robust();
+  const int n = robust.samples, d = problem.space().dimension(), k = best.violated_draws;
+  const double beta = robust.certificate_beta;
+  return {{"scenarios", n},
+          {"coordinates", d},
+          {"violated", k},
+          {"beta", beta},
+          {"epsilon", k + d > n ? 1.0 : ScenarioEpsilon(n, d, k, beta)}};
+}
+
+}  // namespace
 
 nlohmann::json BestGainsJson(const TuningProblem& problem, const Evaluation& best,
                              const Provenance& p) {
@@ -58,7 +76,8 @@ nlohmann::json BestGainsJson(const TuningProblem& problem, const Evaluation& bes
   if (best.scenarios > 0) {
     j["provenance"]["robust"] = {{"scenarios", best.scenarios},
                                  {"yield", best.yield},
-                                 {"failed_scenarios", best.failed_scenarios}};
+                                 {"failed_scenarios", best.failed_scenarios},
+                                 {"scenario_bound", ScenarioBoundJson(problem, best)}};
     // Which path ran (robust "simulation"), only when it is not the default one.
     if (problem.objective().robust()->simulation == RobustSimulation::kBatch) {
       j["provenance"]["robust"]["simulation"] = "batch";

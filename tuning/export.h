@@ -6,8 +6,9 @@
 //                              (", step_unresolved" appended when the step check fails)
 //   provenance.step_check      {h, h_half, metrics {name: [at_h, at_h_half, rel_change]},
 //                              u_peak_rel_diff, tolerance, resolved} (step_check.h), when given
-//   provenance.robust          {scenarios, yield, failed_scenarios} of a robust objective's best
-//                              point (robust.h); the step check is then of the nominal case
+//   provenance.robust          {scenarios, yield, failed_scenarios, scenario_bound {scenarios,
+//                              coordinates, violated, beta, epsilon}} of a robust objective's
+//                              best point (robust.h); the step check is then of the nominal case
 //   provenance.optimizer       {name, settings}, provenance.evaluations, wall_time_s, seed
 //                              (a multistart's best trial: that trial's settings, seed and time)
 //   provenance.start_clamped   [{coordinate, given, used}] (tune, only when the base gains lay

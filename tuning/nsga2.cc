@@ -170,6 +170,8 @@ json EvaluationToJson(const Evaluation& e) {
               {"failed_scenarios", e.failed_scenarios},
               {"batched_scenarios", e.batched_scenarios},
               {"batched", e.batched}};
+  // Only of a robust evaluation: the bytes of nominal ones are kept.
+  if (e.scenarios > 0) out["violated_draws"] = e.violated_draws;
   // Only when a limit has a tolerance: the bytes of every other evaluation are kept.
   if (!e.margin_tolerances.empty()) {
     json t = json::array();
@@ -198,6 +200,8 @@ Evaluation EvaluationFromJson(const json& j) {
   e.scenarios = Get<int>(j, "scenarios");
   e.yield = RealFrom(Field(j, "yield"), "evaluation.yield");
   e.failed_scenarios = Get<int>(j, "failed_scenarios");
+  if (j.is_object() && j.contains("violated_draws"))
+    e.violated_draws = Get<int>(j, "violated_draws");
   e.batched_scenarios = Get<int>(j, "batched_scenarios");
   e.batched = Get<bool>(j, "batched");
   return e;

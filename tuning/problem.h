@@ -69,6 +69,9 @@ struct Evaluation {
   int scenarios = 0;
   double yield = 0.0;
   int failed_scenarios = 0;
+  // Of the drawn scenarios (the nominal one aside), how many did not pass: the k of the scenario
+  // bound (scenario_bound.h) in provenance.robust.scenario_bound.
+  int violated_draws = 0;
   // Of the S scenarios, how many ran in batches (robust "simulation": "batch"; robust.h); the
   // others ran one at a time. 0 with "single".
   int batched_scenarios = 0;

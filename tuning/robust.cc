@@ -137,6 +137,12 @@ RobustSpec RobustSpec::FromJson(const io::JsonReader& r) {
     throw std::invalid_argument(fmt::format("{}: unknown simulation '{}' (valid: single, batch)",
                                             r.PathOf("simulation"), simulation));
   }
+  s.certificate_beta_given = r.Has("certificate_beta");
+  s.certificate_beta = r.Number("certificate_beta", s.certificate_beta);
+  if (!(s.certificate_beta > 0 && s.certificate_beta < 1)) {
+    throw std::invalid_argument(fmt::format("{}: {} is outside (0, 1) (the scenario bound's beta)",
+                                            r.PathOf("certificate_beta"), s.certificate_beta));
+  }
   r.Finish();
   return s;
 }
@@ -164,6 +170,7 @@ nlohmann::json RobustSpec::ToJson() const {
     j["tie_break"] = tie_break;
   }
   if (simulation == RobustSimulation::kBatch) j["simulation"] = RobustSimulationName(simulation);
+  if (certificate_beta_given) j["certificate_beta"] = certificate_beta;
   return j;
 }
 

@@ -9,7 +9,8 @@
 //              "pass": {"max_abs_u": 150},     the montecarlo pass schema; required for "yield"
 //              "yield_temperature": 0.05,      yield only: tau of the surrogate, > 0
 //              "tie_break": 0.01,              yield only: weight of the mean cost, >= 0
-//              "simulation": "single"}         "single" | "batch" (default "single")
+//              "simulation": "single",         "single" | "batch" (default "single")
+//              "certificate_beta": 1e-6}       beta of the scenario bound, in (0, 1) (default 1e-6)
 //
 // Scenarios (drawn once, when the TuningProblem is built: common random numbers across every
 // evaluation): scenario 0 is the nominal case when include_nominal, then `samples` draws, draw i
@@ -46,6 +47,11 @@
 // tests/tuning/batch_test.cc); its result does not depend on its batch or the thread count;
 // "batch" is faster per core (docs/performance.md, "Batched simulation").
 // Evaluation::batched_scenarios counts the scenarios that ran in batches.
+//
+// Exported gain sets (export.h) carry the scenario bound of their point
+// (provenance.robust.scenario_bound, tuning/scenario_bound.h): N = samples (the drawn scenarios;
+// the nominal one is no random draw), d = the space's coordinates, k = the drawn scenarios the
+// point does not pass, and the epsilon exceeded with probability at most certificate_beta.
 //
 // The evaluation also records the yield (fraction of scenarios that passed: not failed and
 // every pass bound met; without pass bounds, not failed) and the number of failed scenarios.
@@ -98,12 +104,16 @@ struct RobustSpec {
   double yield_temperature = 0.05;
   double tie_break = 0.01;
   RobustSimulation simulation = RobustSimulation::kSingle;
+  // The scenario bound's beta; `certificate_beta_given` when the file set it (ToJson writes it
+  // only then, so that the outputs of objectives without it keep their bytes).
+  double certificate_beta = 1e-6;
+  bool certificate_beta_given = false;
 
   // Reads the "robust" object at `r` (its reader); throws std::invalid_argument naming the JSON
   // path: samples outside [1, 100000], a seed that is not an integer >= 0, no uncertainty, an
   // unknown aggregate, cvar outside (0, 1), yield without pass, yield_temperature <= 0,
   // tie_break < 0, yield_temperature or tie_break with another aggregate, a simulation other
-  // than "single" or "batch", unknown keys.
+  // than "single" or "batch", certificate_beta outside (0, 1), unknown keys.
   static RobustSpec FromJson(const io::JsonReader& r);
   // The spec as read; "simulation" appears only when it is "batch" (so that the outputs of
   // objectives without it keep their bytes).

@@ -96,14 +96,19 @@ void TuningProblem::EvaluateRobust(const model::GainSet& gains, Workspace& works
   int passed = 0;
   double surrogate = 0.0;
   e.failed_scenarios = 0;
-  for (const ScenarioOutcome& o : outcomes) {
+  e.violated_draws = 0;
+  const size_t first_draw = robust.include_nominal ? 1 : 0;
+  for (size_t s = 0; s < count; ++s) {
+    const ScenarioOutcome& o = outcomes[s];
     e.rhs_evals += o.rhs_evals;
+    const bool pass = !o.value.failed && o.pass_margin >= 0;
     if (o.value.failed) {
       ++e.failed_scenarios;
       if (e.failure.empty()) e.failure = o.value.failure;
-    } else if (o.pass_margin >= 0) {
+    } else if (pass) {
       ++passed;
     }
+    if (!pass && s >= first_draw) ++e.violated_draws;
     surrogate += YieldSurrogate(o.pass_margin, robust.yield_temperature);
   }
   const double S = static_cast<double>(count);

@@ -13,8 +13,10 @@
 #include "sim/io/case_file.h"
 #include "sim/io/gain_file.h"
 #include "tests/source_path.h"
+#include "tuning/export.h"
 #include "tuning/optimizer.h"
 #include "tuning/problem.h"
+#include "tuning/scenario_bound.h"
 #include "tuning/step_check.h"
 
 namespace fotune::tuning {
@@ -100,6 +102,9 @@ TEST(RobustObjective, BadInputIsRefusedNamingTheField) {
       {{{"uncertainty", u}, {"aggregate", "yield"}}, "objective.robust.pass: aggregate yield"},
       {{{"uncertainty", u}, {"tie_break", 0.1}}, "objective.robust.tie_break: only with"},
       {{{"uncertainty", u}, {"seed", 1.5}}, "objective.robust.seed"},
+      {{{"uncertainty", u}, {"certificate_beta", 0}}, "objective.robust.certificate_beta: 0 is"},
+      {{{"uncertainty", u}, {"certificate_beta", 1}}, "objective.robust.certificate_beta: 1 is"},
+      {{{"uncertainty", u}, {"certificate_beta", -0.5}}, "objective.robust.certificate_beta"},
   };
   for (const auto& [robust, expected] : cases) {
     SCOPED_TRACE(robust.dump());
@@ -283,6 +288,37 @@ TEST(RobustObjective, TheStepCheckRunsOnTheNominalCase) {
   const model::SimulationResult nominal = problem.Simulate(problem.space().ToGains(x), ws);
   ASSERT_EQ(check.metrics.size(), 1u);
   EXPECT_EQ(check.metrics[0].at_h, problem.objective().Evaluate(nominal, 2.0).parts.at(0).second);
+}
+
+// provenance.robust.scenario_bound of an exported gain set: N the drawn scenarios (the nominal one
+// aside), d the space's coordinates, k the draws that do not pass, beta certificate_beta.
+TEST(RobustObjective, TheExportedGainSetCarriesTheScenarioBound) {
+  for (const double bound : {1e9, 1e-9}) {  // every scenario passes | none does
+    for (const bool given : {false, true}) {
+      SCOPED_TRACE(bound);
+      json robust = {
+          {"samples", 6}, {"uncertainty", kUncertainty}, {"pass", {{"max_abs_u", bound}}}};
+      if (given) robust["certificate_beta"] = 0.01;
+      const TuningProblem problem(ShortCase(), SmallSpace(), RobustObjective(robust), {});
+      TuningProblem::Workspace ws;
+      const Evaluation e = problem.Evaluate(Point(2.0, 0.0667), ws);
+      const int k = bound > 1 ? 0 : 6;
+      EXPECT_EQ(e.violated_draws, k);
+      EXPECT_EQ(e.yield, bound > 1 ? 1.0 : 0.0);  // the nominal scenario counts in the yield
+      const json j = BestGainsJson(problem, e, Provenance{});
+      const double beta = given ? 0.01 : 1e-6;
+      const json expected = {{"scenarios", 6},
+                             {"coordinates", 4},
+                             {"violated", k},
+                             {"beta", beta},
+                             {"epsilon", k == 0 ? ScenarioEpsilon(6, 4, 0, beta) : 1.0}};
+      EXPECT_EQ(j["provenance"]["robust"]["scenario_bound"], expected);
+      // certificate_beta is in the objective's definition only when the file gave it.
+      EXPECT_EQ(j["provenance"]["objective"]["definition"]["robust"].contains("certificate_beta"),
+                given);
+      EXPECT_EQ(io::GainSetFromJson(j).c, problem.space().ToGains(e.x).c);  // still a gain file
+    }
+  }
 }
 
 }  // namespace

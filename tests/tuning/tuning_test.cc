@@ -443,6 +443,7 @@ void ExpectSameEvaluation(const Evaluation& a, const Evaluation& b) {
   EXPECT_EQ(a.scenarios, b.scenarios);
   EXPECT_TRUE(SameBits(a.yield, b.yield));
   EXPECT_EQ(a.failed_scenarios, b.failed_scenarios);
+  EXPECT_EQ(a.violated_draws, b.violated_draws);
   EXPECT_EQ(a.batched_scenarios, b.batched_scenarios);
   EXPECT_EQ(a.batched, b.batched);
 }
@@ -485,6 +486,7 @@ TEST(Problem, AnEvaluationSurvivesItsJsonTextExactly) {
   e.scenarios = 64;
   e.yield = 0.984375;
   e.failed_scenarios = 1;
+  e.violated_draws = 3;
   e.batched_scenarios = 56;
   e.batched = true;
   const nlohmann::json j = EvaluationToJson(e);

@@ -26,6 +26,7 @@ add_library(fotune_study_kinds
   kinds/sweep.cc
   kinds/montecarlo.cc
   kinds/compare.cc
+  kinds/certificate.cc
   kinds/pareto.cc
   kinds/pareto_front.cc
   kinds/sampling.cc

@@ -42,7 +42,8 @@ fotune_add_test(tuning_test SOURCES tuning/tuning_test.cc tuning/step_check_test
   tuning/robust_test.cc
   tuning/scenario_bound_test.cc
   LIBS fotune_tuning)
-fotune_add_test(study_kinds_test SOURCES studies/study_kinds_test.cc LIBS fotune_study_kinds)
+fotune_add_test(study_kinds_test SOURCES studies/study_kinds_test.cc studies/certificate_test.cc
+                LIBS fotune_study_kinds)
 fotune_add_test(simulate_tune_command_test SOURCES cli/simulate_tune_command_test.cc
                 LIBS nlohmann_json::nlohmann_json)
 target_compile_definitions(simulate_tune_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")

@@ -25,6 +25,33 @@ double Counted(double value, const ObjectiveValue& v, double failed_cost) {
   return !v.failed && std::isfinite(value) ? value : failed_cost;
 }
 
+// The passed scenarios and the yield surrogate's sum; e's rhs_evals, failed_scenarios,
+// violated_draws and first failure. Serial, in scenario order.
+struct Tally {
+  int passed = 0;
+  double surrogate = 0.0;
+};
+Tally TallyScenarios(const std::vector<ScenarioOutcome>& outcomes, const RobustSpec& robust,
+                     Evaluation& e) {
+  Tally t;
+  e.failed_scenarios = 0;
+  e.violated_draws = 0;
+  const size_t first_draw = robust.include_nominal ? 1 : 0;
+  for (size_t s = 0; s < outcomes.size(); ++s) {
+    const ScenarioOutcome& o = outcomes[s];
+    e.rhs_evals += o.rhs_evals;
+    const bool pass = !o.value.failed && o.pass_margin >= 0;
+    if (o.value.failed) {
+      ++e.failed_scenarios;
+      if (e.failure.empty()) e.failure = o.value.failure;
+    }
+    if (pass) ++t.passed;
+    if (!pass && s >= first_draw) ++e.violated_draws;
+    t.surrogate += YieldSurrogate(o.pass_margin, robust.yield_temperature);
+  }
+  return t;
+}
+
 }  // namespace
 
 void TuningProblem::EvaluateRobust(const model::GainSet& gains, Workspace& workspace,
@@ -93,24 +120,9 @@ void TuningProblem::EvaluateRobust(const model::GainSet& gains, Workspace& works
   e.batched_scenarios = static_cast<int>(count - singles.size());
 
   // Serial, in scenario order: the same sums at any thread count.
-  int passed = 0;
-  double surrogate = 0.0;
-  e.failed_scenarios = 0;
-  e.violated_draws = 0;
-  const size_t first_draw = robust.include_nominal ? 1 : 0;
-  for (size_t s = 0; s < count; ++s) {
-    const ScenarioOutcome& o = outcomes[s];
-    e.rhs_evals += o.rhs_evals;
-    const bool pass = !o.value.failed && o.pass_margin >= 0;
-    if (o.value.failed) {
-      ++e.failed_scenarios;
-      if (e.failure.empty()) e.failure = o.value.failure;
-    } else if (pass) {
-      ++passed;
-    }
-    if (!pass && s >= first_draw) ++e.violated_draws;
-    surrogate += YieldSurrogate(o.pass_margin, robust.yield_temperature);
-  }
+  const Tally tally = TallyScenarios(outcomes, robust, e);
+  const int passed = tally.passed;
+  const double surrogate = tally.surrogate;
   const double S = static_cast<double>(count);
   e.scenarios = static_cast<int>(count);
   e.yield = passed / S;

@@ -79,12 +79,14 @@ LoadedStudy LoadSweep(const StudyInputs& inputs, const io::JsonReader& study);
 LoadedStudy LoadMonteCarlo(const StudyInputs& inputs, const io::JsonReader& study);
 LoadedStudy LoadCompare(const StudyInputs& inputs, const io::JsonReader& study);
 LoadedStudy LoadPareto(const StudyInputs& inputs, const io::JsonReader& study);
+LoadedStudy LoadCertificate(const StudyInputs& inputs, const io::JsonReader& study);
 
 ReportPart ReportMultistart(const StudyReportInput& input);  // multistart_report.cc
 ReportPart ReportSweep(const StudyReportInput& input);
 ReportPart ReportMonteCarlo(const StudyReportInput& input);
 ReportPart ReportCompare(const StudyReportInput& input);
 ReportPart ReportPareto(const StudyReportInput& input);
+ReportPart ReportCertificate(const StudyReportInput& input);
 
 // The journal's header and summary.json of a study result directory, the header's "definition"
 // with objects "study" and "inputs"; nullopt when `dir` holds no study journal (trials.jsonl

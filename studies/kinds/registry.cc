@@ -20,6 +20,7 @@ const std::vector<StudyKind>& StudyKinds() {
       {"montecarlo", LoadMonteCarlo, ReportMonteCarlo},
       {"compare", LoadCompare, ReportCompare},
       {"pareto", LoadPareto, ReportPareto},
+      {"certificate", LoadCertificate, ReportCertificate},
   };
   return kinds;
 }

@@ -24,9 +24,9 @@ const std::vector<std::string> kPassMetrics = model::MetricNames();
 }  // namespace
 
 SamplingSpec ReadSamplingSpec(const io::JsonReader& section, int default_samples,
-                              const io::CaseSpec& base) {
+                              const io::CaseSpec& base, int max_samples) {
   SamplingSpec spec;
-  spec.samples = section.Integer("samples", default_samples, 1, 10000000);
+  spec.samples = section.Integer("samples", default_samples, 1, max_samples);
   spec.uncertainty = tuning::ReadUncertainty(section);
   tuning::CheckUncertaintyApplies(spec.uncertainty, base, section.PathOf("uncertainty"));
   spec.pass = tuning::ReadPass(section);

@@ -34,11 +34,12 @@ struct SamplingSpec {
   double envelope_dt_s = 0.1;
 };
 
-// Reads those keys of `section` (others are the caller's; the caller calls Finish). Throws
+// Reads those keys of `section` (others are the caller's; the caller calls Finish); samples in
+// [1, max_samples]. Throws
 // std::invalid_argument naming the JSON path, also for an uncertainty entry that cannot apply to
 // `base` (tuning::CheckUncertaintyApplies).
 SamplingSpec ReadSamplingSpec(const io::JsonReader& section, int default_samples,
-                              const io::CaseSpec& base);
+                              const io::CaseSpec& base, int max_samples = 10000000);
 
 // Simulates one run: {"metrics" (metrics.json without wall time and messages), "pass",
 // "failed_checks" (bounds not met, "diverged"), "s1" (S_1 = y - y_d every envelope_dt_s)}.

@@ -216,6 +216,65 @@ TEST_F(StudyCommandTest, RobustObjectivesThatCannotRunAreRefusedWithExitCode2) {
   EXPECT_FALSE(fs::exists(tmp_ / "robust"));
 }
 
+// A certificate whose seed is the gain set's design seed, or with samples outside [1, 1e6], and a
+// robust objective with certificate_beta outside (0, 1): exit 2 naming the field, nothing written.
+TEST_F(StudyCommandTest, CertificateAndScenarioBoundRefusalsAreExitCode2) {
+  json gains = json::parse(ReadFile(source_ / "studies/gains/paper.json"));
+  gains["provenance"]["objective"]["definition"]["robust"] = {{"seed", 11}, {"samples", 32}};
+  std::ofstream(tmp_ / "robust_gains.json") << gains.dump(2);
+  json study = {
+      {"name", "cert"},
+      {"kind", "certificate"},
+      {"seed", 11},
+      {"case", (source_ / "studies/cases/paper_chua.json").string()},
+      {"gains", (tmp_ / "robust_gains.json").string()},
+      {"horizon_s", 0.5},
+      {"certificate",
+       {{"samples", 4}, {"uncertainty", {{"x0_abs", 0.1}}}, {"pass", {{"max_abs_u", 1e9}}}}}};
+  std::ofstream(tmp_ / "cert.json") << study.dump(2);
+  const Outcome design = Study(Quote(tmp_ / "cert.json"), "--out cert");
+  EXPECT_EQ(design.code, 2) << design.out << design.err;
+  EXPECT_NE(design.err.find("study.seed: 11 is the design seed of the gain set"), std::string::npos)
+      << design.err;
+  EXPECT_FALSE(fs::exists(tmp_ / "cert"));
+  study["seed"] = 12;
+  study["certificate"]["samples"] = 1000001;
+  std::ofstream(tmp_ / "cert.json") << study.dump(2);
+  const Outcome samples = Study(Quote(tmp_ / "cert.json"), "--out cert");
+  EXPECT_EQ(samples.code, 2) << samples.out << samples.err;
+  EXPECT_NE(samples.err.find("study.certificate.samples"), std::string::npos) << samples.err;
+  EXPECT_FALSE(fs::exists(tmp_ / "cert"));
+  study["certificate"]["samples"] = 4;  // accepted: a certified gain file, the input untouched
+  std::ofstream(tmp_ / "cert.json") << study.dump(2);
+  const Outcome ok = Study(Quote(tmp_ / "cert.json"), "--out cert");
+  ASSERT_EQ(ok.code, 0) << ok.out << ok.err;
+  EXPECT_NE(ok.out.find("certificate: 4 of 4 fresh samples pass"), std::string::npos) << ok.out;
+  EXPECT_EQ(json::parse(ReadFile(
+                tmp_ / "cert/certified_gains.json"))["provenance"]["certificate"]["samples"],
+            4);
+  EXPECT_EQ(json::parse(ReadFile(tmp_ / "robust_gains.json")), gains);
+
+  const json objective = {
+      {"terms", {{{"metric", "ise"}}}},
+      {"robust", {{"samples", 2}, {"uncertainty", {{"x0_abs", 0.1}}}, {"certificate_beta", 1.5}}}};
+  std::ofstream(tmp_ / "robust_objective.json") << objective.dump(2);
+  const json tune = {{"name", "robust"},
+                     {"kind", "multistart"},
+                     {"case", (source_ / "studies/cases/paper_chua.json").string()},
+                     {"gains", (source_ / "studies/gains/paper.json").string()},
+                     {"space", (source_ / "studies/spaces/paper_core.json").string()},
+                     {"objective", (tmp_ / "robust_objective.json").string()},
+                     {"horizon_s", 0.5},
+                     {"multistart", {{"starts", 1}, {"max_evals", 2}}}};
+  std::ofstream(tmp_ / "robust.json") << tune.dump(2);
+  const Outcome beta = Study(Quote(tmp_ / "robust.json"), "--out robust");
+  EXPECT_EQ(beta.code, 2) << beta.out << beta.err;
+  EXPECT_NE(beta.err.find("objective.robust.certificate_beta: 1.5 is outside (0, 1)"),
+            std::string::npos)
+      << beta.err;
+  EXPECT_FALSE(fs::exists(tmp_ / "robust"));
+}
+
 TEST_F(StudyCommandTest, UnknownKindIsExitCode2ListingTheRegisteredKinds) {
   WriteStudy();
   json study = json::parse(ReadFile(tmp_ / "mc.json"));
@@ -224,7 +283,7 @@ TEST_F(StudyCommandTest, UnknownKindIsExitCode2ListingTheRegisteredKinds) {
   const Outcome r = Study(Quote(tmp_ / "grid.json"), "--out grid");
   EXPECT_EQ(r.code, 2) << r.out << r.err;
   EXPECT_NE(r.err.find("study.kind: unknown value 'grid' (valid: multistart, sweep, montecarlo, "
-                       "compare, pareto)"),
+                       "compare, pareto, certificate)"),
             std::string::npos)
       << r.err;
   EXPECT_FALSE(fs::exists(tmp_ / "grid"));

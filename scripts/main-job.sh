@@ -15,8 +15,10 @@
 #                         sweep, multistart tuning
 #   results/paper_pareto/ the ISE against max|u| front (NSGA-II, ab and bb hard): pareto.csv,
 #                         front/point_K.json, front.png, the hypervolume in summary.json
-#   results/paper_robust/ the robust tuning (33 scenarios) and results/paper_robust_validation/
-#                         paper, nominal and robust gains on 256 fresh samples (docs/tuning.md)
+#   results/paper_robust/ the robust tuning (33 scenarios; provenance.robust.scenario_bound),
+#                         results/paper_robust_validation/ paper, nominal and robust gains on 256
+#                         fresh samples and results/paper_robust_certificate/ the robust set's
+#                         certificate from 400 more, certified_gains.json (docs/tuning.md)
 #   results/report.html   all of the above on one self-contained page (fotune report; docs/report.md)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -77,8 +79,11 @@ done
 echo "== 6. the ISE against max|u| Pareto front (NSGA-II, 4000 simulations)"
 rm -rf results/paper_pareto
 "$fotune" study studies/paper_pareto.json --out results/paper_pareto --quiet
-echo "== 7. robust tuning over 33 scenarios, validated on 256 fresh samples"
-for study in paper_robust paper_robust_validation; do
+echo "== 7. robust tuning over 33 scenarios, validated on 256 fresh samples, certified on 400"
+# paper_robust_certificate: 400 draws of the verification stream (never a design scenario) give
+# the robust set's Wilson and Clopper-Pearson 95% lower bounds and certified_gains.json; its
+# summary lines print them with the design's scenario bound (docs/tuning.md).
+for study in paper_robust paper_robust_validation paper_robust_certificate; do
   rm -rf "results/${study}"
   "$fotune" study "studies/${study}.json" --out "results/${study}"
 done

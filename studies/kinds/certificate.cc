@@ -32,7 +32,8 @@ uint64_t InverseOfGamma() {
   return x;
 }
 
-// The gain set's design scenarios (a robust tuning's provenance): {seed, samples}, or null.
+// The gain set's design scenarios (a robust tuning's provenance): {seed, samples, and
+// scenario_bound when the provenance has one}, or null.
 json DesignOf(const json& gains) {
   const json* p = &gains;
   for (const char* key : {"provenance", "objective", "definition", "robust"}) {
@@ -40,7 +41,12 @@ json DesignOf(const json& gains) {
     p = &(*p)[key];
   }
   if (!p->contains("seed") || !(*p)["seed"].is_number_unsigned()) return nullptr;
-  return {{"seed", (*p)["seed"]}, {"samples", p->value("samples", 32)}};
+  json design = {{"seed", (*p)["seed"]}, {"samples", p->value("samples", 32)}};
+  const json& robust = gains["provenance"].value("robust", json::object());
+  if (robust.is_object() && robust.contains("scenario_bound")) {
+    design["scenario_bound"] = robust["scenario_bound"];
+  }
+  return design;
 }
 
 // Refuses a verification seed that could reproduce a design scenario of the gain set.
@@ -156,8 +162,10 @@ LoadedStudy LoadCertificate(const StudyInputs& c, const io::JsonReader& in) {
     r["draw_seed"] = draw_seed;
     return r;
   };
-  s.study.summarize = [envelope_dt, confidence, target](const TrialRecords& trials) {
-    return CertificateResult(OkResults(trials), envelope_dt, confidence, target);
+  s.study.summarize = [envelope_dt, confidence, target, design](const TrialRecords& trials) {
+    json result = CertificateResult(OkResults(trials), envelope_dt, confidence, target);
+    result["design"] = design;
+    return result;
   };
   s.write_outputs = [block = CertificateBlock(c, in.Raw("certificate"), design), gains_json](
                         const fs::path& out, const json& summary, const TrialRecords&,
@@ -182,8 +190,16 @@ LoadedStudy LoadCertificate(const StudyInputs& c, const io::JsonReader& in) {
         result["clopper_pearson"][0].get<double>(), result["target_lower_bound"].get<double>(),
         result["target_met"].get<bool>() ? "met" : "NOT met",
         result["samples_needed_if_all_pass"]["wilson"].get<int>()));
+    if (result.contains("design") && result["design"].contains("scenario_bound")) {
+      const json& b = result["design"]["scenario_bound"];
+      lines.push_back(fmt::format(
+          "scenario bound of the design: N {} drawn scenarios, d {} coordinates, k {} violated: "
+          "epsilon {:.4g} at beta {:g} (convex theory; a guide for this non-convex design)",
+          b.value("scenarios", 0), b.value("coordinates", 0), b.value("violated", 0),
+          b.value("epsilon", 1.0), b.value("beta", 0.0)));
+    }
     for (const json& f : result["failing"]["samples"]) {
-      if (lines.size() > 5) break;
+      if (lines.size() > 6) break;
       lines.push_back(fmt::format("  failing sample {}: {} (drawn: {})", f["index"].get<int>(),
                                   f["failed_checks"].dump(), f["sample"].dump()));
     }

@@ -111,9 +111,11 @@ class CertificateStudy : public testing::Test {
     fs::create_directories(dir_);
     // The paper's gains as a robust tuning of design seed 3 (8 draws) would export them.
     json gains = json::parse(std::ifstream(Source("studies/gains/paper.json")));
+    const json bound = {
+        {"scenarios", 8}, {"coordinates", 4}, {"violated", 1}, {"beta", 1e-6}, {"epsilon", 0.99}};
     gains["provenance"] = {
         {"objective", {{"definition", {{"robust", {{"seed", 3}, {"samples", 8}}}}}}},
-        {"robust", {{"scenarios", 9}}}};
+        {"robust", {{"scenarios", 9}, {"scenario_bound", bound}}}};
     gains_ = (dir_ / "robust_gains.json").string();
     std::ofstream(gains_) << gains.dump(2);
   }
@@ -176,8 +178,11 @@ TEST_F(CertificateStudy, AllPassingWritesACertifiedGainFileThatReadsBack) {
             json({{"wilson", 381}, {"clopper_pearson", 368}}));
   EXPECT_FALSE(result["target_met"].get<bool>());  // 6 samples cannot show 0.99
   EXPECT_EQ(result["failing"], json({{"count", 0}, {"samples", json::array()}}));
-  ASSERT_EQ(run.lines.size(), 1u);
+  ASSERT_EQ(run.lines.size(), 2u);
   EXPECT_NE(run.lines[0].find("6 of 6 fresh samples pass"), std::string::npos) << run.lines[0];
+  EXPECT_NE(run.lines[1].find("N 8 drawn scenarios, d 4 coordinates, k 1 violated: epsilon 0.99"),
+            std::string::npos)
+      << run.lines[1];
 
   // A new file: the gains read back as they were, the provenance gained its certificate block,
   // and the input is untouched.
@@ -190,8 +195,12 @@ TEST_F(CertificateStudy, AllPassingWritesACertifiedGainFileThatReadsBack) {
   EXPECT_EQ(block["seed"], 4);
   EXPECT_EQ(block["samples"], 6);
   EXPECT_EQ(block["wilson"], result["wilson"]);
-  EXPECT_EQ(block["design"], json({{"seed", 3}, {"samples", 8}}));
-  EXPECT_EQ(c["provenance"]["robust"], json({{"scenarios", 9}}));  // the rest kept
+  EXPECT_EQ(block["design"]["seed"], 3);
+  EXPECT_EQ(block["design"]["samples"], 8);
+  EXPECT_EQ(block["design"]["scenario_bound"]["violated"], 1);
+  const json original = json::parse(before);
+  EXPECT_EQ(c["provenance"]["robust"], original["provenance"]["robust"]);  // the rest kept
+  EXPECT_EQ(c["provenance"]["objective"], original["provenance"]["objective"]);
 }
 
 TEST_F(CertificateStudy, FailingSamplesAreListedWithTheirDrawnValues) {

@@ -4,7 +4,7 @@
 //
 //   {
 //     "name": "paper_multistart",           results go to results/<name>/ unless --out
-//     "kind": "multistart" | "sweep" | "montecarlo" | "compare" | "pareto",
+//     "kind": "multistart" | "sweep" | "montecarlo" | "compare" | "pareto" | "certificate",
 //     "seed": 1,
 //     "case": "cases/paper_chua.json", "gains": "gains/paper.json",
 //     "space": "spaces/paper_core.json",    multistart, sweep
@@ -21,6 +21,8 @@
 //     "compare": {"samples": 64, "uncertainty": {...}, "pass": {...},
 //                 "variants": [{"name": "nonlinear", "filter": "nonlinear"},
 //                              {"name": "linear", "filter": "linear", "gains": "gains/x.json"}]},
+//     "certificate": {"samples": 400, "uncertainty": {...}, "pass": {...}, "confidence": 0.95,
+//                     "target_lower_bound": 0.99, "envelope_dt_s": 0.1}      (certificate.h)
 //     "pareto": {"objectives": ["ise", "max_abs_u"], "method": "epsilon" | "nsga2",
 //                "conditions": "ab,bb", "limits": [...], "reference": [1, 500],
 //                "epsilon": {"levels": 8, "bounds": [[40, 400]], "starts": 2, ...},

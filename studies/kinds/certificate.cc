@@ -40,7 +40,10 @@ json DesignOf(const json& gains) {
     if (!p->is_object() || !p->contains(key)) return nullptr;
     p = &(*p)[key];
   }
-  if (!p->contains("seed") || !(*p)["seed"].is_number_unsigned()) return nullptr;
+  if (!p->is_object() || !p->contains("seed") || !(*p)["seed"].is_number_integer() ||
+      (*p)["seed"].get<int64_t>() < 0) {
+    return nullptr;
+  }
   json design = {{"seed", (*p)["seed"]}, {"samples", p->value("samples", 32)}};
   const json& robust = gains["provenance"].value("robust", json::object());
   if (robust.is_object() && robust.contains("scenario_bound")) {

@@ -691,7 +691,8 @@ TEST_F(StudyFiles, MultistartSummaryKeepsFeasibleAndInfeasibleTrialsApart) {
 TEST_F(StudyFiles, MalformedStudiesAreRejectedWithTheirJsonPath) {
   ExpectRefused(
       {{"kind", "grid"}},
-      "study.kind: unknown value 'grid' (valid: multistart, sweep, montecarlo, compare, pareto)");
+      "study.kind: unknown value 'grid' (valid: multistart, sweep, montecarlo, compare, pareto, "
+      "certificate)");
   ExpectRefused(MonteCarlo({{"max_u", 3}}), "study.montecarlo.pass.max_u: unknown key");
   nlohmann::json j = MonteCarlo(nlohmann::json::object());
   j["montecarlo"]["samples"] = 0;

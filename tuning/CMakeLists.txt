@@ -20,6 +20,7 @@ add_library(fotune_tuning
   plant_draws.cc
   uncertainty.cc
   robust.cc
+  scenario_bound.cc
   robust_problem.cc
   objective.cc
   problem.cc

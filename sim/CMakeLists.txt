@@ -8,6 +8,7 @@ add_library(fotune_sim
   fde/soe_history.cc
   fde/lane_pece.cc
   fde/steppers.cc
+  fde/multi_order.cc
   fde/solver.cc
   fde/step_loop.cc
   fde/mittag_leffler.cc

@@ -88,7 +88,8 @@ model::SimulationResult TuningProblem::SimulateCase(const io::CaseSpec& spec,
                                                     Workspace& workspace, bool record_trace) const {
   const model::ClosedLoop& loop = PrepareLoop(spec, gains, workspace);
   if (!workspace.solver || workspace.solver->dim() != loop.dim()) {
-    workspace.solver = std::make_unique<fde::FdeSolver>(spec.solver, loop.dim());
+    workspace.solver =
+        std::make_unique<fde::FdeSolver>(model::LoopSolverOptions(loop, spec.solver), loop.dim());
   }
   model::SimulationOptions options;
   options.record_trace = record_trace;

@@ -223,7 +223,7 @@ LanePece::LanePece(const FdeOptions& options, std::vector<double> alphas, int bl
     const OfAlpha& o = of_alpha.at(alphas_[l]);
     const size_t g = l / Q, q = l % Q;
     ha_[g * Q + q] = o.ha;
-    hab_[g * Q + q] = o.ha * o.kernels.a0;  // as PeceStepper: run.ha * a0
+    hab_[g * Q + q] = o.ha * o.kernels.a0;  // as ComponentWeights: h^a * a0
     const int kernel_of[2] = {o.kernels.rectangle, o.kernels.trapezoid};
     for (int k = 0; k < 2; ++k) {
       const std::vector<double>& w = o.kernels.kernels[static_cast<size_t>(kernel_of[k])];

@@ -56,7 +56,7 @@ class LanePece final : public StepEngine {
   void Push(const double* f) override;
   // X_n at t = n h from X_{n-1} in `x`, as PeceStepper::Step with each lane's alpha: the
   // rectangle predictor, then corrector_passes trapezoidal corrections through system.rhs.
-  // run.ha is not used (each lane has its own h^a). Counts the evaluations in `summary`; never
+  // Each lane has its own h^a. Counts the evaluations in `summary`; never
   // fails (nullopt).
   std::optional<std::string> Step(const RunInputs& run, int n, double t, Eigen::VectorXd& x,
                                   SolveSummary& summary) override;

@@ -7,6 +7,7 @@
 #include <optional>
 #include <stdexcept>
 
+#include "sim/fde/multi_order.h"
 #include "sim/fde/step_loop.h"
 #include "util/validation.h"
 
@@ -39,6 +40,13 @@ util::Problems FdeOptions::Validate() const {
   } else if (out.empty() && final_time_s / step_s > 1e8) {
     out.Add("h", fmt::format("T/h = {:.3g} steps exceeds the limit 1e8", final_time_s / step_s));
   }
+  for (size_t i = 0; i < component_alpha.size(); ++i) {
+    const double a = component_alpha[i];
+    if (!(a > 0.0 && a <= 1.0)) {
+      out.Add(fmt::format("component_alpha[{}]", i),
+              fmt::format("{} is outside the allowed range (0, 1]", a));
+    }
+  }
   if (corrector_passes < 1) {
     out.Add("corrector_passes", fmt::format("{} must be >= 1", corrector_passes));
   }
@@ -62,6 +70,11 @@ util::Problems FdeOptions::Validate() const {
 
 int FdeOptions::NumSteps() const {
   return std::max(1, static_cast<int>(std::lround(final_time_s / step_s)));
+}
+
+std::vector<double> FdeOptions::ComponentAlphas(int dim) const {
+  if (!component_alpha.empty()) return component_alpha;
+  return std::vector<double>(static_cast<size_t>(std::max(dim, 0)), alpha);
 }
 
 std::string SolveSummary::BriefReport() const {
@@ -97,6 +110,11 @@ FdeSolver::FdeSolver(const FdeOptions& options, int dim) : options_(options), di
     throw std::invalid_argument(problems.Lines());
   }
   if (dim < 1) throw std::invalid_argument(fmt::format("dim: {} must be >= 1", dim));
+  if (!options.component_alpha.empty() &&
+      options.component_alpha.size() != static_cast<size_t>(dim)) {
+    throw std::invalid_argument(fmt::format("component_alpha: has {} entries, must have dim = {}",
+                                            options.component_alpha.size(), dim));
+  }
   const double values = static_cast<double>(options.NumSteps() + 1) * dim;
   if (values > kMaxHistoryValues) {
     throw std::invalid_argument(fmt::format(
@@ -106,10 +124,9 @@ FdeSolver::FdeSolver(const FdeOptions& options, int dim) : options_(options), di
   }
   method_ = options.method;
   num_steps_ = options.NumSteps();
-  MethodKernels kernels = MakeMethodKernels(method_, options.alpha, num_steps_);
-  stepper_ = MakeStepper(method_, options, kernels, dim);
-  history_ =
-      MakeHistory(options.history, std::move(kernels.kernels), num_steps_, dim, &kernels.origin);
+  MethodParts parts = MakeMethodParts(options, dim);
+  stepper_ = std::move(parts.stepper);
+  history_ = std::move(parts.history);
 }
 
 FdeSolver::~FdeSolver() = default;
@@ -132,9 +149,7 @@ SolveSummary FdeSolver::Solve(const FdeSystem& system, const Eigen::VectorXd& x0
 
   const auto start = std::chrono::steady_clock::now();
   StepperEngine engine(*stepper_, *history_);
-  const StepLoopSettings settings{num_steps_, options_.step_s,
-                                  std::pow(options_.step_s, options_.alpha),
-                                  options_.divergence_bound};
+  const StepLoopSettings settings{num_steps_, options_.step_s, options_.divergence_bound};
   LaneObserver each;
   if (observer) {
     each = [&observer](int n, double t, const Eigen::VectorXd& x, const std::vector<char>&) {

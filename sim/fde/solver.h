@@ -2,6 +2,7 @@
 //
 //   D^a X(t) = F(t, X(t)),   X(0) = X0 in R^dim,   0 < a <= 1,   t in [0, T],
 //
+// or, with FdeOptions::component_alpha, one order a_i per component (multi_order.h),
 // written as the Volterra equation X(t) = X0 + (1/Gamma(a)) int_0^t (t-s)^(a-1) F(s, X(s)) ds and
 // discretised by product integration (weights in weights.h) on t_n = n h, n = 0..N, N = round(T/h).
 //
@@ -48,7 +49,11 @@
 namespace fotune::fde {
 
 struct FdeOptions {
-  double alpha = 1.0;             // fractional order a, in (0, 1]
+  double alpha = 1.0;  // fractional order a, in (0, 1]
+  // Multi-order systems D^{a_i} X_i = F_i(t, X) (multi_order.h): one order per component, each
+  // in (0, 1], as many as the solver's dim; empty: `alpha` for every component. When set,
+  // `alpha` is not used by the solver (it must still be valid).
+  std::vector<double> component_alpha;
   double final_time_s = 1.0;      // T > 0
   double step_s = 1e-3;           // h > 0; N = round(T / h) steps (T is then N h)
   Method method = Method::kPece;  // see above; names (MethodName) only at the IO boundary
@@ -76,6 +81,8 @@ struct FdeOptions {
   // Every problem (util/validation.h: field, value and allowed range); empty when valid.
   util::Problems Validate() const;
   int NumSteps() const;
+  // The order of each of dim components: component_alpha, or dim copies of alpha.
+  std::vector<double> ComponentAlphas(int dim) const;
   // Field by field: a solver made with other options must not be reused for these.
   bool operator==(const FdeOptions&) const = default;
 };
@@ -117,8 +124,9 @@ inline constexpr double kMaxHistoryValues = 2e8;
 
 class FdeSolver {
  public:
-  // Throws std::invalid_argument when options.Validate() is not empty, dim < 1, or the run is
-  // larger than kMaxHistoryValues.
+  // Throws std::invalid_argument when options.Validate() is not empty, dim < 1, a non-empty
+  // options.component_alpha has other than dim entries, or the run is larger than
+  // kMaxHistoryValues.
   FdeSolver(const FdeOptions& options, int dim);
   ~FdeSolver();
 
@@ -136,7 +144,7 @@ class FdeSolver {
   Method method_;
   int dim_;
   int num_steps_;
-  std::unique_ptr<History> history_;  // the kernels the method reads (MakeMethodKernels)
+  std::unique_ptr<History> history_;  // the kernels the method reads (MakeMethodParts)
   std::unique_ptr<Stepper> stepper_;
 };
 

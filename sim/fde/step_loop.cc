@@ -120,7 +120,7 @@ LaneRuns RunStepLoop(StepEngine& engine, const FdeSystem& system, const Eigen::V
   engine.Push(f0.data());
   if (observer) observer(0, 0.0, x0, loop.runs_.active);
   x = x0;
-  const RunInputs run{system, x0, f0, settings.ha};
+  const RunInputs run{system, x0, f0};
   for (int n = 1; n <= settings.num_steps && loop.runs_.remaining > 0; ++n) {
     const double t = n * settings.h;
     if (std::optional<std::string> failure = engine.Step(run, n, t, x, shared)) {

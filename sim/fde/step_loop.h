@@ -72,7 +72,6 @@ struct LaneLayout {
 struct StepLoopSettings {
   int num_steps = 1;
   double h = 0.0;
-  double ha = 0.0;  // h^a, as RunInputs::ha
   double divergence_bound = 1e8;
 };
 

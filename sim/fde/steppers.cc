@@ -12,68 +12,68 @@ namespace fotune::fde {
 
 namespace {
 
-// X_n = X0 + h^a sum_{j<n} b_{n-1-j} f_j.
+// X_n = X0 + h^a sum_{j<n} b_{n-1-j} f_j (h^a per component).
 class RectangleStepper final : public Stepper {
  public:
-  RectangleStepper(const MethodKernels& kernels, int dim)
-      : rectangle_(kernels.rectangle), hist_(dim) {}
+  explicit RectangleStepper(const ComponentWeights& weights)
+      : rectangle_(weights.rectangle), ha_(weights.ha), hist_(weights.ha.size()) {}
 
   std::optional<std::string> Step(const RunInputs& run, int, double, const History& history,
                                   Eigen::VectorXd& x, SolveSummary&) override {
     history.Sum(rectangle_, hist_.data());
-    x = run.x0 + run.ha * hist_;
+    x = run.x0 + ha_.cwiseProduct(hist_);
     return std::nullopt;
   }
 
  private:
   int rectangle_;
-  Eigen::VectorXd hist_;
+  Eigen::VectorXd ha_, hist_;
 };
 
 // The known part of the trapezoidal rule at step n, X0 + h^a (C_n + (at_n - a_n) f_0): X_n is
-// base + h^a a_0 F(t_n, X_n).
+// base + h^a a_0 F(t_n, X_n) (h^a, a_0 and at_n - a_n per component).
 class TrapezoidBase {
  public:
-  TrapezoidBase(const MethodKernels& kernels, int dim)
-      : trapezoid_(kernels.trapezoid),
-        a0_(kernels.a0),
-        start_correction_(kernels.start_correction),
-        hist_(dim),
-        base_(dim) {}
+  explicit TrapezoidBase(const ComponentWeights& weights)
+      : weights_(weights),
+        hist_(weights.ha.size()),
+        start_(weights.ha.size()),
+        base_(weights.ha.size()) {}
 
   const Eigen::VectorXd& Compute(const RunInputs& run, int n, const History& history) {
-    history.Sum(trapezoid_, hist_.data());
-    base_ = run.x0 + run.ha * (hist_ + start_correction_[static_cast<size_t>(n)] * run.f0);
+    history.Sum(weights_.trapezoid, hist_.data());
+    weights_.StartCorrection(n, start_);
+    base_ = run.x0 + weights_.ha.cwiseProduct(hist_ + start_.cwiseProduct(run.f0));
     return base_;
   }
-  double a0() const { return a0_; }
+  // h^a a_0 per component.
+  const Eigen::VectorXd& ha_a0() const { return weights_.ha_a0; }
+  const Eigen::VectorXd& ha() const { return weights_.ha; }
 
  private:
-  int trapezoid_;
-  double a0_;
-  std::vector<double> start_correction_;
-  Eigen::VectorXd hist_, base_;
+  ComponentWeights weights_;
+  Eigen::VectorXd hist_, start_, base_;
 };
 
 // Rectangle predictor, then corrector_passes trapezoidal corrections.
 class PeceStepper final : public Stepper {
  public:
-  PeceStepper(const FdeOptions& options, const MethodKernels& kernels, int dim)
+  PeceStepper(const FdeOptions& options, const ComponentWeights& weights)
       : passes_(options.corrector_passes),
-        rectangle_(kernels.rectangle),
-        trapezoid_(kernels, dim),
-        hist_(dim),
-        f_(dim) {}
+        rectangle_(weights.rectangle),
+        trapezoid_(weights),
+        hist_(weights.ha.size()),
+        f_(weights.ha.size()) {}
 
   std::optional<std::string> Step(const RunInputs& run, int n, double t, const History& history,
                                   Eigen::VectorXd& x, SolveSummary& summary) override {
     const Eigen::VectorXd& base = trapezoid_.Compute(run, n, history);
     history.Sum(rectangle_, hist_.data());
-    x = run.x0 + run.ha * hist_;
+    x = run.x0 + trapezoid_.ha().cwiseProduct(hist_);
     for (int pass = 0; pass < passes_; ++pass) {
       run.system.rhs(t, x, f_);
       ++summary.rhs_evaluations;
-      x = base + (run.ha * trapezoid_.a0()) * f_;
+      x = base + trapezoid_.ha_a0().cwiseProduct(f_);
     }
     return std::nullopt;
   }
@@ -97,14 +97,16 @@ class PeceStepper final : public Stepper {
 // times at most. Steps solved before the watchdog are not changed by it.
 class TrapezoidNewtonStepper final : public Stepper {
  public:
-  TrapezoidNewtonStepper(const FdeOptions& options, const MethodKernels& kernels, int dim)
+  TrapezoidNewtonStepper(const FdeOptions& options, const ComponentWeights& weights)
+      : TrapezoidNewtonStepper(options, weights, static_cast<int>(weights.ha.size())) {}
+  TrapezoidNewtonStepper(const FdeOptions& options, const ComponentWeights& weights, int dim)
       : tolerance_(options.newton_tolerance),
         max_iterations_(options.newton_max_iterations),
         retry_iterations_(options.newton_retry_iterations),
         watchdog_steps_(options.newton_watchdog_steps),
         reuse_jacobian_(options.reuse_jacobian),
         dim_(dim),
-        trapezoid_(kernels, dim),
+        trapezoid_(weights),
         f_(dim),
         trial_(dim),
         residual_(dim),
@@ -132,7 +134,7 @@ class TrapezoidNewtonStepper final : public Stepper {
       return std::nullopt;
     }
     Residual(run, t, base, previous_, summary);
-    x = base + (run.ha * trapezoid_.a0()) * f_;
+    x = base + trapezoid_.ha_a0().cwiseProduct(f_);
     if (x.allFinite() && DampedNewton(run, t, base, x, summary)) {
       ++summary.newton_retries;
       return std::nullopt;
@@ -161,10 +163,10 @@ class TrapezoidNewtonStepper final : public Stepper {
                 const Eigen::VectorXd& x, SolveSummary& summary) {
     run.system.rhs(t, x, f_);
     ++summary.rhs_evaluations;
-    residual_ = x - base - (run.ha * trapezoid_.a0()) * f_;
+    residual_ = x - base - trapezoid_.ha_a0().cwiseProduct(f_);
   }
 
-  // Factorises I - h^a a_0 J(t, x); f_ must hold F(t, x).
+  // Factorises I - diag(h^a_i a_0i) J(t, x); f_ must hold F(t, x).
   void Factorise(const RunInputs& run, double t, const Eigen::VectorXd& x, SolveSummary& summary) {
     if (!run.system.jacobian) {
       for (int j = 0; j < dim_; ++j) {
@@ -179,7 +181,7 @@ class TrapezoidNewtonStepper final : public Stepper {
       run.system.jacobian(t, x, jac_);
     }
     ++summary.jacobian_evaluations;
-    newton_ = -(run.ha * trapezoid_.a0()) * jac_;
+    newton_.noalias() = (-trapezoid_.ha_a0()).asDiagonal() * jac_;
     newton_.diagonal().array() += 1.0;
     lu_.compute(newton_);
     have_factorisation_ = true;
@@ -260,16 +262,15 @@ double PeceOrder(double alpha, int corrector_passes) {
 }
 double SecondOrder(double, int) { return 2.0; }
 
-std::unique_ptr<Stepper> MakeRectangle(const FdeOptions&, const MethodKernels& kernels, int dim) {
-  return std::make_unique<RectangleStepper>(kernels, dim);
+std::unique_ptr<Stepper> MakeRectangle(const FdeOptions&, const ComponentWeights& weights) {
+  return std::make_unique<RectangleStepper>(weights);
 }
-std::unique_ptr<Stepper> MakePece(const FdeOptions& options, const MethodKernels& kernels,
-                                  int dim) {
-  return std::make_unique<PeceStepper>(options, kernels, dim);
+std::unique_ptr<Stepper> MakePece(const FdeOptions& options, const ComponentWeights& weights) {
+  return std::make_unique<PeceStepper>(options, weights);
 }
 std::unique_ptr<Stepper> MakeTrapezoidNewton(const FdeOptions& options,
-                                             const MethodKernels& kernels, int dim) {
-  return std::make_unique<TrapezoidNewtonStepper>(options, kernels, dim);
+                                             const ComponentWeights& weights) {
+  return std::make_unique<TrapezoidNewtonStepper>(options, weights);
 }
 
 constexpr MethodInfo kMethods[] = {
@@ -347,9 +348,39 @@ MethodKernels MakeMethodKernels(Method method, double alpha, int num_steps) {
   return out;
 }
 
+void ComponentWeights::StartCorrection(int n, Eigen::VectorXd& out) const {
+  for (size_t i = 0; i < group.size(); ++i) {
+    out[static_cast<Eigen::Index>(i)] =
+        start_correction[static_cast<size_t>(group[i])][static_cast<size_t>(n)];
+  }
+}
+
+ComponentWeights MakeComponentWeights(const std::vector<const MethodKernels*>& kernels,
+                                      const std::vector<double>& alphas,
+                                      const std::vector<int>& group, double h) {
+  if (kernels.empty() || kernels.size() != alphas.size() || group.empty()) {
+    throw std::invalid_argument("MakeComponentWeights: one kernel set per order, dim >= 1");
+  }
+  ComponentWeights w;
+  w.rectangle = kernels.front()->rectangle;
+  w.trapezoid = kernels.front()->trapezoid;
+  const auto dim = static_cast<Eigen::Index>(group.size());
+  w.ha.resize(dim);
+  w.ha_a0.resize(dim);
+  w.group = group;
+  for (Eigen::Index i = 0; i < dim; ++i) {
+    const auto g = static_cast<size_t>(group[static_cast<size_t>(i)]);
+    if (g >= kernels.size()) throw std::invalid_argument("MakeComponentWeights: bad group");
+    w.ha[i] = std::pow(h, alphas[g]);
+    w.ha_a0[i] = w.ha[i] * kernels[g]->a0;  // as the one-order (h^a * a_0) * f
+  }
+  for (const MethodKernels* k : kernels) w.start_correction.push_back(k->start_correction);
+  return w;
+}
+
 std::unique_ptr<Stepper> MakeStepper(Method method, const FdeOptions& options,
-                                     const MethodKernels& kernels, int dim) {
-  return CheckedInfoOf(method).make(options, kernels, dim);
+                                     const ComponentWeights& weights) {
+  return CheckedInfoOf(method).make(options, weights);
 }
 
 }  // namespace fotune::fde

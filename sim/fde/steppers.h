@@ -4,6 +4,8 @@
 //
 // Methods, in the order of their table (Methods()):
 //  - "pi1-explicit": product rectangle rule, X_n = X0 + h^a sum_{j<n} b_{n-1-j} f_j. Order 1.
+// (h^a, the weights and their order per component when components have their own orders:
+// ComponentWeights.)
 //  - "pece":         rectangle predictor, product-trapezoidal corrector applied corrector_passes
 //                    times (the final evaluation is the solver's). Order min(2, 1 + m a).
 //  - "pi2-implicit": product trapezoidal rule, solved by (simplified) Newton's method. Order 2.
@@ -41,12 +43,34 @@ struct MethodKernels {
   std::vector<double> start_correction;      // at_m - a_m, m = 0..N: the f_0 term (trapezoid)
 };
 
+// What a stepper reads per component i of X, for components of their own orders alpha_i
+// (components of one order form a group, whose MethodKernels give a_0 and the start correction):
+// h^alpha_i, h^alpha_i a_0(alpha_i) and the start correction of the component's group. Every
+// product is formed as the one-order expression (h^a, then h^a * a_0), so components of one
+// order get the bits a one-order run gives them.
+struct ComponentWeights {
+  int rectangle = -1;                                 // kernel indices, as MethodKernels'
+  int trapezoid = -1;                                 // (the same for every group)
+  Eigen::VectorXd ha;                                 // h^alpha_i
+  Eigen::VectorXd ha_a0;                              // h^alpha_i a_0 (trapezoid only)
+  std::vector<int> group;                             // group of component i
+  std::vector<std::vector<double>> start_correction;  // per group: at_m - a_m, m = 0..N
+
+  // out[i] = the start correction of component i's group at step n (out sized dim).
+  void StartCorrection(int n, Eigen::VectorXd& out) const;
+};
+
+// The weights of components of orders alphas[group[i]] from the kernels of each group
+// (kernels[g] = MakeMethodKernels(method, alphas[g], N)) and the step h.
+ComponentWeights MakeComponentWeights(const std::vector<const MethodKernels*>& kernels,
+                                      const std::vector<double>& alphas,
+                                      const std::vector<int>& group, double h);
+
 // What every step of one run reads.
 struct RunInputs {
   const FdeSystem& system;
   const Eigen::VectorXd& x0;
   const Eigen::VectorXd& f0;  // F(0, X0)
-  double ha;                  // h^a
 };
 
 class Stepper {
@@ -72,9 +96,8 @@ struct MethodInfo {
   bool uses_trapezoid;  // reads the trapezoidal kernel
   // Theoretical order of convergence for smooth solutions.
   double (*order)(double alpha, int corrector_passes);
-  // The stepper for validated options, the kernels of MakeMethodKernels and the state size.
-  std::unique_ptr<Stepper> (*make)(const FdeOptions& options, const MethodKernels& kernels,
-                                   int dim);
+  // The stepper for validated options and the weights of each component (MakeComponentWeights).
+  std::unique_ptr<Stepper> (*make)(const FdeOptions& options, const ComponentWeights& weights);
 };
 
 // The table: pi1-explicit, pece, pi2-implicit (the order of messages and help texts).
@@ -89,8 +112,9 @@ double TheoreticalOrder(Method method, double alpha, int corrector_passes);
 
 // The kernels `method` reads, for fractional order alpha and num_steps steps.
 MethodKernels MakeMethodKernels(Method method, double alpha, int num_steps);
-// The stepper of `method` (options validated, kernels from MakeMethodKernels(method, ...)).
+// The stepper of `method` (options validated, weights from MakeComponentWeights over kernels of
+// MakeMethodKernels(method, ...)); its state size is weights.ha.size().
 std::unique_ptr<Stepper> MakeStepper(Method method, const FdeOptions& options,
-                                     const MethodKernels& kernels, int dim);
+                                     const ComponentWeights& weights);
 
 }  // namespace fotune::fde

@@ -3,7 +3,8 @@
 //
 // Loops are grouped in index order among loops whose solver options are equal but for alpha
 // (lanes of their own alpha share a pass). A group runs in passes of up to `max_lanes` loops, in
-// index order; a group that BatchRefusal refuses, a group smaller than `min_lanes`, and a last
+// index order; a group that BatchRefusal refuses (among others a multi-order plant, one order
+// per state: model::Simulate runs it with its orders), a group smaller than `min_lanes`, and a last
 // pass smaller than `min_lanes` (a pass costs about as much as several single runs) run one at a
 // time. A run's result does not depend on the pass it lands in, so neither does anything
 // computed from the results by index.

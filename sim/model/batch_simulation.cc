@@ -11,6 +11,7 @@
 #include <stdexcept>
 
 #include "sim/fde/lane_pece.h"
+#include "sim/fde/multi_order.h"
 #include "sim/fde/step_loop.h"
 #include "sim/fde/steppers.h"
 #include "sim/model/batch_packs.h"
@@ -33,6 +34,9 @@ std::string BatchRefusal(const std::vector<const ClosedLoop*>& loops,
     return fmt::format("solver.history: '{}' is not batched (only soe)",
                        fde::HistoryAlgorithmName(solver_options.history));
   }
+  if (!solver_options.component_alpha.empty()) {
+    return "solver.component_alpha: a multi-order system is not batched";
+  }
   const ClosedLoop& first = *loops.front();
   if (first.alpha() != solver_options.alpha) {
     return fmt::format(
@@ -46,6 +50,13 @@ std::string BatchRefusal(const std::vector<const ClosedLoop*>& loops,
       return fmt::format(
           "batch lane {}: an expression plant is not batched (only the built-in "
           "Chua-Hartley plant)",
+          k);
+    }
+    const std::vector<double>& orders = loop.plant().orders();
+    if (std::any_of(orders.begin(), orders.end(), [&](double a) { return a != loop.alpha(); })) {
+      return fmt::format(
+          "batch lane {}: a multi-order plant (alpha per state) is not batched (a lane has one "
+          "order)",
           k);
     }
     if (loop.order() != first.order() || loop.layout().rules != first.layout().rules) {
@@ -124,13 +135,10 @@ fde::StepEngine& BatchSimulator::Engine(const fde::FdeOptions& solver_options, i
   auto made = std::make_unique<Workspace>();
   made->options = solver_options;
   made->dim = total;
-  const int N = solver_options.NumSteps();
   if (one_alpha) {
-    fde::MethodKernels kernels =
-        fde::MakeMethodKernels(solver_options.method, solver_options.alpha, N);
-    made->stepper = fde::MakeStepper(solver_options.method, solver_options, kernels, total);
-    made->history = fde::MakeHistory(solver_options.history, std::move(kernels.kernels), N, total,
-                                     &kernels.origin);
+    fde::MethodParts parts = fde::MakeMethodParts(solver_options, total);
+    made->stepper = std::move(parts.stepper);
+    made->history = std::move(parts.history);
     made->one_alpha = std::make_unique<fde::StepperEngine>(*made->stepper, *made->history);
   } else {
     made->lanes = std::make_unique<fde::LanePece>(solver_options, alphas, lane_dim);
@@ -194,9 +202,7 @@ std::vector<SimulationResult> BatchSimulator::Simulate(const std::vector<const C
       }
     }
   };
-  const fde::StepLoopSettings settings{N, solver_options.step_s,
-                                       std::pow(solver_options.step_s, solver_options.alpha),
-                                       solver_options.divergence_bound};
+  const fde::StepLoopSettings settings{N, solver_options.step_s, solver_options.divergence_bound};
   fde::LaneRuns runs = fde::RunStepLoop(engine, system, X0, layout, settings, observe);
   const double wall =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -6,7 +6,9 @@
 //              filter kind, the solver options but alpha (method "pece", history "soe", T, h)
 //   per lane   alpha, plant parameters, disturbance terms, reference, gains (any values), x(0)
 // BatchRefusal() says why a set of loops cannot be batched (an expression plant, another method
-// or history, loops that differ in order, rules or filter, a solver alpha other than lane 0's);
+// or history, loops that differ in order, rules or filter, a solver alpha other than lane 0's,
+// a multi-order plant whose states' orders are not all its loop's alpha, or solver options with
+// component_alpha: a lane has one order);
 // Simulate() then throws with that reason, and callers run those loops one at a time
 // (model::Simulate).
 //

@@ -105,6 +105,14 @@ void ClosedLoop::UseGrid(double h, int N) const {
   last_.valid = false;
 }
 
+std::vector<double> ClosedLoop::StateOrders() const {
+  const std::vector<double>& plant_orders = plant_.orders();
+  if (plant_orders.empty()) return {};
+  std::vector<double> orders(static_cast<size_t>(layout_.dim), alpha_);
+  std::copy(plant_orders.begin(), plant_orders.end(), orders.begin() + layout_.x);
+  return orders;
+}
+
 void ClosedLoop::SetDerivedGains() { internal::FillCoefficients(gains_, *coefficients_); }
 
 const ClosedLoop::TimeTerms& ClosedLoop::TimeTermsAt(double t) const {
@@ -230,6 +238,32 @@ fde::FdeSystem FreePlantSystem(const Plant& plant) {
     for (int i = 0; i < n; ++i) dx[i] = (i + 1 < n ? x[i + 1] : 0.0) + (*f)[static_cast<size_t>(i)];
   };
   return s;
+}
+
+namespace {
+
+fde::FdeOptions WithOrders(const fde::FdeOptions& options, std::vector<double> orders) {
+  if (!options.component_alpha.empty() && options.component_alpha != orders) {
+    throw std::invalid_argument(
+        "solver component_alpha differs from the orders of the model's states");
+  }
+  fde::FdeOptions out = options;
+  out.component_alpha = std::move(orders);
+  return out;
+}
+
+}  // namespace
+
+fde::FdeOptions LoopSolverOptions(const ClosedLoop& loop, const fde::FdeOptions& options) {
+  if (options.alpha != loop.alpha()) {
+    throw std::invalid_argument(fmt::format("solver alpha {} differs from the model's alpha {}",
+                                            options.alpha, loop.alpha()));
+  }
+  return WithOrders(options, loop.StateOrders());
+}
+
+fde::FdeOptions FreePlantSolverOptions(const Plant& plant, const fde::FdeOptions& options) {
+  return WithOrders(options, plant.orders());
 }
 
 }  // namespace fotune::model

@@ -77,7 +77,12 @@ class ClosedLoop {
   const Layout& layout() const { return layout_; }
   int dim() const { return layout_.dim; }
   int order() const { return layout_.n; }
+  // The design order: the controller's states' order, of D^a y_d and of the filter.
   double alpha() const { return alpha_; }
+  // The order of every state (dim entries) of a multi-order plant: plant().orders() for the
+  // plant's states x, alpha() for every controller state; empty when the plant has no orders of
+  // its own (every state at alpha()).
+  std::vector<double> StateOrders() const;
   const GainSet& gains() const { return gains_; }
   const Plant& plant() const { return plant_; }
   const Reference& reference() const { return reference_; }
@@ -143,5 +148,11 @@ class ClosedLoop {
 
 // The plant alone with u = d = 0 (the paper's Figure 1): D^a x_i = x_{i+1} + f_i, D^a x_n = f_n.
 fde::FdeSystem FreePlantSystem(const Plant& plant);
+// `options` with the orders of `loop`'s states (component_alpha = loop.StateOrders()). Throws
+// std::invalid_argument when options.alpha is not loop.alpha(), or when options.component_alpha
+// is set and differs from the loop's.
+fde::FdeOptions LoopSolverOptions(const ClosedLoop& loop, const fde::FdeOptions& options);
+// `options` for the free plant: component_alpha = plant.orders(), as for LoopSolverOptions.
+fde::FdeOptions FreePlantSolverOptions(const Plant& plant, const fde::FdeOptions& options);
 
 }  // namespace fotune::model

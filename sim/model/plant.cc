@@ -184,6 +184,7 @@ Plant::Plant(const Plant& other)
       parameter_names_(other.parameter_names_),
       f_expressions_(other.f_expressions_),
       disturbances_(other.disturbances_),
+      orders_(other.orders_),
       path_(other.path_) {
   if (other.compiled_) Compile(path_);
 }
@@ -208,6 +209,20 @@ void Plant::SetParameters(const std::vector<double>& values) {
   parameters_ = values;
   // In place: the parsers hold the slots' addresses.
   if (compiled_) std::copy(values.begin(), values.end(), compiled_->parameters.begin());
+}
+
+void Plant::SetOrders(std::vector<double> orders, const std::string& path) {
+  if (!orders.empty() && orders.size() != static_cast<size_t>(order_)) {
+    throw std::invalid_argument(fmt::format("{}: has {} entries, the plant's order is n = {}", path,
+                                            orders.size(), order_));
+  }
+  for (size_t i = 0; i < orders.size(); ++i) {
+    if (!(orders[i] > 0.0 && orders[i] <= 1.0)) {
+      throw std::invalid_argument(
+          fmt::format("{}[{}]: {} is outside the allowed range (0, 1]", path, i, orders[i]));
+    }
+  }
+  orders_ = std::move(orders);
 }
 
 void Plant::Nonlinearities(const double* x, double* f) const {

@@ -1,5 +1,6 @@
 // Strict-feedback plants (docs/model.md 1):
-//   D^a x_i = x_{i+1} + f_i(x_1..x_i) + d_i(t),  i < n;   D^a x_n = u + f_n(x) + d_n(t);  y = x_1.
+//   D^a x_i = x_{i+1} + f_i(x_1..x_i) + d_i(t),  i < n;   D^a x_n = u + f_n(x) + d_n(t);  y = x_1,
+// with one order a for every state, or one order a_i per state (orders()).
 // A Plant holds f and d: either the built-in FO Chua-Hartley nonlinearity (n = 3) or user
 // expressions parsed by muparser (variables x1..xn in f_i, restricted to x1..xi; t in d_i; and
 // the plant's named parameters in both, e.g. "-k*x1" with parameter k).
@@ -67,6 +68,12 @@ class Plant {
   const std::vector<DisturbanceTerm>& disturbances() const { return disturbances_; }
   std::vector<DisturbanceTerm>& mutable_disturbances() { return disturbances_; }
 
+  // The orders of the states x_1..x_n of a multi-order plant, D^{a_i} x_i = ... (empty: every
+  // state has the loop's order alpha, the usual case).
+  const std::vector<double>& orders() const { return orders_; }
+  // Sets them: n entries in (0, 1], or none. Throws std::invalid_argument naming `path`[i].
+  void SetOrders(std::vector<double> orders, const std::string& path = "case.alpha");
+
   // f_i(x_1..x_i) for i = 1..n into f[0..n).
   void Nonlinearities(const double* x, double* f) const;
   // d_i(t) into d[0..n).
@@ -82,6 +89,7 @@ class Plant {
   std::vector<std::string> parameter_names_;
   std::vector<std::string> f_expressions_;
   std::vector<DisturbanceTerm> disturbances_;
+  std::vector<double> orders_;
   std::string path_ = "case.plant";
   std::unique_ptr<Expressions> compiled_;
 };

@@ -66,12 +66,10 @@ void FinishRun(SimulationResult& r, double horizon_s) {
 }  // namespace internal
 
 SimulationResult Simulate(const ClosedLoop& loop, const Eigen::VectorXd& x0,
-                          const fde::FdeOptions& solver_options, const SimulationOptions& options,
-                          fde::FdeSolver* solver) {
-  if (std::abs(solver_options.alpha - loop.alpha()) > 0.0) {
-    throw std::invalid_argument(fmt::format("solver alpha {} differs from the model's alpha {}",
-                                            solver_options.alpha, loop.alpha()));
-  }
+                          const fde::FdeOptions& requested_options,
+                          const SimulationOptions& options, fde::FdeSolver* solver) {
+  // The case's orders: the plant's states at theirs, the controller's at the design order.
+  const fde::FdeOptions solver_options = LoopSolverOptions(loop, requested_options);
   const int stride = SampleStride(solver_options, options);
   loop.UseGrid(solver_options.step_s, solver_options.NumSteps());
   std::unique_ptr<fde::FdeSolver> own;
@@ -142,8 +140,9 @@ nlohmann::json RunMetricsJson(const SimulationResult& result, const std::string&
 }
 
 SimulationResult SimulateFree(const Plant& plant, const Eigen::VectorXd& x0,
-                              const fde::FdeOptions& solver_options,
+                              const fde::FdeOptions& requested_options,
                               const SimulationOptions& options) {
+  const fde::FdeOptions solver_options = FreePlantSolverOptions(plant, requested_options);
   const int stride = SampleStride(solver_options, options);
   const int n = plant.order();
   fde::FdeSolver solver(solver_options, n);

@@ -261,7 +261,8 @@ raises ValueError naming its JSON path (gains.r[2]) and leaves the set unchanged
   py::class_<Case> case_(m, "Case", R"(A case (a case file, docs/files.md): plant, alpha, x(0),
 disturbances, reference, horizon, step and solver.
 
-alpha, horizon_s and step_s read and write as floats, x0 as a numpy array, name and description
+alpha (a float, or a list for a multi-order plant), horizon_s and step_s read and write as
+floats, x0 as a numpy array, name and description
 as strings; plant, disturbances, reference and solver as the file's JSON values (dicts and lists;
 None when absent). A write is checked by the case-file reader: a bad value raises ValueError
 naming its JSON path (case.x0[1]) and leaves the case unchanged.)");
@@ -289,7 +290,14 @@ naming its JSON path (case.x0[1]) and leaves the case unchanged.)");
   scalar(
       "description", [](const Case& c) { return c.spec.description; }, "free text");
   scalar(
-      "alpha", [](const Case& c) { return c.spec.alpha; }, "the fractional order, in (0, 1]");
+      "alpha",
+      [](const Case& c) -> py::object {
+        const std::vector<double>& orders = c.spec.plant.orders();
+        if (orders.empty()) return py::float_(c.spec.alpha);
+        return py::cast(orders);
+      },
+      "the fractional order, in (0, 1]; a list of one order per plant state for a multi-order "
+      "plant");
   scalar(
       "x0",
       [](const Case& c) {
@@ -322,8 +330,11 @@ naming its JSON path (case.x0[1]) and leaves the case unchanged.)");
     return a.json == b.json && a.spec.name == b.spec.name;
   });
   case_.def("__repr__", [](const Case& c) {
+    const std::vector<double>& orders = c.spec.plant.orders();
+    const std::string alpha =
+        orders.empty() ? fmt::format("{}", c.spec.alpha) : nlohmann::json(orders).dump();
     return fmt::format("<fotune.Case '{}' n={} alpha={} T={} h={}>", c.spec.name, c.spec.order(),
-                       c.spec.alpha, c.spec.solver.final_time_s, c.spec.solver.step_s);
+                       alpha, c.spec.solver.final_time_s, c.spec.solver.step_s);
   });
 
   m.def(

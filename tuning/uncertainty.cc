@@ -40,6 +40,12 @@ bool IsZeroText(const std::string& text) {
 
 void CheckUncertaintyApplies(const Uncertainty& u, const io::CaseSpec& base,
                              const std::string& path) {
+  if (u.has_alpha && !base.plant.orders().empty()) {
+    throw std::invalid_argument(
+        fmt::format("{}.alpha: a multi-order case (case.alpha is a list, one order per state) "
+                    "has no one alpha to draw; remove the entry or give the case one alpha",
+                    path));
+  }
   const auto& p = base.plant.parameters();
   RequireTarget(path, "plant_parameters_pct", u.plant_pct,
                 std::any_of(p.begin(), p.end(), [](double v) { return v != 0; }),
@@ -142,6 +148,9 @@ io::CaseSpec Perturb(const io::CaseSpec& base, const Uncertainty& u, uint64_t se
   s.plant.mutable_disturbances() = d;
   for (int i = 0; i < s.x0.size(); ++i) s.x0[i] += u.x0_abs * unit(rng);
   if (u.has_alpha) {
+    if (!base.plant.orders().empty()) {
+      throw std::invalid_argument("uncertainty.alpha: a multi-order case has no one alpha to draw");
+    }
     s.alpha = u.alpha_lo + (u.alpha_hi - u.alpha_lo) * 0.5 * (unit(rng) + 1);
     s.solver.alpha = s.alpha;
   }
@@ -165,7 +174,7 @@ io::CaseSpec Perturb(const io::CaseSpec& base, const Uncertainty& u, uint64_t se
   desc["reference"] = {{"amplitude", s.reference.amplitude},
                        {"frequency_rad_s", s.reference.frequency_rad_s}};
   desc["x0"] = std::vector<double>(s.x0.data(), s.x0.data() + s.x0.size());
-  desc["alpha"] = s.alpha;
+  desc["alpha"] = s.plant.orders().empty() ? json(s.alpha) : json(s.plant.orders());
   return s;
 }
 

@@ -48,7 +48,8 @@ Uncertainty ReadUncertainty(const io::JsonReader& parent);
 // to `base` (it would change nothing): plant_parameters_pct on a plant without parameters or with
 // all of them 0, disturbance_frequency_pct / disturbance_phase_rad without a sinusoidal term of
 // nonzero amplitude, disturbance_amplitude_pct without a term of nonzero amplitude,
-// reference_*_pct with a reference amplitude of 0. `path` is the uncertainty object's JSON path
+// reference_*_pct with a reference amplitude of 0, alpha on a multi-order case (one order per
+// state: no one alpha to draw). `path` is the uncertainty object's JSON path
 // ("study.montecarlo.uncertainty").
 void CheckUncertaintyApplies(const Uncertainty& u, const io::CaseSpec& base,
                              const std::string& path);
@@ -69,7 +70,7 @@ double PassMargin(const PassSpec& pass, const std::vector<std::pair<std::string,
 //   disturbances       {amplitude: [n], frequency_rad_s: [n], phase_rad: [n]} (null where a
 //                      term is an expression)
 //   reference          {amplitude, frequency_rad_s}
-//   x0 [n], alpha
+//   x0 [n], alpha (the list of a multi-order case)
 // Draw order (fixed, so that adding an entry does not move the others' draws): per disturbance
 // term amplitude, frequency, phase (an expression term: amplitude only); the plant parameters;
 // x0; alpha (when drawn); the reference's amplitude and frequency.

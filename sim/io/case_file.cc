@@ -121,6 +121,32 @@ model::Reference ReadReference(const JsonReader& ref) {
   return reference;
 }
 
+// "alpha": one order in (0, 1], or one per plant state (n entries, each in (0, 1]) into
+// `orders`; returns the design order (the number, or orders[0]: y = x_1's order).
+double ReadAlpha(const JsonReader& in, int n, std::vector<double>& orders) {
+  const auto check = [](double a, const std::string& path) {
+    if (!(a > 0.0 && a <= 1.0)) {
+      throw std::invalid_argument(
+          fmt::format("{}: {} is outside the allowed range (0, 1]", path, a));
+    }
+  };
+  if (!in.Raw("alpha").is_array()) {
+    const double alpha = in.Number("alpha");
+    check(alpha, in.PathOf("alpha"));
+    return alpha;
+  }
+  if (in.Raw("alpha").size() != static_cast<size_t>(n)) {
+    throw std::invalid_argument(fmt::format(
+        "{}: has {} entries, must be a number or have one order per plant state (n = {})",
+        in.PathOf("alpha"), in.Raw("alpha").size(), n));
+  }
+  orders = in.Numbers("alpha", n);
+  for (size_t i = 0; i < orders.size(); ++i) {
+    check(orders[i], fmt::format("{}[{}]", in.PathOf("alpha"), i));
+  }
+  return orders.front();
+}
+
 }  // namespace
 
 CaseSpec CaseSpecFromJson(const nlohmann::json& json, const std::string& name,
@@ -128,17 +154,14 @@ CaseSpec CaseSpecFromJson(const nlohmann::json& json, const std::string& name,
   const JsonReader in(json, path);
   const std::string description = in.String("description", "");
   const std::string case_name = in.String("name", name);
-  const double alpha = in.Number("alpha");
-  if (!(alpha > 0.0 && alpha <= 1.0)) {
-    throw std::invalid_argument(
-        fmt::format("{}: {} is outside the allowed range (0, 1]", in.PathOf("alpha"), alpha));
-  }
   const std::vector<double> x0 = in.Numbers("x0");
   const int n = static_cast<int>(x0.size());
   if (n < 2) {
     throw std::invalid_argument(
         fmt::format("{}: has {} entries, the order n must be >= 2", in.PathOf("x0"), n));
   }
+  std::vector<double> state_alpha;  // a multi-order plant's orders (empty: one order)
+  const double alpha = ReadAlpha(in, n, state_alpha);
 
   const nlohmann::json& dj = in.Raw("disturbances");
   if (!dj.is_array() || dj.size() != static_cast<size_t>(n)) {
@@ -191,6 +214,7 @@ CaseSpec CaseSpecFromJson(const nlohmann::json& json, const std::string& name,
   };
   model::Plant built = build_plant();
   plant.Finish();
+  built.SetOrders(std::move(state_alpha), in.PathOf("alpha"));
 
   const model::Reference reference =
       in.Has("reference") ? ReadReference(JsonReader(in.Raw("reference"), in.PathOf("reference")))

@@ -9,6 +9,9 @@
 //              "parameters": {"a": 1.4285714285714286}},  parameters optional: named numbers,
 //                                     muparser variables of f and d, each used by some expression
 //     "alpha": 0.98,                             in (0, 1]
+//            | [0.97, 0.95, 0.9],                one order per plant state x_1..x_n (each in
+//                                     (0, 1]; plant.orders()); the controller's states and
+//                                     D^a y_d take the design order alpha[0] (y = x_1's)
 //     "x0": [0.8, -2, 1],                        n entries
 //     "disturbances": [{"amplitude": 1, "frequency_rad_s": 1, "phase_rad": 0, "offset": 0}
 //                      | "expression of t"                 d_i = that expression
@@ -38,7 +41,7 @@ struct CaseSpec {
   std::string name;
   std::string description;
   model::Plant plant;
-  double alpha = 1.0;
+  double alpha = 1.0;  // the design order (alpha[0] for a list; the list is plant.orders())
   Eigen::VectorXd x0;
   model::Reference reference;
   fde::FdeOptions solver;  // alpha, horizon and step included

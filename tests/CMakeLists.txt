@@ -11,6 +11,8 @@ endfunction()
 
 fotune_add_test(mittag_leffler_test SOURCES sim/mittag_leffler_test.cc LIBS fotune_sim)
 fotune_add_test(fde_solver_test SOURCES sim/weights_test.cc sim/fde_solver_test.cc LIBS fotune_sim quadmath)
+fotune_add_test(multi_order_test SOURCES sim/multi_order_test.cc sim/multi_order_case_test.cc
+                LIBS fotune_sim)
 fotune_add_test(exponential_sum_test SOURCES sim/exponential_sum_test.cc LIBS fotune_sim)
 fotune_add_test(conditions_test SOURCES tuning/conditions_test.cc LIBS fotune_tuning)
 fotune_add_test(closed_loop_test SOURCES sim/closed_loop_test.cc sim/batch_plan_test.cc
@@ -126,3 +128,7 @@ endif()
 fotune_add_test(links_test SOURCES cli/links_test.cc LIBS nlohmann_json::nlohmann_json)
 target_compile_definitions(links_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
 add_dependencies(links_test fotune)
+fotune_add_test(multi_order_command_test SOURCES cli/multi_order_command_test.cc
+                LIBS nlohmann_json::nlohmann_json)
+target_compile_definitions(multi_order_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
+add_dependencies(multi_order_command_test fotune)

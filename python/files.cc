@@ -187,6 +187,17 @@ void DefEquality(py::class_<T>& cls, Equal equal) {
   });
 }
 
+// The case's alpha as the file writes it: a float, or the list of a multi-order plant's orders.
+py::object CaseAlpha(const Case& c) {
+  const std::vector<double>& orders = c.spec.plant.orders();
+  if (orders.empty()) return py::float_(c.spec.alpha);
+  return py::cast(orders);
+}
+std::string CaseAlphaText(const Case& c) {
+  const std::vector<double>& orders = c.spec.plant.orders();
+  return orders.empty() ? fmt::format("{}", c.spec.alpha) : nlohmann::json(orders).dump();
+}
+
 }  // namespace
 
 void RegisterFiles(py::module_& m) {
@@ -289,15 +300,7 @@ naming its JSON path (case.x0[1]) and leaves the case unchanged.)");
       "name", [](const Case& c) { return c.spec.name; }, "the case's name");
   scalar(
       "description", [](const Case& c) { return c.spec.description; }, "free text");
-  scalar(
-      "alpha",
-      [](const Case& c) -> py::object {
-        const std::vector<double>& orders = c.spec.plant.orders();
-        if (orders.empty()) return py::float_(c.spec.alpha);
-        return py::cast(orders);
-      },
-      "the fractional order, in (0, 1]; a list of one order per plant state for a multi-order "
-      "plant");
+  scalar("alpha", CaseAlpha, "the fractional order in (0, 1], or a list: one per plant state");
   scalar(
       "x0",
       [](const Case& c) {
@@ -330,11 +333,8 @@ naming its JSON path (case.x0[1]) and leaves the case unchanged.)");
     return a.json == b.json && a.spec.name == b.spec.name;
   });
   case_.def("__repr__", [](const Case& c) {
-    const std::vector<double>& orders = c.spec.plant.orders();
-    const std::string alpha =
-        orders.empty() ? fmt::format("{}", c.spec.alpha) : nlohmann::json(orders).dump();
     return fmt::format("<fotune.Case '{}' n={} alpha={} T={} h={}>", c.spec.name, c.spec.order(),
-                       alpha, c.spec.solver.final_time_s, c.spec.solver.step_s);
+                       CaseAlphaText(c), c.spec.solver.final_time_s, c.spec.solver.step_s);
   });
 
   m.def(

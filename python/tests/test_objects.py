@@ -78,6 +78,19 @@ def test_case_fields_and_checked_writes(fotune, paper):
         assert case.to_json() == before, name
 
 
+def test_case_alpha_list_is_one_order_per_plant_state(fotune, paper):
+    case, gains = paper
+    case.alpha = [0.97, 0.95, 0.9]
+    assert case.alpha == [0.97, 0.95, 0.9]
+    assert "alpha=[0.97,0.95,0.9]" in repr(case)
+    before = case.to_json()
+    for value, path in [([0.97, 0.95, 1.2], r"case.alpha\[2\]: 1.2 is outside"),
+                        ([0.97, 0.95], "case.alpha: has 2 entries")]:
+        with pytest.raises(ValueError, match=path):
+            case.alpha = value
+        assert case.to_json() == before
+
+
 def test_file_errors_name_the_file_and_the_path(fotune, tmp_path):
     shipped = json.loads(PAPER_GAINS.read_text())
     shipped["r"] = [5, 30]

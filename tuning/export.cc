@@ -54,6 +54,8 @@ nlohmann::json BestGainsJson(const TuningProblem& problem, const Evaluation& bes
                      {"seed", p.seed},
                      {"fotune", {{"version", FotuneVersion()}, {"git_commit", FotuneGitCommit()}}},
                      {"created_utc", stamp}};
+  // A multi-order case's orders (only then: other files keep their bytes).
+  if (!spec.plant.orders().empty()) j["provenance"]["case"]["alpha"] = spec.plant.orders();
   if (!p.step_check.is_null()) j["provenance"]["step_check"] = p.step_check;
   if (best.scenarios > 0) {
     j["provenance"]["robust"] = {{"scenarios", best.scenarios},

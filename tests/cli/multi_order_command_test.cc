@@ -58,6 +58,26 @@ TEST_F(MultiOrderCommandTest, SimulateRefusesBadListsNamingThePath) {
   }
 }
 
+// Tuning runs a multi-order case (one point at a time) and its gain file records the orders;
+// a one-order case's provenance has no alpha (its bytes are unchanged).
+TEST_F(MultiOrderCommandTest, TuneRecordsTheOrdersInTheProvenance) {
+  const std::string space =
+      " --space " + testing_cli::Quote(source_ / "studies/spaces/paper_core.json");
+  for (const json& alpha : {json{0.97, 0.95, 0.9}, json(0.97)}) {
+    const fs::path out = tmp_ / (alpha.is_array() ? "multi" : "one");
+    const testing_cli::Outcome r = Fotune("tune " + CaseWith(alpha) + " " + Gains() + space +
+                                          " --T 1 --max-evals 4 --out " + testing_cli::Quote(out));
+    ASSERT_EQ(r.code, 0) << r.err;
+    const json gains = json::parse(testing_cli::ReadFile(out / "best_gains.json"));
+    const json& c = gains["provenance"]["case"];
+    if (alpha.is_array()) {
+      EXPECT_EQ(c["alpha"], alpha);
+    } else {
+      EXPECT_FALSE(c.contains("alpha")) << c.dump();
+    }
+  }
+}
+
 // A robust objective's alpha draw has no one alpha to change on a multi-order case: refused.
 TEST_F(MultiOrderCommandTest, TuneRefusesAnAlphaDrawOnAMultiOrderCase) {
   std::ofstream(tmp_ / "objective.json")

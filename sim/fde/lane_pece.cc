@@ -176,6 +176,9 @@ LanePece::LanePece(const FdeOptions& options, std::vector<double> alphas, int bl
   if (options.method != Method::kPece || options.history != HistoryAlgorithm::kSumOfExponentials) {
     throw std::invalid_argument("LanePece: needs solver.method 'pece' and solver.history 'soe'");
   }
+  if (!options.component_alpha.empty()) {
+    throw std::invalid_argument("LanePece: a lane has one order (component_alpha must be empty)");
+  }
   if (alphas_.empty() || alphas_.size() % kLaneGroup != 0 || blocks < 1) {
     throw std::invalid_argument(
         fmt::format("LanePece: {} alphas for groups of {} lanes, {} blocks per group",

@@ -39,7 +39,8 @@ inline constexpr int kLaneGroup = 8;
 
 class LanePece final : public StepEngine {
  public:
-  // `options` as FdeSolver's (validated; method pece, history soe; options.alpha is not used),
+  // `options` as FdeSolver's (validated; method pece, history soe, no component_alpha;
+  // options.alpha is not used),
   // `alphas` one per lane (groups * kLaneGroup entries, each in (0, 1]), `blocks` >= 1 blocks per
   // group. Throws std::invalid_argument otherwise.
   LanePece(const FdeOptions& options, std::vector<double> alphas, int blocks);

@@ -30,6 +30,7 @@ struct OrderGroups {
 OrderGroups GroupByOrder(const std::vector<double>& component_alpha);
 
 // A History over groups of components, each with its own history (of the same kernel count).
+// It holds no kernels itself: num_kernels() is 0, the groups' histories hold them.
 class GroupedHistory final : public History {
  public:
   // groups[g] is a history over members[g].size() components; the members partition 0..dim-1.

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -183,6 +184,41 @@ TEST(MultiOrder, GroupsByDistinctOrderInOrderOfFirstAppearance) {
   EXPECT_EQ(g.alphas, (std::vector<double>{0.9, 0.5, 1.0}));
   EXPECT_EQ(g.group, (std::vector<int>{0, 1, 0, 2, 1}));
   EXPECT_EQ(g.members, (std::vector<std::vector<int>>{{0, 2}, {1, 4}, {3}}));
+}
+
+// Groups of the same kernels deliver, component by component, the one history's sums.
+TEST(MultiOrder, GroupedHistoryGathersTheGroupsSums) {
+  const int N = 40;
+  for (const std::string& h : HistoryAlgorithmNames()) {
+    SCOPED_TRACE(h);
+    const HistoryAlgorithm algorithm = HistoryAlgorithmFromName(h);
+    auto make = [&](int dim) {
+      MethodKernels k = MakeMethodKernels(Method::kPece, 0.7, N);
+      return MakeHistory(algorithm, std::move(k.kernels), N, dim, &k.origin);
+    };
+    std::unique_ptr<History> one = make(3);
+    std::vector<std::unique_ptr<History>> groups;
+    groups.push_back(make(2));
+    groups.push_back(make(1));
+    GroupedHistory grouped(std::move(groups), {{0, 2}, {1}}, N, 3);
+    for (int j = 0; j < N; ++j) {
+      const double f[3] = {std::sin(j + 1.0), std::cos(0.3 * j), 1.0 / (j + 1)};
+      one->Push(f);
+      grouped.Push(f);
+      for (int k = 0; k < 2; ++k) {
+        double a[3], b[3];
+        one->Sum(k, a);
+        grouped.Sum(k, b);
+        for (int c = 0; c < 3; ++c) ASSERT_EQ(a[c], b[c]) << j << " " << k << " " << c;
+      }
+    }
+    grouped.Reset();
+    EXPECT_EQ(grouped.pushed(), 0);
+    std::vector<std::unique_ptr<History>> bad;
+    bad.push_back(make(2));
+    bad.push_back(make(1));
+    EXPECT_THROW(GroupedHistory(std::move(bad), {{0, 1}, {1}}, N, 3), std::invalid_argument);
+  }
 }
 
 TEST(MultiOrder, BadOrderListsAreRefused) {

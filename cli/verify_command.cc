@@ -5,6 +5,8 @@
 #include <cmath>
 #include <iostream>
 #include <memory>
+#include <optional>
+#include <vector>
 
 #include "cli/output.h"
 #include "sim/fde/test_problems.h"
@@ -26,7 +28,57 @@ struct VerifyArgs {
   int corrector_passes = 1;
   int refine = 0;
   std::string csv;
+  std::vector<double> alphas;  // --alphas: the multi-order relaxation, one order per component
+  bool alpha_given = false;
 };
+
+// --alphas: the decoupled multi-order relaxation, the error at T and its order per component.
+int RunVerifyMultiOrder(const VerifyArgs& args, fde::FdeOptions options) {
+  if (args.problem != "relaxation") {
+    throw UsageError("--alphas: only with --problem relaxation (the multi-order relaxation)");
+  }
+  if (args.alpha_given) throw UsageError("--alphas: give either --alpha or --alphas");
+  if (!args.csv.empty()) throw UsageError("--csv: not with --alphas");
+  for (size_t i = 0; i < args.alphas.size(); ++i) {
+    if (!(args.alphas[i] > 0.0 && args.alphas[i] <= 1.0)) {
+      throw UsageError(
+          fmt::format("--alphas[{}]: {} is outside the allowed range (0, 1]", i, args.alphas[i]));
+    }
+  }
+  fmt::print(
+      "problem multi-order relaxation: alpha = [{}], lambda = {}, T = {}, method {} "
+      "(history {})\n",
+      fmt::join(args.alphas, ", "), args.lambda, args.final_time_s, args.method, args.history);
+  std::string header = fmt::format("{:>12}", "h");
+  for (double a : args.alphas) {
+    header += fmt::format(" {:>12} {:>6}", fmt::format("err a={}", a), "order");
+  }
+  fmt::print("{}\n", header);
+  int code = kExitOk;
+  std::optional<fde::MultiOrderRun> previous;
+  for (int k = 0; k <= args.refine; ++k) {
+    options.step_s = args.step_s / std::ldexp(1.0, k);
+    fde::MultiOrderRun run = fde::RunMultiOrderRelaxation(args.alphas, args.lambda, options);
+    if (!run.summary.ok()) code = kExitResultFail;
+    std::string row = fmt::format("{:12.6g}", run.step_s);
+    for (size_t i = 0; i < args.alphas.size(); ++i) {
+      row += fmt::format(
+          " {:12.3e} {:>6}", run.final_error[i],
+          previous ? fmt::format("{:.3f}",
+                                 fde::EstimatedOrder(previous->final_error[i], run.final_error[i]))
+                   : "-");
+    }
+    fmt::print("{}\n", row);
+    previous = std::move(run);
+  }
+  std::string expected;
+  for (double a : args.alphas) {
+    expected +=
+        fmt::format(" {:.3g}", fde::TheoreticalOrder(options.method, a, options.corrector_passes));
+  }
+  fmt::print("theoretical orders for smooth solutions:{}\n", expected);
+  return code;
+}
 
 int RunVerify(const VerifyArgs& args) {
   fde::FdeOptions options;
@@ -42,6 +94,7 @@ int RunVerify(const VerifyArgs& args) {
   if (args.refine < 0 || args.refine > 12) {
     throw UsageError(fmt::format("--refine: {} is outside the allowed range [0, 12]", args.refine));
   }
+  if (!args.alphas.empty()) return RunVerifyMultiOrder(args, options);
   const fde::VerificationProblem problem =
       fde::MakeVerificationProblem(args.problem, args.alpha, args.lambda);
   const fde::Method method = options.method;
@@ -131,7 +184,15 @@ std::function<int()> AddVerifyCommand(CLI::App& app) {
   cmd->add_option("--refine", args->refine, "number of halvings of h for the order table [0, 12]")
       ->capture_default_str();
   cmd->add_option("--csv", args->csv, "write t,numeric,exact,error at every step of the base h");
-  return [cmd, args]() { return cmd->parsed() ? RunVerify(*args) : -1; };
+  cmd->add_option("--alphas", args->alphas,
+                  "one order per component: the decoupled multi-order relaxation (with "
+                  "--problem relaxation; the error at T per component)")
+      ->delimiter(',');
+  return [cmd, args]() {
+    if (!cmd->parsed()) return -1;
+    args->alpha_given = cmd->count("--alpha") > 0;
+    return RunVerify(*args);
+  };
 }
 
 }  // namespace fotune::cli

@@ -73,6 +73,37 @@ VerificationRun RunVerification(const VerificationProblem& problem, const FdeOpt
   return run;
 }
 
+MultiOrderRun RunMultiOrderRelaxation(const std::vector<double>& alphas, double lambda,
+                                      FdeOptions options) {
+  if (!std::isfinite(lambda)) {
+    throw std::invalid_argument(fmt::format("lambda: {} must be finite", lambda));
+  }
+  const int dim = static_cast<int>(alphas.size());
+  options.component_alpha = alphas;
+  FdeSolver solver(options, dim);  // validates the orders
+  FdeSystem system;
+  system.dim = dim;
+  system.rhs = [lambda](double, const Eigen::VectorXd& x, Eigen::VectorXd& dx) {
+    dx = -lambda * x;
+  };
+  system.jacobian = [lambda](double, const Eigen::VectorXd&, Eigen::MatrixXd& j) {
+    j = -lambda * Eigen::MatrixXd::Identity(j.rows(), j.cols());
+  };
+  MultiOrderRun run;
+  run.step_s = options.step_s;
+  run.max_error.assign(alphas.size(), 0.0);
+  run.final_error.assign(alphas.size(), 0.0);
+  run.summary = solver.Solve(
+      system, Eigen::VectorXd::Ones(dim), [&](int, double t, const Eigen::VectorXd& x) {
+        for (size_t i = 0; i < alphas.size(); ++i) {
+          const double exact = MittagLeffler(alphas[i], 1.0, -lambda * std::pow(t, alphas[i]));
+          run.final_error[i] = std::abs(x[static_cast<Eigen::Index>(i)] - exact);
+          run.max_error[i] = std::max(run.max_error[i], run.final_error[i]);
+        }
+      });
+  return run;
+}
+
 double EstimatedOrder(double coarse_error, double fine_error) {
   return std::log2(coarse_error / fine_error);
 }

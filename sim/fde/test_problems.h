@@ -7,6 +7,7 @@
 //    + (3/2 t^(a/2) - t^4)^3 - y^(3/2), y(0) = 0; y = t^8 - 3 t^(4+a/2) + 9/4 t^a
 //    (Diethelm, Ford, Freed, Numer. Algorithms 36, 2004). y^(3/2) is read as |y|^(3/2), which is
 //    the same on the exact solution (y = (t^4 - 3/2 t^(a/2))^2 >= 0).
+//  - multi-order relaxation (RunMultiOrderRelaxation): "relaxation" with one order per component.
 #pragma once
 
 #include <functional>
@@ -40,6 +41,17 @@ struct VerificationRun {
 // When `trace` is given, it receives (t, numeric, exact) at every grid point.
 VerificationRun RunVerification(const VerificationProblem& problem, const FdeOptions& options,
                                 const std::function<void(double, double, double)>& trace = {});
+
+// The decoupled multi-order relaxation D^{a_i} y_i = -lambda y_i, y_i(0) = 1, one component per
+// entry of `alphas` (options.component_alpha is set to them): y_i = E_{a_i}(-lambda t^{a_i}).
+// Errors per component.
+struct MultiOrderRun {
+  double step_s = 0.0;
+  std::vector<double> max_error, final_error;  // per component, as VerificationRun's
+  SolveSummary summary;
+};
+MultiOrderRun RunMultiOrderRelaxation(const std::vector<double>& alphas, double lambda,
+                                      FdeOptions options);
 
 // log2(e_coarse / e_fine): the order estimated from one halving of h.
 double EstimatedOrder(double coarse_error, double fine_error);

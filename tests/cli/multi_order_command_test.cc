@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <string>
 #include <utility>
 #include <vector>
@@ -76,6 +77,27 @@ TEST_F(MultiOrderCommandTest, TuneRecordsTheOrdersInTheProvenance) {
       EXPECT_FALSE(c.contains("alpha")) << c.dump();
     }
   }
+}
+
+// `fotune verify --alphas`: each component's order at T is its own order's relaxation rate.
+TEST_F(MultiOrderCommandTest, VerifyPrintsTheOrderOfEachComponent) {
+  const testing_cli::Outcome r = Fotune(
+      "verify --alphas 0.5,0.8 --T 1 --h 0.001953125 --refine 1 --method pece --history soe");
+  ASSERT_EQ(r.code, 0) << r.err;
+  std::istringstream lines(r.out);
+  std::string line, last;
+  while (std::getline(lines, line)) {
+    if (line.find("0.000976562") != std::string::npos) last = line;
+  }
+  std::istringstream row(last);
+  double h = 0, e1 = 0, o1 = 0, e2 = 0, o2 = 0;
+  ASSERT_TRUE(row >> h >> e1 >> o1 >> e2 >> o2) << r.out;
+  EXPECT_NEAR(o1, 1.5, 0.15) << r.out;
+  EXPECT_NEAR(o2, 1.8, 0.15) << r.out;
+  const testing_cli::Outcome bad = Fotune("verify --alphas 0.5,1.2");
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.err.find("--alphas[1]: 1.2 is outside the allowed range (0, 1]"), std::string::npos)
+      << bad.err;
 }
 
 // A robust objective's alpha draw has no one alpha to change on a multi-order case: refused.

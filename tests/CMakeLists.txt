@@ -20,7 +20,7 @@ fotune_add_test(closed_loop_test SOURCES sim/closed_loop_test.cc sim/batch_plan_
 fotune_add_test(reference_metrics_test SOURCES sim/reference_test.cc sim/metrics_test.cc
                 sim/caputo_quadrature_test.cc
                 LIBS fotune_sim)
-fotune_add_test(case_files_test SOURCES sim/case_files_test.cc LIBS fotune_sim)
+fotune_add_test(case_files_test SOURCES sim/case_files_test.cc sim/actuator_test.cc LIBS fotune_sim)
 fotune_add_test(trace_file_test SOURCES sim/trace_file_test.cc LIBS fotune_sim)
 fotune_add_test(space_test SOURCES tuning/space_test.cc LIBS fotune_tuning)
 fotune_add_test(feasibility_test SOURCES tuning/feasibility_test.cc LIBS fotune_tuning)
@@ -48,7 +48,14 @@ fotune_add_test(simulate_tune_command_test SOURCES cli/simulate_tune_command_tes
                 LIBS nlohmann_json::nlohmann_json)
 target_compile_definitions(simulate_tune_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
 add_dependencies(simulate_tune_command_test fotune)
+fotune_add_test(actuator_command_test SOURCES cli/actuator_command_test.cc
+                LIBS nlohmann_json::nlohmann_json)
+target_compile_definitions(actuator_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
+add_dependencies(actuator_command_test fotune)
 fotune_add_test(optimizer_test SOURCES tuning/optimizer_test.cc LIBS fotune_tuning)
+# Per-parameter plant uncertainty: pinned scalar draws, distribution bounds and spread, refusals.
+fotune_add_test(uncertainty_test SOURCES tuning/uncertainty_test.cc LIBS fotune_tuning)
+fotune_add_test(pagmo_optimizer_test SOURCES tuning/pagmo_optimizer_test.cc LIBS fotune_tuning)
 fotune_add_test(batch_test SOURCES tuning/batch_test.cc LIBS fotune_tuning)
 fotune_add_test(point_batch_test SOURCES tuning/point_batch_test.cc LIBS fotune_tuning)
 # The include direction cli -> studies -> tuning -> sim -> util (nothing below includes above).
@@ -66,6 +73,11 @@ fotune_add_test(study_command_test SOURCES cli/study_command_test.cc
 target_compile_definitions(study_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>"
                            FOTUNE_HAVE_MPI=$<BOOL:${FOTUNE_HAVE_MPI}>)
 add_dependencies(study_command_test fotune)
+# Per-parameter plant uncertainty through `fotune study`: draws in trials.csv, exit 2 on bad entries.
+fotune_add_test(uncertainty_command_test SOURCES cli/uncertainty_command_test.cc
+                LIBS nlohmann_json::nlohmann_json)
+target_compile_definitions(uncertainty_command_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
+add_dependencies(uncertainty_command_test fotune)
 fotune_add_test(validation_test SOURCES util/validation_test.cc util/atomic_file_test.cc
                 LIBS fotune_util)
 fotune_add_test(files_doc_test SOURCES docs/files_doc_test.cc LIBS fotune_study_kinds)

@@ -29,6 +29,22 @@ def test_a_short_tuning_improves_on_its_start(fotune, paper):
     assert again["ise"] == best["objective"]
 
 
+def test_a_pagmo_tuning_takes_its_settings_and_refuses_them_elsewhere(fotune, paper):
+    case, gains = paper
+    result = fotune.tune(case, gains, str(PAPER_SPACE), optimizer="pagmo:cmaes", max_evals=24,
+                         population=8, algorithm_options={"sigma0": 0.3}, seed=3, T=2.0)
+    assert result["summary"]["evaluations"] == 1 + 8 * 3  # the start, 8, 2 generations of 8
+    settings = result["gains"].provenance["optimizer"]["settings"]
+    assert settings["population"] == 8 and settings["generations"] == 2
+    assert settings["algorithm_options"]["sigma0"] == 0.3 and settings["seed"] == 3
+    assert result["evaluation"]["cost"] < result["start"]["cost"]
+    with pytest.raises(ValueError, match="population: nlopt:LN_COBYLA does not use it"):
+        fotune.tune(case, gains, str(PAPER_SPACE), population=8, max_evals=4, T=1.0)
+    with pytest.raises(ValueError, match=r"algorithm_options.eta1: pagmo:cmaes has no such"):
+        fotune.tune(case, gains, str(PAPER_SPACE), optimizer="pagmo:cmaes",
+                    algorithm_options={"eta1": 1.0}, T=1.0)
+
+
 def test_tuning_with_conditions_dict_inputs(fotune, paper):
     case, gains = paper
     space = json.loads(PAPER_SPACE.read_text())
@@ -72,6 +88,27 @@ def test_run_study_writes_what_fotune_study_writes(fotune, tmp_path):
     (tmp_path / "file").write_text("x")
     with pytest.raises(ValueError, match="is a file"):
         fotune.run_study(str(path), str(tmp_path / "file"))
+
+
+def test_run_study_draws_per_parameter_plant_uncertainty(fotune, tmp_path):
+    # The uncertainty object reaches the C++ reader as written: p1 within its range, p0 nominal.
+    study = {"name": "py_mc", "kind": "montecarlo", "seed": 3,
+             "case": str(PAPER_CASE), "gains": str(PAPER_GAINS), "horizon_s": 0.2,
+             "montecarlo": {"samples": 4,
+                            "uncertainty": {"plant_parameters": {"p1": {"range": [9, 11]}}}}}
+    path = tmp_path / "mc.json"
+    path.write_text(json.dumps(study))
+    result = fotune.run_study(str(path), str(tmp_path / "mc"), threads=1)
+    assert (result["ran"], result["failed"]) == (4, 0)
+    records = [json.loads(line) for line in
+               (tmp_path / "mc" / "trials.jsonl").read_text().splitlines()[1:]]
+    drawn = [r["result"]["sample"]["plant_parameters"] for r in records]
+    assert all(9 <= p[1] <= 11 and p[0] == 10 / 7 for p in drawn) and len(drawn) == 4
+    study["montecarlo"]["uncertainty"]["plant_parameters"] = {"p9": {"pct": 5}}
+    path.write_text(json.dumps(study))
+    with pytest.raises(ValueError, match=r"plant_parameters\.p9: unknown plant parameter"):
+        fotune.run_study(str(path), str(tmp_path / "bad"))
+    assert not (tmp_path / "bad").exists()
 
 
 def interrupt_after(seconds):

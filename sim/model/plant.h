@@ -13,6 +13,8 @@
 #include <string>
 #include <vector>
 
+#include "sim/model/actuator.h"
+
 namespace fotune::model {
 
 // d_i(t) = amplitude sin(frequency t + phase) + offset, or amplitude * expression(t).
@@ -67,6 +69,9 @@ class Plant {
   const std::vector<std::string>& f_expressions() const { return f_expressions_; }
   const std::vector<DisturbanceTerm>& disturbances() const { return disturbances_; }
   std::vector<DisturbanceTerm>& mutable_disturbances() { return disturbances_; }
+  // The actuator in front of the plant's input (actuator.h; default: none, u_a = u).
+  const Actuator& actuator() const { return actuator_; }
+  void set_actuator(const Actuator& actuator) { actuator_ = actuator; }
 
   // The orders of the states x_1..x_n of a multi-order plant, D^{a_i} x_i = ... (empty: every
   // state has the loop's order alpha, the usual case).
@@ -89,6 +94,7 @@ class Plant {
   std::vector<std::string> parameter_names_;
   std::vector<std::string> f_expressions_;
   std::vector<DisturbanceTerm> disturbances_;
+  Actuator actuator_;
   std::vector<double> orders_;
   std::string path_ = "case.plant";
   std::unique_ptr<Expressions> compiled_;

@@ -187,6 +187,17 @@ void DefEquality(py::class_<T>& cls, Equal equal) {
   });
 }
 
+// The case's alpha as the file writes it: a float, or the list of a multi-order plant's orders.
+py::object CaseAlpha(const Case& c) {
+  const std::vector<double>& orders = c.spec.plant.orders();
+  if (orders.empty()) return py::float_(c.spec.alpha);
+  return py::cast(orders);
+}
+std::string CaseAlphaText(const Case& c) {
+  const std::vector<double>& orders = c.spec.plant.orders();
+  return orders.empty() ? fmt::format("{}", c.spec.alpha) : nlohmann::json(orders).dump();
+}
+
 }  // namespace
 
 void RegisterFiles(py::module_& m) {
@@ -261,7 +272,8 @@ raises ValueError naming its JSON path (gains.r[2]) and leaves the set unchanged
   py::class_<Case> case_(m, "Case", R"(A case (a case file, docs/files.md): plant, alpha, x(0),
 disturbances, reference, horizon, step and solver.
 
-alpha, horizon_s and step_s read and write as floats, x0 as a numpy array, name and description
+alpha (a float, or a list for a multi-order plant), horizon_s and step_s read and write as
+floats, x0 as a numpy array, name and description
 as strings; plant, disturbances, reference and solver as the file's JSON values (dicts and lists;
 None when absent). A write is checked by the case-file reader: a bad value raises ValueError
 naming its JSON path (case.x0[1]) and leaves the case unchanged.)");
@@ -288,8 +300,7 @@ naming its JSON path (case.x0[1]) and leaves the case unchanged.)");
       "name", [](const Case& c) { return c.spec.name; }, "the case's name");
   scalar(
       "description", [](const Case& c) { return c.spec.description; }, "free text");
-  scalar(
-      "alpha", [](const Case& c) { return c.spec.alpha; }, "the fractional order, in (0, 1]");
+  scalar("alpha", CaseAlpha, "the fractional order in (0, 1], or a list: one per plant state");
   scalar(
       "x0",
       [](const Case& c) {
@@ -323,7 +334,7 @@ naming its JSON path (case.x0[1]) and leaves the case unchanged.)");
   });
   case_.def("__repr__", [](const Case& c) {
     return fmt::format("<fotune.Case '{}' n={} alpha={} T={} h={}>", c.spec.name, c.spec.order(),
-                       c.spec.alpha, c.spec.solver.final_time_s, c.spec.solver.step_s);
+                       CaseAlphaText(c), c.spec.solver.final_time_s, c.spec.solver.step_s);
   });
 
   m.def(

@@ -176,6 +176,9 @@ LanePece::LanePece(const FdeOptions& options, std::vector<double> alphas, int bl
   if (options.method != Method::kPece || options.history != HistoryAlgorithm::kSumOfExponentials) {
     throw std::invalid_argument("LanePece: needs solver.method 'pece' and solver.history 'soe'");
   }
+  if (!options.component_alpha.empty()) {
+    throw std::invalid_argument("LanePece: a lane has one order (component_alpha must be empty)");
+  }
   if (alphas_.empty() || alphas_.size() % kLaneGroup != 0 || blocks < 1) {
     throw std::invalid_argument(
         fmt::format("LanePece: {} alphas for groups of {} lanes, {} blocks per group",
@@ -223,7 +226,7 @@ LanePece::LanePece(const FdeOptions& options, std::vector<double> alphas, int bl
     const OfAlpha& o = of_alpha.at(alphas_[l]);
     const size_t g = l / Q, q = l % Q;
     ha_[g * Q + q] = o.ha;
-    hab_[g * Q + q] = o.ha * o.kernels.a0;  // as PeceStepper: run.ha * a0
+    hab_[g * Q + q] = o.ha * o.kernels.a0;  // as ComponentWeights: h^a * a0
     const int kernel_of[2] = {o.kernels.rectangle, o.kernels.trapezoid};
     for (int k = 0; k < 2; ++k) {
       const std::vector<double>& w = o.kernels.kernels[static_cast<size_t>(kernel_of[k])];

@@ -39,7 +39,8 @@ inline constexpr int kLaneGroup = 8;
 
 class LanePece final : public StepEngine {
  public:
-  // `options` as FdeSolver's (validated; method pece, history soe; options.alpha is not used),
+  // `options` as FdeSolver's (validated; method pece, history soe, no component_alpha;
+  // options.alpha is not used),
   // `alphas` one per lane (groups * kLaneGroup entries, each in (0, 1]), `blocks` >= 1 blocks per
   // group. Throws std::invalid_argument otherwise.
   LanePece(const FdeOptions& options, std::vector<double> alphas, int blocks);
@@ -56,7 +57,7 @@ class LanePece final : public StepEngine {
   void Push(const double* f) override;
   // X_n at t = n h from X_{n-1} in `x`, as PeceStepper::Step with each lane's alpha: the
   // rectangle predictor, then corrector_passes trapezoidal corrections through system.rhs.
-  // run.ha is not used (each lane has its own h^a). Counts the evaluations in `summary`; never
+  // Each lane has its own h^a. Counts the evaluations in `summary`; never
   // fails (nullopt).
   std::optional<std::string> Step(const RunInputs& run, int n, double t, Eigen::VectorXd& x,
                                   SolveSummary& summary) override;

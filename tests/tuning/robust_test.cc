@@ -286,8 +286,14 @@ TEST(RobustObjective, TheStepCheckRunsOnTheNominalCase) {
   const StepCheck check = CheckStep(problem, x);
   TuningProblem::Workspace ws;
   const model::SimulationResult nominal = problem.Simulate(problem.space().ToGains(x), ws);
-  ASSERT_EQ(check.metrics.size(), 1u);
-  EXPECT_EQ(check.metrics[0].at_h, problem.objective().Evaluate(nominal, 2.0).parts.at(0).second);
+  // The term, then the effort (max_abs_u, tv_u), each the nominal run's value.
+  const ObjectiveValue value = problem.objective().Evaluate(nominal, 2.0);
+  ASSERT_EQ(check.metrics.size(), 3u);
+  EXPECT_EQ(check.metrics[0].at_h, value.parts.at(0).second);
+  EXPECT_EQ(check.metrics[1].name, "max_abs_u");
+  EXPECT_EQ(check.metrics[1].at_h, nominal.metrics.max_abs_u);
+  EXPECT_EQ(check.metrics[2].name, "tv_u");
+  EXPECT_EQ(check.metrics[2].at_h, nominal.metrics.tv_u);
 }
 
 // provenance.robust.scenario_bound of an exported gain set: N the drawn scenarios (the nominal one

@@ -8,9 +8,9 @@
 #   results/genesio_tesi/ a plant of the user's own (FO Genesio-Tesi, expression reference)
 #   results/paper/check.* the stability conditions of the paper's gains, and the search showing
 #                         that all of them cannot hold (docs/model.md section 7)
-#   results/paper/tune_*/ short tunings (NLopt and Ceres) at the paper's control effort
-#                         (objectives/ise_effort.json) with ab, bb hard: best gains, history,
-#                         convergence.png, overlay.png; tuned_nlopt/ the tuned run against the paper's
+#   results/paper/tune_*/ tunings (COBYLA and Ceres short, CMA-ES longer) at the paper's control
+#                         effort (objectives/ise_effort.json) with ab, bb hard: best gains, history,
+#                         convergence.png, overlay.png; tuned_*/ the tuned run against the paper's
 #   results/<study>/      the shipped studies: robustness Monte Carlo, filter comparison, observer
 #                         sweep, multistart tuning
 #   results/paper_pareto/ the ISE against max|u| front (NSGA-II, ab and bb hard): pareto.csv,
@@ -70,6 +70,14 @@ rm -rf results/paper/tune_nlopt results/paper/tune_ceres results/paper/tuned_nlo
   echo "tune_ceres: exit $? (verdict in results/paper/tune_ceres/summary.json)"
 "$fotune" simulate --case "$case" --gains results/paper/tune_nlopt/best_gains.json \
   --compare-with "$gains" --out results/paper/tuned_nlopt --plot
+# The single tuning to use: pagmo2's CMA-ES (population 16, 2500 simulations, about 30 s on two
+# cores) reaches a lower ISE at the same effort than COBYLA's short run above (docs/tuning.md).
+rm -rf results/paper/tune_cmaes results/paper/tuned_cmaes
+"$fotune" tune --case "$case" --gains "$gains" --space "$space" \
+  --objective "$effort" --optimizer pagmo:cmaes --population 16 --seed 2 --conditions ab,bb \
+  --constraint-mode hard --max-evals 2500 --out results/paper/tune_cmaes
+"$fotune" simulate --case "$case" --gains results/paper/tune_cmaes/best_gains.json \
+  --compare-with "$gains" --out results/paper/tuned_cmaes --plot
 
 echo "== 5. studies (parallel on every core, deterministic, journalled)"
 for study in robustness_mc filter_comparison sweep_observer paper_multistart; do

@@ -24,8 +24,8 @@ struct ExitCodeInfo {
 inline constexpr ExitCodeInfo kExitCodes[] = {
     {kExitOk, "done (check: all conditions hold)"},
     {kExitResultFail,
-     "a run diverged or failed (check: a condition fails; tune: the verdict is infeasible or "
-     "failed; study: trials failed)"},
+     "a run diverged or failed (check: a condition fails; tune: the verdict is infeasible, "
+     "failed or step_unresolved; study: trials failed)"},
     {kExitBadInput, "bad input: a command line, file or value (nothing written)"},
     {kExitInternal, "internal error (a bug in fotune)"},
 };

@@ -176,6 +176,56 @@ std::unique_ptr<tuning::Optimizer> MakeTuneOptimizer(const TuneArgs& args) {
   return optimizer;
 }
 
+// What `tune` prints after the run: the optimiser's reports, start against best, the step check
+// (and the choice of a resolved point) and the verdict's reason when it is not feasible.
+void PrintTuning(const tuning::TuningRun& run, const TuneArgs& args,
+                 const tuning::ConstraintOptions& constraints, int order) {
+  const std::string &brief = run.optimizer.brief, &full = run.optimizer.full;
+  const tuning::Evaluation &start = run.start, &best = run.best;
+  const tuning::Verdict judged = run.judged;
+  const std::vector<std::string>& failing = run.failing;
+  fmt::print("{}\n{}", brief, full);
+  fmt::print(
+      "start cost {:.6g} -> best cost {:.6g} ({:+.1f}%), {} evaluations in all: the start and "
+      "{} by the optimiser ({} failed)\n",
+      start.cost, best.cost, -100.0 * (start.cost > 0 ? 1.0 - best.cost / start.cost : 0.0),
+      run.evaluations, run.evaluations - 1, run.failures);
+  fmt::print("{}\n", run.step_check.Summary());
+  if (run.resolved_rank > 0) {
+    fmt::print(
+        "the optimum (cost {:.6g}) was step-unresolved: best_gains.json is the best resolved "
+        "feasible point, candidate {} of {} step checks (cost {:.6g})\n",
+        run.optimum_cost, run.resolved_rank, run.step_checks, best.cost);
+  } else if (!run.step_check.resolved && run.step_checks > 1) {
+    fmt::print("none of the {} best feasible points checked is resolved at this step\n",
+               run.step_checks);
+  }
+  if (judged == tuning::Verdict::kFailed) {
+    fmt::print(
+        "FAILED: no evaluated point ran to T ({}); the written gains are the start's and "
+        "must not be deployed.\n",
+        best.failure);
+  }
+  if (judged == tuning::Verdict::kInfeasible) {
+    fmt::print(
+        "INFEASIBLE: no evaluated point satisfies every constraint; the written gains are the "
+        "least-violating point, failing {} (normalised margins; all margins above).\n",
+        fmt::join(failing, ", "));
+    if (args.optimizer == "ceres") {  // no inequality constraints in Ceres
+      fmt::print(
+          "{} took the conditions and limits as penalty residuals (weight {:g}), not as hard "
+          "constraints; the verdict judges them as hard.\n",
+          args.optimizer, constraints.penalty_weight);
+    }
+    if (tuning::ProvablyInfeasible(constraints.conditions, order)) {
+      fmt::print(
+          "docs/model.md section 7 proves it: H > 0 together with ab_1..ab_{} > 0 is impossible "
+          "(H < b02/n - 4(n-1) b02 < 0 for every gain set).\n",
+          order - 1);
+    }
+  }
+}
+
 int RunTune(const TuneArgs& args) {
   io::CaseSpec spec = io::LoadCaseFile(args.case_file);
   if (args.T->count()) {
@@ -222,10 +272,8 @@ int RunTune(const TuneArgs& args) {
                    space.dimension(), args.optimizer, r.start.cost,
                    r.start.failed ? " (start run failed: " + r.start.failure + ")" : "");
       });
-  const std::string &brief = run.optimizer.brief, &full = run.optimizer.full;
-  const tuning::Evaluation &start = run.start, &best = run.best;
+  const tuning::Evaluation& best = run.best;
   const tuning::Verdict judged = run.judged;
-  const std::vector<std::string>& failing = run.failing;
 
   const std::filesystem::path out(args.out_dir);
   ClaimOutputDir(out, args.force);
@@ -236,37 +284,7 @@ int RunTune(const TuneArgs& args) {
   WriteFileAtomically(out / "summary.json",
                       [&](std::ostream& o) { o << run.summary.dump(2) << "\n"; });
 
-  fmt::print("{}\n{}", brief, full);
-  fmt::print(
-      "start cost {:.6g} -> best cost {:.6g} ({:+.1f}%), {} evaluations in all: the start and "
-      "{} by the optimiser ({} failed)\n",
-      start.cost, best.cost, -100.0 * (start.cost > 0 ? 1.0 - best.cost / start.cost : 0.0),
-      run.evaluations, run.evaluations - 1, run.failures);
-  fmt::print("{}\n", run.step_check.Summary());
-  if (judged == tuning::Verdict::kFailed) {
-    fmt::print(
-        "FAILED: no evaluated point ran to T ({}); the written gains are the start's and "
-        "must not be deployed.\n",
-        best.failure);
-  }
-  if (judged == tuning::Verdict::kInfeasible) {
-    fmt::print(
-        "INFEASIBLE: no evaluated point satisfies every constraint; the written gains are the "
-        "least-violating point, failing {} (normalised margins; all margins above).\n",
-        fmt::join(failing, ", "));
-    if (args.optimizer == "ceres") {  // no inequality constraints in Ceres
-      fmt::print(
-          "{} took the conditions and limits as penalty residuals (weight {:g}), not as hard "
-          "constraints; the verdict judges them as hard.\n",
-          args.optimizer, constraints.penalty_weight);
-    }
-    if (tuning::ProvablyInfeasible(constraints.conditions, spec.order())) {
-      fmt::print(
-          "docs/model.md section 7 proves it: H > 0 together with ab_1..ab_{} > 0 is impossible "
-          "(H < b02/n - 4(n-1) b02 < 0 for every gain set).\n",
-          spec.order() - 1);
-    }
-  }
+  PrintTuning(run, args, constraints, spec.order());
   fmt::print("wrote {}/best_gains.json, history.csv, summary.json\n", out.string());
   if (args.plot) {
     for (const auto& f : DrawFiguresOrWarn(
@@ -274,7 +292,8 @@ int RunTune(const TuneArgs& args) {
       fmt::print("wrote {}\n", f);
     }
   }
-  return judged == tuning::Verdict::kInfeasible || judged == tuning::Verdict::kFailed
+  const bool unresolved = !run.step_check.resolved && judged != tuning::Verdict::kFailed;
+  return judged == tuning::Verdict::kInfeasible || judged == tuning::Verdict::kFailed || unresolved
              ? kExitResultFail
              : kExitOk;
 }
@@ -286,7 +305,7 @@ std::function<int()> AddTuneCommand(CLI::App& app) {
   CLI::App* cmd = app.add_subcommand(
       "tune",
       "Tune gains over a space with NLopt, Ceres or pagmo2 (exit 1 when the verdict is "
-      "infeasible)");
+      "infeasible, failed or step_unresolved)");
   cmd->add_option("--case", args->case_file, "case file (JSON)")->required();
   cmd->add_option("--gains", args->gains_file, "base gain file (JSON)")->required();
   cmd->add_option("--space", args->space_file, "parameter space file (JSON)")->required();

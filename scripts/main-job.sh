@@ -61,7 +61,8 @@ effort=studies/objectives/ise_effort.json
 rm -rf results/paper/tune_nlopt results/paper/tune_ceres results/paper/tuned_nlopt  # fresh runs
 "$fotune" tune --case "$case" --gains "$gains" --space "$space" \
   --objective "$effort" --optimizer nlopt:LN_COBYLA --conditions ab,bb \
-  --constraint-mode hard --max-evals 150 --out results/paper/tune_nlopt
+  --constraint-mode hard --max-evals 150 --out results/paper/tune_nlopt ||
+  echo "tune_nlopt: exit $? (verdict in results/paper/tune_nlopt/summary.json)"
 # Ceres takes the conditions and limits as penalty residuals; its verdict judges them as hard and
 # is infeasible (exit 1) when one still fails at its best point: said, and the job goes on.
 "$fotune" tune --case "$case" --gains "$gains" --space "$space" \
@@ -75,7 +76,8 @@ rm -rf results/paper/tune_nlopt results/paper/tune_ceres results/paper/tuned_nlo
 rm -rf results/paper/tune_cmaes results/paper/tuned_cmaes
 "$fotune" tune --case "$case" --gains "$gains" --space "$space" \
   --objective "$effort" --optimizer pagmo:cmaes --population 16 --seed 2 --conditions ab,bb \
-  --constraint-mode hard --max-evals 2500 --out results/paper/tune_cmaes
+  --constraint-mode hard --max-evals 2500 --out results/paper/tune_cmaes ||
+  echo "tune_cmaes: exit $? (verdict in results/paper/tune_cmaes/summary.json)"
 "$fotune" simulate --case "$case" --gains results/paper/tune_cmaes/best_gains.json \
   --compare-with "$gains" --out results/paper/tuned_cmaes --plot
 

@@ -152,6 +152,38 @@ std::string StepCheck::Summary() const {
       h, h_half, numbers, failure.empty() ? "" : "; " + failure);
 }
 
+ResolvedChoice ChooseResolved(const TuningProblem& problem, const Evaluation& best,
+                              const std::vector<Evaluation>& history,
+                              const StepCheckOptions& options, int max_checks) {
+  ResolvedChoice choice{best, CheckStep(problem, best.x, options), 1, 0};
+  if (choice.check.resolved || !best.feasible || best.failed) return choice;
+  std::vector<const Evaluation*> candidates;
+  for (const Evaluation& e : history) {
+    if (e.feasible && !e.failed && std::isfinite(e.cost)) candidates.push_back(&e);
+  }
+  std::stable_sort(candidates.begin(), candidates.end(),
+                   [](const Evaluation* a, const Evaluation* b) { return a->cost < b->cost; });
+  std::vector<const std::vector<double>*> seen = {&best.x};
+  int rank = 0;
+  for (const Evaluation* e : candidates) {
+    if (choice.checked >= max_checks) break;
+    if (std::any_of(seen.begin(), seen.end(), [&](const auto* x) { return *x == e->x; })) {
+      continue;
+    }
+    seen.push_back(&e->x);
+    ++rank;
+    StepCheck check = CheckStep(problem, e->x, options);
+    ++choice.checked;
+    if (check.resolved) {
+      choice.best = *e;
+      choice.check = std::move(check);
+      choice.rank = rank;
+      break;
+    }
+  }
+  return choice;
+}
+
 std::string VerdictWithStepCheck(const std::string& verdict, const StepCheck& check) {
   return check.resolved || verdict == "failed" ? verdict : verdict + ", step_unresolved";
 }

@@ -64,6 +64,24 @@ struct StepCheck {
 StepCheck CheckStep(const TuningProblem& problem, const std::vector<double>& x,
                     const StepCheckOptions& options = {});
 
+// The best point that passes the step check. `best` itself when it does; otherwise, when `best`
+// is feasible, the other feasible evaluations of `history` (distinct points, by cost, the
+// earliest first among equal costs), each step-checked in turn, up to `max_checks` checks in
+// all: the first resolved one is chosen. When none is (or `best` is not feasible), `best` stays
+// with its unresolved check. `checked` counts the checks made, `rank` the chosen point's place
+// in that order (0: `best`).
+struct ResolvedChoice {
+  Evaluation best;
+  StepCheck check;
+  int checked = 0;
+  int rank = 0;
+};
+inline constexpr int kStepChecksPerTuning = 8;
+ResolvedChoice ChooseResolved(const TuningProblem& problem, const Evaluation& best,
+                              const std::vector<Evaluation>& history,
+                              const StepCheckOptions& options = {},
+                              int max_checks = kStepChecksPerTuning);
+
 // `verdict` ("feasible", ...) with ", step_unresolved" appended when the check is not resolved
 // ("failed" stays as it is: the run at h did not reach T, there is nothing to resolve).
 std::string VerdictWithStepCheck(const std::string& verdict, const StepCheck& check);

@@ -40,18 +40,29 @@ TuningRun RunTuning(const TuningProblem& problem, const Optimizer& optimizer,
 
   run.optimizer = optimizer.Run(problem, x0, tracker);
   tracker.Best(run.best);
-  run.judged = JudgeTuning(problem, run.best);
-  run.step_check = CheckStep(problem, run.best.x, options.step_check);
-  run.verdict = VerdictWithStepCheck(VerdictName(run.judged), run.step_check);
   run.evaluations = tracker.count();
   run.failures = tracker.failures();
   run.history = tracker.History();
+  // The best point is the best resolved one (step_check.h): an unresolved optimum's numbers
+  // belong to the step.
+  run.optimum_cost = run.best.cost;
+  ResolvedChoice choice = ChooseResolved(problem, run.best, run.history, options.step_check);
+  run.best = std::move(choice.best);
+  run.step_check = std::move(choice.check);
+  run.step_checks = choice.checked;
+  run.resolved_rank = choice.rank;
+  run.judged = JudgeTuning(problem, run.best);
+  run.verdict = VerdictWithStepCheck(VerdictName(run.judged), run.step_check);
 
   const Provenance provenance{
       options.case_file, optimizer.name(),          optimizer.SettingsJson(),
       run.evaluations,   run.optimizer.wall_time_s, options.seed,
       run.verdict,       run.step_check.ToJson()};
   run.best_gains = BestGainsJson(problem, run.best, provenance);
+  if (run.step_checks > 1) {
+    run.best_gains["provenance"]["step_check"]["selection"] = {{"checked", run.step_checks},
+                                                               {"rank", run.resolved_rank}};
+  }
   if (!run.start_clamped.empty()) {
     nlohmann::json clamped = nlohmann::json::array();
     for (const Space::ClampedCoordinate& c : run.start_clamped) {

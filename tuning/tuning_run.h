@@ -1,8 +1,10 @@
 // One tuning run from a base gain set, as `fotune tune` and the Python module's fotune.tune do
 // it: the start is the base gains' point of the space clamped into its bounds (and said so),
-// evaluated first; then the optimiser; then the verdict of the best point, its step check at
-// h/2, the exported gain file with provenance, the summary and the history. Front ends only
-// load files, print and write what this returns.
+// evaluated first; then the optimiser; then the best resolved point (its step check at h/2: the
+// optimum when it is resolved, else the best feasible evaluation that is, among at most
+// kStepChecksPerTuning checks; ChooseResolved, step_check.h), its verdict, the exported gain file
+// with provenance, the summary and the history. Front ends only load files, print and write
+// what this returns.
 //
 //   TuningProblem problem(spec, space, objective, constraints);
 //   std::unique_ptr<Optimizer> optimizer = MakeOptimizer("nlopt:LN_COBYLA", settings);
@@ -39,10 +41,15 @@ struct TuningRun {
   // The base gains' coordinates outside the space, each clamped to its bound for the start.
   std::vector<Space::ClampedCoordinate> start_clamped;
   Evaluation start;  // evaluation 1: the (clamped) base point
-  Evaluation best;   // the Tracker's best (best feasible, else least violating)
+  Evaluation best;   // the best resolved point (else the Tracker's best: best feasible, else
+                     // least violating)
   OptimizerSummary optimizer;
   Verdict judged = Verdict::kUnconstrained;
-  StepCheck step_check;
+  StepCheck step_check;  // of `best`
+  // Step checks made to choose `best` (ChooseResolved: 1 when the optimum was resolved) and the
+  // chosen point's rank among the candidates (0: the optimum itself).
+  int step_checks = 0, resolved_rank = 0;
+  double optimum_cost = 0.0;        // the Tracker's best cost (best.cost unless resolved_rank > 0)
   std::string verdict;              // VerdictWithStepCheck(VerdictName(judged), step_check)
   int evaluations = 0;              // the start and the optimiser's
   int failures = 0;                 // evaluations whose run failed

@@ -86,7 +86,11 @@ class ReportCommandTest : public testing_cli::FotuneTest {
                effort +
                " --optimizer nlopt:LN_COBYLA --conditions ab --max-evals 12 --out "
                "results/paper/tune_nlopt");
-    ASSERT_EQ(r.code, 0) << r.out << r.err;
+    // Exit 1 exactly when the verdict is not plainly feasible (at this case's coarse step the
+    // short tuning's best may be step_unresolved).
+    const std::string verdict =
+        nlohmann::json::parse(ReadFile(tmp_ / "results/paper/tune_nlopt/summary.json"))["verdict"];
+    ASSERT_EQ(r.code, verdict == "feasible" ? 0 : 1) << verdict << r.out << r.err;
     r = Fotune("simulate --case " + kase +
                " --gains results/paper/tune_nlopt/best_gains.json --compare-with " + gains +
                " --out results/paper/tuned_nlopt");

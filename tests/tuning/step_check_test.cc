@@ -157,6 +157,66 @@ TEST(StepCheck, TheSlopeOfUIsJudgedOnlyWhenALimitNamesIt) {
       << judged.Summary();
 }
 
+// The largest judged change of a check (what the tolerance is compared with).
+double LargestChange(const StepCheck& c) {
+  double worst = c.u_peak_rel_diff;
+  for (const StepCheckMetric& m : c.metrics) worst = std::max(worst, m.rel_change);
+  return worst;
+}
+
+// An unresolved optimum gives way to the best resolved feasible point of the history; an
+// infeasible optimum, or a history without a resolved point, keeps the optimum.
+TEST(StepCheck, TheBestResolvedFeasiblePointIsChosen) {
+  const PaperRun s = PaperSetup(1.0, 1e-3);
+  TuningProblem::Workspace ws;
+  std::vector<Evaluation> history;
+  for (const double c : {0.8, 3.0, 12.0}) {
+    std::vector<double> x = s.x;
+    x[0] = s.problem.space().FromGains([&] {
+      model::GainSet g = s.gains;
+      for (double& ci : g.c) ci = c;
+      return g;
+    }())[0];
+    history.push_back(s.problem.Evaluate(x, ws));
+  }
+  // A tolerance between the points' changes: the smallest change resolves, the others do not.
+  std::vector<double> change;
+  for (const Evaluation& e : history) change.push_back(LargestChange(CheckStep(s.problem, e.x)));
+  const auto smallest = std::min_element(change.begin(), change.end()) - change.begin();
+  double next = HUGE_VAL;
+  for (size_t k = 0; k < change.size(); ++k) {
+    if (static_cast<long>(k) != smallest) next = std::min(next, change[k]);
+  }
+  ASSERT_LT(change[smallest], next);
+  StepCheckOptions options;
+  options.tolerance = (change[smallest] + next) / 2;
+  // Every point feasible; the resolved one costs most, so it is the last candidate.
+  const size_t resolved = static_cast<size_t>(smallest);
+  const size_t first = resolved == 0 ? 1 : 0, second = resolved == 2 ? 1 : 2;
+  for (Evaluation& e : history) e.feasible = true;
+  history[first].cost = 1.0;  // the optimum
+  history[second].cost = 2.0;
+  history[resolved].cost = 3.0;
+  const Evaluation& optimum = history[first];
+  const ResolvedChoice choice = ChooseResolved(s.problem, optimum, history, options);
+  EXPECT_TRUE(choice.check.resolved);
+  EXPECT_EQ(choice.best.x, history[smallest].x);
+  EXPECT_EQ(choice.checked, 3);  // the optimum, the other unresolved point, the resolved one
+  EXPECT_EQ(choice.rank, 2);
+  // A budget of two checks stops before it.
+  const ResolvedChoice short_budget = ChooseResolved(s.problem, optimum, history, options, 2);
+  EXPECT_FALSE(short_budget.check.resolved);
+  EXPECT_EQ(short_budget.best.x, optimum.x);
+  EXPECT_EQ(short_budget.checked, 2);
+  EXPECT_EQ(short_budget.rank, 0);
+  // An infeasible optimum is kept as it is: nothing else is checked.
+  Evaluation infeasible = optimum;
+  infeasible.feasible = false;
+  const ResolvedChoice kept = ChooseResolved(s.problem, infeasible, history, options);
+  EXPECT_EQ(kept.checked, 1);
+  EXPECT_EQ(kept.best.x, optimum.x);
+}
+
 TEST(StepCheck, BadToleranceIsRefusedNamingTheField) {
   const PaperRun s = PaperSetup(0.1, 1e-3);
   for (const double tol : {0.0, -1.0, std::nan(""), HUGE_VAL}) {

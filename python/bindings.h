@@ -20,6 +20,7 @@
 
 #include "sim/io/case_file.h"
 #include "sim/model/gains.h"
+#include "tuning/problem.h"
 #include "util/cancel.h"
 
 namespace fotune::python {
@@ -52,8 +53,24 @@ struct Case {
   static Case FromJsonValue(nlohmann::json json, std::string default_name);
 };
 
-void RegisterFiles(py::module_& m);  // files.cc: Gains, Case, load_gains, load_case
-void RegisterRuns(py::module_& m);   // run.cc: simulate, check, tune, run_study
+void RegisterFiles(py::module_& m);    // files.cc: Gains, Case, load_gains, load_case
+void RegisterRuns(py::module_& m);     // run.cc: simulate, check, tune, run_study
+void RegisterProblem(py::module_& m);  // problem.cc: Problem
+
+// An evaluation as fotune.tune returns it: {"x", "cost", "objective", "feasible", "failed",
+// "failure", "parts", "metrics", "margins" ({name: value}), "rhs_evals", "batched"} and, for a
+// robust objective, "scenarios", "yield", "failed_scenarios" (run.cc).
+py::dict EvaluationDict(const tuning::Evaluation& e);
+// The tuning problem of fotune.tune's arguments (run.cc): case and gains objects; space and
+// objective file paths or dicts (objective None: ISE over [0, T]); conditions "none" or a
+// condition list; constraint_mode "hard" | "penalty"; T overrides the case's horizon. Bad input
+// raises ValueError naming the argument or JSON path.
+tuning::TuningProblem MakeTuningProblem(const Case& c, const Gains& gains,
+                                        const py::object& space_arg,
+                                        const py::object& objective_arg,
+                                        const std::string& conditions,
+                                        const std::string& constraint_mode, double penalty_weight,
+                                        const std::string& filter, std::optional<double> T);
 
 // Runs work(cancel) on a worker thread while the calling thread waits with the GIL released,
 // taking it back every 50 ms to call PyErr_CheckSignals (which must run with the GIL held, on the

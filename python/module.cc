@@ -15,6 +15,7 @@ PYBIND11_MODULE(fotune, m) {
   m.attr("__version__") = fotune::tuning::FotuneVersion();
   fotune::python::RegisterFiles(m);
   fotune::python::RegisterRuns(m);
+  fotune::python::RegisterProblem(m);
   m.def("metric_names", &fotune::model::MetricNames,
         "the metrics of metrics.json and objectives, in table order");
   m.def("trace_columns", &fotune::model::TraceColumns, py::arg("n"), py::arg("applied") = false,

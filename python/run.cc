@@ -45,26 +45,6 @@ py::dict Pairs(const std::vector<std::pair<std::string, double>>& pairs) {
   return out;
 }
 
-py::dict EvaluationDict(const tuning::Evaluation& e) {
-  py::dict d;
-  d["x"] = e.x;
-  d["cost"] = e.cost;
-  d["objective"] = e.objective;
-  d["feasible"] = e.feasible;
-  d["failed"] = e.failed;
-  d["failure"] = e.failure;
-  d["parts"] = Pairs(e.parts);
-  d["metrics"] = Pairs(e.metrics);
-  d["margins"] = Pairs(e.margins);
-  d["rhs_evals"] = e.rhs_evals;
-  if (e.scenarios > 0) {
-    d["scenarios"] = e.scenarios;
-    d["yield"] = e.yield;
-    d["failed_scenarios"] = e.failed_scenarios;
-  }
-  return d;
-}
-
 void CheckOrder(const Gains& gains, const Case& c) {
   if (gains.gains.order() != c.spec.order()) {
     throw std::invalid_argument(
@@ -106,6 +86,63 @@ std::unique_ptr<tuning::Optimizer> MakeTuneOptimizer(
 }
 
 }  // namespace
+
+py::dict EvaluationDict(const tuning::Evaluation& e) {
+  py::dict d;
+  d["x"] = e.x;
+  d["cost"] = e.cost;
+  d["objective"] = e.objective;
+  d["feasible"] = e.feasible;
+  d["failed"] = e.failed;
+  d["failure"] = e.failure;
+  d["parts"] = Pairs(e.parts);
+  d["metrics"] = Pairs(e.metrics);
+  d["margins"] = Pairs(e.margins);
+  d["rhs_evals"] = e.rhs_evals;
+  d["batched"] = e.batched;
+  if (e.scenarios > 0) {
+    d["scenarios"] = e.scenarios;
+    d["yield"] = e.yield;
+    d["failed_scenarios"] = e.failed_scenarios;
+  }
+  return d;
+}
+
+tuning::TuningProblem MakeTuningProblem(const Case& c, const Gains& gains,
+                                        const py::object& space_arg,
+                                        const py::object& objective_arg,
+                                        const std::string& conditions,
+                                        const std::string& constraint_mode, double penalty_weight,
+                                        const std::string& filter, std::optional<double> T) {
+  io::CaseSpec spec = c.spec;
+  if (T) {
+    spec.solver.final_time_s = *T;
+    util::ThrowIfProblems(spec.solver.Validate());
+  }
+  CheckOrder(gains, c);
+  const model::GainSet& base = gains.gains;
+  tuning::Space space = FileOrValue(
+      space_arg, "space", [&](const std::string& f) { return tuning::Space::Load(f, base); },
+      [&](const nlohmann::json& j) { return tuning::Space::FromJson(j, base); });
+  tuning::Objective objective =
+      objective_arg.is_none()
+          ? tuning::Objective()
+          : FileOrValue(
+                objective_arg, "objective",
+                [](const std::string& f) { return tuning::Objective::Load(f); },
+                [](const nlohmann::json& j) { return tuning::Objective::FromJson(j); });
+  tuning::ConstraintOptions constraints;
+  if (conditions != "none")
+    constraints.conditions = tuning::ParseConditionList(conditions, spec.order());
+  if (constraint_mode != "hard" && constraint_mode != "penalty") {
+    throw std::invalid_argument(fmt::format(
+        "constraint_mode: must be \"hard\" or \"penalty\", got \"{}\"", constraint_mode));
+  }
+  constraints.mode = tuning::ConstraintModeFromName(constraint_mode);
+  constraints.penalty_weight = penalty_weight;
+  return tuning::TuningProblem(spec, space, objective, constraints,
+                               model::FilterKindFromName(filter));
+}
 
 void RegisterRuns(py::module_& m) {
   m.def(
@@ -179,32 +216,9 @@ Q: None (the set's own), "identity", "diag:q1,...,qn", a file, or an n x n matri
          double step_check_tol, std::optional<double> T, std::optional<int> population,
          std::optional<int> generations,
          std::optional<std::map<std::string, double>> algorithm_options) {
-        io::CaseSpec spec = c.spec;
-        if (T) {
-          spec.solver.final_time_s = *T;
-          util::ThrowIfProblems(spec.solver.Validate());
-        }
-        CheckOrder(gains, c);
-        const model::GainSet& base = gains.gains;
-        tuning::Space space = FileOrValue(
-            space_arg, "space", [&](const std::string& f) { return tuning::Space::Load(f, base); },
-            [&](const nlohmann::json& j) { return tuning::Space::FromJson(j, base); });
-        tuning::Objective objective =
-            objective_arg.is_none()
-                ? tuning::Objective()
-                : FileOrValue(
-                      objective_arg, "objective",
-                      [](const std::string& f) { return tuning::Objective::Load(f); },
-                      [](const nlohmann::json& j) { return tuning::Objective::FromJson(j); });
-        tuning::ConstraintOptions constraints;
-        if (conditions != "none")
-          constraints.conditions = tuning::ParseConditionList(conditions, spec.order());
-        if (constraint_mode != "hard" && constraint_mode != "penalty") {
-          throw std::invalid_argument(fmt::format(
-              "constraint_mode: must be \"hard\" or \"penalty\", got \"{}\"", constraint_mode));
-        }
-        constraints.mode = tuning::ConstraintModeFromName(constraint_mode);
-        constraints.penalty_weight = penalty_weight;
+        tuning::TuningProblem problem =
+            MakeTuningProblem(c, gains, space_arg, objective_arg, conditions, constraint_mode,
+                              penalty_weight, filter, T);
         tuning::OptimizerSettings settings;
         settings.max_evaluations = max_evals;
         if (max_time) settings.max_time_s = *max_time;
@@ -228,12 +242,10 @@ Q: None (the set's own), "identity", "diag:q1,...,qn", a file, or an n x n matri
         if (threads) options.threads = *threads;
         options.step_check.tolerance = step_check_tol;
         util::ThrowIfProblems(options.step_check.Validate());
-        tuning::TuningProblem problem(spec, space, objective, constraints,
-                                      model::FilterKindFromName(filter));
         optimizer->CheckProblem(problem);
         tuning::TuningRun run = RunReleased([&](const util::CancelFlag& cancel) {
           problem.set_cancel(&cancel);
-          return tuning::RunTuning(problem, *optimizer, base, options);
+          return tuning::RunTuning(problem, *optimizer, gains.gains, options);
         });
         const tuning::HistoryTable table = tuning::MakeHistoryTable(problem, run.history);
         py::dict out;

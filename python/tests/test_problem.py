@@ -179,3 +179,23 @@ def test_a_robust_objective_gives_its_yield_the_same_at_any_thread_count(fotune,
         same(e, two.evaluate(row))
     for a, b in zip(many, two.evaluate_many(X)):
         same(a, b)
+
+
+def test_ctrl_c_stops_evaluate_many_and_the_problem_stays_usable(fotune, paper):
+    import os
+    import signal
+    import threading
+    case, gains = paper
+    p = fotune.Problem(case, gains, str(PAPER_SPACE), T=20.0, threads=2)
+    X = points(p, 256)  # 256 runs of T = 20: tens of seconds if not stopped
+    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            p.evaluate_many(X)
+    finally:
+        timer.cancel()
+    # The problem is usable afterwards and gives the bits of a fresh one.
+    x = X[0]
+    fresh = fotune.Problem(case, gains, str(PAPER_SPACE), T=20.0, threads=2)
+    same(p.evaluate(x), fresh.evaluate(x))

@@ -83,13 +83,15 @@ void AddResults(Report& r, const fs::path& dir) {
 // The results of `dir`; a result file that is not JSON, or whose content is not what fotune
 // writes, is bad input naming it (or the directory).
 void AddDirectory(Report& r, const fs::path& dir) {
+  studies::report::ForgetFilesRead();
   try {
     AddResults(r, dir);
   } catch (const std::invalid_argument& e) {
     throw UsageError(e.what());
   } catch (const json::exception& e) {
-    throw UsageError(fmt::format("{}: a result file there does not hold what fotune writes ({})",
-                                 dir.string(), e.what()));
+    throw UsageError(
+        fmt::format("{}: a result file there ({}) does not hold what fotune writes ({})",
+                    dir.string(), studies::report::FilesRead(), e.what()));
   }
 }
 

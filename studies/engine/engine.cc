@@ -316,9 +316,20 @@ EngineResult RunTrials(const Study& study, const EngineOptions& options) {
   return result;
 }
 
+std::string ResumedResultError(const std::filesystem::path& out_dir, const std::exception& e) {
+  return fmt::format("{}: a resumed trial's result does not hold what fotune writes ({})",
+                     (out_dir / kJournalName).string(), e.what());
+}
+
 EngineResult RunStudy(const Study& study, const EngineOptions& options) {
   EngineResult result = RunTrials(study, options);
-  const nlohmann::json kind = study.summarize ? study.summarize(result.trials) : nlohmann::json();
+  nlohmann::json kind;
+  try {
+    if (study.summarize) kind = study.summarize(result.trials);
+  } catch (const nlohmann::json::exception& e) {
+    if (result.skipped == 0) throw;  // no resumed trial: not the journal's doing
+    throw std::invalid_argument(ResumedResultError(options.out_dir, e));
+  }
   result.summary = StudySummary(result.header, result.trials, kind);
   WriteStudyOutputs(options.out_dir, result.summary, result.trials);
   return result;

@@ -236,8 +236,12 @@ nlohmann::ordered_json StudySummary(const JournalHeader& header,
 void WriteStudyOutputs(const std::filesystem::path& out_dir, const nlohmann::ordered_json& summary,
                        const std::vector<std::optional<TrialRecord>>& trials);
 
-// RunTrials, then study.summarize, then WriteStudyOutputs.
+// RunTrials, then study.summarize, then WriteStudyOutputs. A resumed trial whose result is not
+// of the shape the study's kind writes (a hand-edited journal) is std::invalid_argument naming
+// the journal (ResumedResultError).
 EngineResult RunStudy(const Study& study, const EngineOptions& options);
+// "OUT/trials.jsonl: a resumed trial's result does not hold what fotune writes (WHAT)".
+std::string ResumedResultError(const std::filesystem::path& out_dir, const std::exception& e);
 
 struct MergeReport {
   JournalHeader header;      // of the merged journal: shard 0/1

@@ -56,6 +56,27 @@ json NamedJson(const std::vector<std::pair<std::string, double>>& values) {
   return j;
 }
 
+// convergence.csv: every trial's evaluations, a blank line between trials. A history entry
+// that is not a [cost, feasible] pair (a hand-edited journal) is std::invalid_argument.
+std::string ConvergenceCsv(const fs::path& out, const TrialRecords& trials) {
+  std::string csv = "trial,evaluation,cost,feasible\n";
+  for (const auto& t : trials) {
+    if (!t || !t->ok || !t->result.contains("history")) continue;
+    int k = 0;
+    for (const json& e : t->result["history"]) {
+      if (!e.is_array() || e.size() != 2) {
+        throw std::invalid_argument(
+            fmt::format("{}: trial {}: result.history: must hold [cost, feasible] pairs, got {}",
+                        (out / "trials.jsonl").string(), t->trial, e.dump()));
+      }
+      csv += fmt::format("{},{},{:.17g},{}\n", t->trial, ++k, e[0].get<double>(),
+                         e[1].get<bool>() ? 1 : 0);
+    }
+    csv += "\n";
+  }
+  return csv;
+}
+
 }  // namespace
 
 LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
@@ -177,18 +198,7 @@ LoadedStudy LoadMultistart(const StudyInputs& c, const io::JsonReader& in) {
                         const fs::path& out, const json& summary, const TrialRecords& trials,
                         const json&) {
     std::vector<std::string> files;
-    // convergence.csv: every trial's evaluations, a blank line between trials.
-    std::string csv = "trial,evaluation,cost,feasible\n";
-    for (const auto& t : trials) {
-      if (!t || !t->ok || !t->result.contains("history")) continue;
-      int k = 0;
-      for (const json& e : t->result["history"]) {
-        csv += fmt::format("{},{},{:.17g},{}\n", t->trial, ++k, e[0].get<double>(),
-                           e[1].get<bool>() ? 1 : 0);
-      }
-      csv += "\n";
-    }
-    util::WriteFileAtomically(out / "convergence.csv", csv);
+    util::WriteFileAtomically(out / "convergence.csv", ConvergenceCsv(out, trials));
     files.push_back((out / "convergence.csv").string());
     const json& result = summary["result"];
     if (!result.contains("best") || result["best"].is_null()) return files;

@@ -69,12 +69,14 @@ ReportPart ReportOf(const StudyReportInput& input) {
 }  // namespace
 
 ReportPart StudyReport(const fs::path& dir, const std::string& label) {
+  report::ForgetFilesRead();
   try {
     const std::optional<StudyReportInput> input = ReadStudyReportInput(dir, label);
     return input ? ReportOf(*input) : ReportPart{};
   } catch (const json::exception& e) {
-    throw std::invalid_argument(fmt::format(
-        "{}: a result file there does not hold what fotune writes ({})", dir.string(), e.what()));
+    throw std::invalid_argument(
+        fmt::format("{}: a result file there ({}) does not hold what fotune writes ({})",
+                    dir.string(), report::FilesRead(), e.what()));
   }
 }
 

@@ -1,6 +1,7 @@
 #include "studies/kinds/report_util.h"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include <algorithm>
 #include <cmath>
@@ -13,21 +14,36 @@ namespace fotune::studies::report {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
+namespace {
+thread_local std::vector<std::string> files_read;
+}  // namespace
+
 json ReadJson(const fs::path& file) {
   std::ifstream in(file);
   if (!in) throw std::invalid_argument(fmt::format("{}: cannot open", file.string()));
   json j = json::parse(in, nullptr, /*allow_exceptions=*/false);
   if (j.is_discarded())
     throw std::invalid_argument(fmt::format("{}: not valid JSON", file.string()));
+  if (!j.is_object()) {
+    throw std::invalid_argument(
+        fmt::format("{}: (root): must be a JSON object, got {}", file.string(), j.type_name()));
+  }
+  files_read.push_back(file.string());
   return j;
 }
+
+std::string FilesRead() { return fmt::format("{}", fmt::join(files_read, ", ")); }
+
+void ForgetFilesRead() { files_read.clear(); }
 
 json ReadFirstLineJson(const fs::path& file) {
   std::ifstream in(file);
   std::string line;
   std::getline(in, line);
   json j = json::parse(line, nullptr, false);
-  return j.is_discarded() ? json() : j;
+  if (j.is_discarded()) return json();
+  files_read.push_back(file.string());
+  return j;
 }
 
 int Csv::Column(const std::string& name) const {

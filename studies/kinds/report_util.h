@@ -16,9 +16,14 @@ namespace fotune::studies::report {
 
 // ---- files
 
-// The JSON of `file`; throws std::invalid_argument "FILE: cannot open" or "FILE: not valid JSON".
+// The JSON object of `file`; throws std::invalid_argument "FILE: cannot open", "FILE: not valid
+// JSON" or "FILE: (root): must be a JSON object, got TYPE". Notes the file for FilesRead().
 nlohmann::json ReadJson(const std::filesystem::path& file);
-// The first line of `file` as JSON; null when it is not (or there is no file).
+// The files ReadJson read on this thread since the last ForgetFilesRead(), joined with ", ":
+// the message of a result whose content is not what fotune writes names them.
+std::string FilesRead();
+void ForgetFilesRead();
+// The first line of `file` as JSON (noted for FilesRead()); null when it is not (or no file).
 nlohmann::json ReadFirstLineJson(const std::filesystem::path& file);
 
 // A CSV file with a header line (RFC 4180 quotes); no file reads as no header and no rows.

@@ -115,13 +115,18 @@ LoadedStudyRun RunLoadedStudy(const LoadedStudy& loaded, const EngineOptions& op
   run.engine = RunStudy(loaded.study, options);
   run.complete = options.shard.count == 1 && run.engine.missing == 0;
   const nlohmann::json summary = run.engine.summary;
-  if (run.complete) {
-    run.files =
-        loaded.write_outputs(options.out_dir, summary, run.engine.trials, run.engine.finished);
+  try {
+    if (run.complete) {
+      run.files =
+          loaded.write_outputs(options.out_dir, summary, run.engine.trials, run.engine.finished);
+    }
+    const nlohmann::json result = summary.contains("result") ? summary["result"] : nlohmann::json();
+    run.lines = loaded.summary_lines(result);
+    if (run.complete && loaded.outcome_failure) run.failure = loaded.outcome_failure(result);
+  } catch (const nlohmann::json::exception& e) {
+    if (run.engine.skipped == 0) throw;  // no resumed trial: not the journal's doing
+    throw std::invalid_argument(ResumedResultError(options.out_dir, e));
   }
-  const nlohmann::json result = summary.contains("result") ? summary["result"] : nlohmann::json();
-  run.lines = loaded.summary_lines(result);
-  if (run.complete && loaded.outcome_failure) run.failure = loaded.outcome_failure(result);
   return run;
 }
 

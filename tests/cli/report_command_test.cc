@@ -292,7 +292,9 @@ TEST_F(ReportCommandTest, ADirectoryWithoutResultsIsRefusedAndNothingIsWritten) 
   std::ofstream(tmp_ / "odd/history.csv") << "evaluation,cost\n1,0.5\n";
   r = Fotune("report odd");
   EXPECT_EQ(r.code, 2) << r.out << r.err;
-  EXPECT_NE(r.err.find("does not hold what fotune writes"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("odd/summary.json: (root): must be a JSON object, got array"),
+            std::string::npos)
+      << r.err;
   EXPECT_FALSE(fs::exists(tmp_ / "odd/report.html"));
 }
 

@@ -16,12 +16,30 @@ namespace fotune::io {
 namespace {
 
 std::string Describe(const nlohmann::json& v) {
-  std::string s = v.dump();
+  std::string s = v.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
   if (s.size() > 40) s = s.substr(0, 37) + "...";
-  return s;
+  return ValidUtf8(s);
 }
 
 }  // namespace
+
+std::string ValidUtf8(const std::string& s) {
+  std::string out;
+  for (size_t i = 0; i < s.size();) {
+    const auto c = static_cast<unsigned char>(s[i]);
+    const size_t n = c < 0x80 ? 1 : (c >> 5) == 6 ? 2 : (c >> 4) == 14 ? 3 : (c >> 3) == 30 ? 4 : 0;
+    bool ok = n > 0 && i + n <= s.size();
+    for (size_t k = 1; ok && k < n; ++k) ok = (static_cast<unsigned char>(s[i + k]) >> 6) == 2;
+    if (ok) {
+      out.append(s, i, n);
+      i += n;
+    } else {
+      out += '?';
+      ++i;
+    }
+  }
+  return out;
+}
 
 nlohmann::json ParseJsonText(const std::string& text, const std::string& what) {
   if (const size_t nul = text.find('\0'); nul != std::string::npos) {
@@ -56,9 +74,9 @@ nlohmann::json ParseJsonText(const std::string& text, const std::string& what) {
                                  /*ignore_comments=*/false);
   } catch (const nlohmann::json::out_of_range& e) {
     // Numbers beyond double's range (1e309) and the like.
-    throw std::invalid_argument(fmt::format("{}: invalid JSON: {}", what, e.what()));
+    throw std::invalid_argument(fmt::format("{}: invalid JSON: {}", what, ValidUtf8(e.what())));
   } catch (const nlohmann::json::exception& e) {
-    throw std::invalid_argument(fmt::format("{}: invalid JSON: {}", what, e.what()));
+    throw std::invalid_argument(fmt::format("{}: invalid JSON: {}", what, ValidUtf8(e.what())));
   }
 }
 

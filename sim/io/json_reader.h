@@ -32,6 +32,9 @@ inline constexpr size_t kMaxInputFileBytes = size_t{64} << 20;
 nlohmann::json ReadJsonFile(const std::string& path, const std::string& what);
 // The same checks on text already read; `what` names it in errors.
 nlohmann::json ParseJsonText(const std::string& text, const std::string& what);
+// `s` with every byte that is not part of a valid UTF-8 sequence as '?': for a message that
+// quotes input bytes (Python cannot raise a message that is not UTF-8).
+std::string ValidUtf8(const std::string& s);
 
 // "" when x is a positive normal double (> 0 and at least 2.2e-308), else what is wrong: the one
 // rule of every number that must be "> 0" (JsonReader::Positive, PositiveNumbers).

@@ -20,8 +20,9 @@ cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFOTUNE_BUILD_BENCH=
   -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$flags" \
   -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" >/dev/null
 cmake --build build-asan -j "$jobs"
-# The fuzz test's first 300 seeded inputs here (the release suite runs all 1000): under ASan each
-# input costs about 0.4 s, and 1000 of them took 410 s of a 28-minute sanitizer suite.
+# The fuzz tests' first 300 seeded inputs here (the release suite runs 1000 input files and 2000
+# result-file mutants): under ASan each input costs about 0.4 s, and 1000 of them took 410 s of
+# a 28-minute sanitizer suite.
 export FOTUNE_FUZZ_RUNS="${FOTUNE_FUZZ_RUNS:-300}"
 export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:strict_string_checks=1:detect_stack_use_after_return=0"

@@ -87,6 +87,10 @@ fotune_add_test(files_doc_test SOURCES docs/files_doc_test.cc LIBS fotune_study_
 fotune_add_test(fuzz_inputs_test SOURCES cli/fuzz_inputs_test.cc LIBS nlohmann_json::nlohmann_json)
 target_compile_definitions(fuzz_inputs_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
 add_dependencies(fuzz_inputs_test fotune)
+# A bounded fuzz of the result files read back by report, merge and study --resume.
+fotune_add_test(fuzz_results_test SOURCES cli/fuzz_results_test.cc LIBS nlohmann_json::nlohmann_json)
+target_compile_definitions(fuzz_results_test PRIVATE FOTUNE_BINARY="$<TARGET_FILE:fotune>")
+add_dependencies(fuzz_results_test fotune)
 
 # The installed tree and its CMake package, used by a project outside the tree (and the installed
 # Python module, when built).

@@ -11,6 +11,11 @@ find_package(Pagmo REQUIRED CONFIG)
 add_library(fotune_pagmo MODULE pagmo/pagmo_module.cc pagmo/pagmo_single.cc)
 target_include_directories(fotune_pagmo PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(fotune_pagmo PRIVATE Pagmo::pagmo)
+# pagmo's algorithms hold Eigen vectors that libpagmo (built without sanitizers) frees with plain
+# free(). Eigen assumes glibc's malloc aligned except under AddressSanitizer, where it would
+# allocate them with its own offset scheme in this module: keep the library's assumption here
+# (already Eigen's choice in every other build).
+target_compile_definitions(fotune_pagmo PRIVATE EIGEN_MALLOC_ALREADY_ALIGNED=1)
 add_library(fotune_tuning
   conditions.cc
   feasibility.cc

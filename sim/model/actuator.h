@@ -1,6 +1,7 @@
 // The actuator between the controller and the plant: the plant receives the applied input
-// u_a = clamp(u, lo, hi) of the commanded input u = tau_n (docs/model.md, "Actuator"). Without a
-// saturation the bounds are -inf and +inf and u_a = u bit for bit.
+// u_a = clamp(u, lo, hi) of the commanded input u = tau_n (LaneClamp in loop_kernel.h)
+// (docs/model.md, "Actuator"). Without a saturation the bounds are -inf and +inf and u_a = u bit
+// for bit.
 //
 // What the controller's own states see is a choice: the paper's design feeds the fuzzy state
 // observer (11) and the disturbance observer (28) the commanded u (kCommanded, the default); with
@@ -24,8 +25,6 @@ struct Actuator {
 
   // Whether a bound is finite (the case file's "actuator" was given).
   bool saturates() const;
-  // clamp(u, lo, hi); NaN stays NaN.
-  double Apply(double u) const { return u < lo ? lo : (u > hi ? hi : u); }
   bool operator==(const Actuator&) const = default;
 };
 

@@ -181,8 +181,8 @@ struct LoopPoint {
   V u{}, ey{}, u_applied{};  // the commanded u = tau_n and the applied clamp(u, u_lo, u_hi)
 };
 
-// clamp(u, lo, hi) lane by lane, as Actuator::Apply: NaN stays NaN, and infinite bounds give u
-// bit for bit.
+// clamp(u, lo, hi) lane by lane (the actuator, actuator.h): NaN stays NaN, and infinite bounds give
+// u bit for bit.
 template <class V>
 FOTUNE_LANE_INLINE V LaneClamp(V u, V lo, V hi) {
   const V low = u < lo ? lo : u;
